@@ -1,0 +1,44 @@
+"""``mppidock scan``: draw the world, the vessel and one LiDAR sweep."""
+
+from __future__ import annotations
+
+import argparse
+
+from mppidock.cli import finite_float
+
+
+def register(sub) -> None:
+    p = sub.add_parser("scan", help="draw one LiDAR scan of the world from a pose",
+                       description="Draw the world, the vessel footprint and one noisy LiDAR "
+                                   "sweep taken from --pose, into a PNG.")
+    p.add_argument("--pose", nargs=3, type=finite_float, required=True,
+                   metavar=("X", "Y", "YAW"), help="vessel world pose [m, m, rad]")
+    p.add_argument("--dock", nargs=3, type=finite_float, default=None,
+                   metavar=("X", "Y", "YAW"),
+                   help="dock center world pose [m, m, rad] (default 10 -5 0)")
+    p.add_argument("--seed", type=int, default=0, help="LiDAR noise seed (default 0)")
+    p.add_argument("--out", required=True, help="output PNG path")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from mppidock.config import DockConfig, LidarConfig, VesselParams
+    from mppidock.io import save_figure
+    from mppidock.plots import plot_scan
+    from mppidock.sim.seeding import check_seed, episode_streams
+    from mppidock.sim.simulator import Simulator
+    from mppidock.world.geometry import World
+
+    check_seed(args.seed)
+    if not args.out.lower().endswith(".png"):
+        raise ValueError(f"--out must name a .png file, got {args.out!r}")
+    dock = DockConfig() if args.dock is None else DockConfig(*args.dock)
+    world = World(dock=dock)
+    sim = Simulator(world, VesselParams(), LidarConfig(), episode_streams(args.seed).lidar)
+    obs = sim.reset(args.pose)
+    fig = plot_scan(world, obs.scan)
+    save_figure(fig, args.out, dpi=120)
+    hits = int((obs.scan.ranges < float("inf")).sum())
+    print(f"wrote {args.out}: {hits} of {len(obs.scan.ranges)} beams returned, "
+          f"clearance {obs.clearance:.2f} m")
+    return 0

@@ -1,0 +1,159 @@
+"""2D 360-degree LiDAR (paper "Sensor Simulation") with an embedded ray caster.
+
+Beam ``i`` points at ``angles[i] = -pi + i * 2 pi / n_beams`` in the vessel frame (0 is the
+bow, counter-clockwise positive). A beam that hits nothing within ``max_range`` reports
+``inf``; so does a hit whose noisy range exceeds ``max_range``. Gaussian noise is drawn for
+all beams (hit or not) so the random stream does not depend on the scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from mppidock.config import LidarConfig
+from mppidock.world.geometry import World
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One LiDAR sweep.
+
+    Attributes
+    ----------
+    ranges : ndarray, shape (N,)
+        Measured ranges [m]; ``inf`` means no return.
+    angles : ndarray, shape (N,)
+        Beam angles in the vessel frame [rad].
+    pose : ndarray, shape (3,)
+        Sensor pose ``(x, y, psi)`` in the world frame at the time of the sweep.
+    stamp : float
+        Simulation time of the sweep [s].
+    max_range : float
+        Sensor maximum range [m].
+    """
+
+    ranges: np.ndarray
+    angles: np.ndarray
+    pose: np.ndarray
+    stamp: float
+    max_range: float
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.ranges)
+        a = np.asarray(self.angles)
+        if r.ndim != 1 or a.ndim != 1 or r.shape != a.shape:
+            raise ValueError(
+                f"ranges and angles must be 1-D arrays of equal length, got {r.shape} and "
+                f"{a.shape}"
+            )
+        if np.asarray(self.pose).shape != (3,):
+            raise ValueError(f"pose must have shape (3,), got {np.asarray(self.pose).shape}")
+
+    def points_vessel(self) -> np.ndarray:
+        """``(M, 2)`` finite returns as points in the vessel frame."""
+        ok = np.isfinite(self.ranges) & (self.ranges <= self.max_range)
+        r, a = self.ranges[ok], self.angles[ok]
+        return np.column_stack([r * np.cos(a), r * np.sin(a)])
+
+    def points_world(self) -> np.ndarray:
+        """``(M, 2)`` finite returns in the world frame."""
+        p = self.points_vessel()
+        x, y, psi = self.pose
+        c, s = math.cos(psi), math.sin(psi)
+        return np.column_stack([x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]])
+
+
+def beam_angles(n_beams: int) -> np.ndarray:
+    """``(n_beams,)`` vessel-frame beam angles covering ``[-pi, pi)``."""
+    return -math.pi + np.arange(n_beams) * (2.0 * math.pi / n_beams)
+
+
+@numba.njit(cache=True)
+def cast_rays(ox: float, oy: float, psi: float, angles: np.ndarray, segments: np.ndarray,
+              circles: np.ndarray, max_range: float) -> np.ndarray:
+    """Noise-free ranges ``(N,)`` from ``(ox, oy)``; ``inf`` where nothing is hit.
+
+    ``segments`` is ``(S, 4)`` ``[x0, y0, x1, y1]``, ``circles`` ``(C, 3)`` ``[x, y, r]``.
+    """
+    n = angles.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        a = psi + angles[i]
+        dx, dy = math.cos(a), math.sin(a)
+        best = np.inf
+        for j in range(segments.shape[0]):
+            px, py = segments[j, 0] - ox, segments[j, 1] - oy
+            ex, ey = segments[j, 2] - segments[j, 0], segments[j, 3] - segments[j, 1]
+            den = dx * ey - dy * ex
+            if den == 0.0:
+                continue
+            t = (px * ey - py * ex) / den
+            s = (px * dy - py * dx) / den
+            if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
+                best = t
+        for j in range(circles.shape[0]):
+            cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
+            b = cx * dx + cy * dy
+            disc = b * b - (cx * cx + cy * cy - rad * rad)
+            if disc < 0.0:
+                continue
+            sq = math.sqrt(disc)
+            t = b - sq
+            if t < 0.0:
+                t = b + sq
+            if t >= 0.0 and t < best:
+                best = t
+        out[i] = best if best <= max_range else np.inf
+    return out
+
+
+class Lidar:
+    """Embedded 2D ray-casting LiDAR for a fixed world."""
+
+    def __init__(self, world: World, config: LidarConfig | None = None) -> None:
+        self.config = config or LidarConfig()
+        self.world = world
+        self.angles = beam_angles(self.config.n_beams)
+        self._segments = np.ascontiguousarray(world.segment_array(), dtype=np.float64)
+        self._circles = np.ascontiguousarray(world.circle_array(), dtype=np.float64)
+
+    def cast(self, pose) -> np.ndarray:
+        """Noise-free ``(N,)`` ranges from the sensor at world ``pose = (x, y, psi)``."""
+        pose = _check_pose(pose)
+        return cast_rays(pose[0], pose[1], pose[2], self.angles, self._segments,
+                         self._circles, self.config.max_range)
+
+    def scan(self, pose, stamp: float, rng: np.random.Generator,
+             true_ranges: np.ndarray | None = None) -> Scan:
+        """A noisy :class:`Scan` at ``pose``; noise comes from ``rng`` only.
+
+        ``true_ranges`` lets another ray caster (the PyBullet backend) supply the noise-free
+        ranges, so every backend shares this noise model.
+        """
+        pose = _check_pose(pose)
+        true = self.cast(pose) if true_ranges is None else np.asarray(true_ranges, float)
+        return add_noise(true, self.angles, pose, stamp, self.config, rng)
+
+
+def add_noise(true_ranges: np.ndarray, angles: np.ndarray, pose: np.ndarray, stamp: float,
+              config: LidarConfig, rng: np.random.Generator) -> Scan:
+    """Apply the Gaussian range-noise model to noise-free ranges and wrap them in a Scan."""
+    noise = rng.normal(0.0, 1.0, true_ranges.shape[0]) * config.noise_sigma
+    ranges = np.maximum(true_ranges + noise, 0.0)
+    ranges[~np.isfinite(true_ranges) | (ranges > config.max_range)] = np.inf
+    return Scan(ranges=ranges, angles=angles, pose=np.asarray(pose, float).copy(),
+                stamp=float(stamp), max_range=config.max_range)
+
+
+def _check_pose(pose) -> np.ndarray:
+    p = np.asarray(pose, dtype=np.float64).reshape(-1)
+    if p.shape[0] < 3:
+        raise ValueError(f"pose must be (x, y, psi), got shape {p.shape}")
+    p = p[:3]
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"pose must be finite, got {p.tolist()}")
+    return p

@@ -1,0 +1,182 @@
+"""World description: the U-shaped berth and optional extra obstacles (boxes, circles).
+
+All geometry is 2D, in metres and radians. A box is a rectangle given by its center, yaw and
+full length (along its own x) and width (along its own y). The dock is described in its own
+frame (origin at the dock center, +x into the berth toward the back wall, open face at -x) and
+placed in the world at ``DockConfig.pose``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mppidock.config import DockConfig
+
+
+def rotation(yaw: float) -> np.ndarray:
+    """``(2, 2)`` rotation matrix for ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def transform_points(points: np.ndarray, pose) -> np.ndarray:
+    """Map ``(N, 2)`` points from a frame at ``pose = (x, y, yaw)`` into its parent frame."""
+    pose = np.asarray(pose, dtype=float)
+    return np.asarray(points, dtype=float) @ rotation(pose[2]).T + pose[:2]
+
+
+def inverse_transform_points(points: np.ndarray, pose) -> np.ndarray:
+    """Map ``(N, 2)`` parent-frame points into the frame at ``pose = (x, y, yaw)``."""
+    pose = np.asarray(pose, dtype=float)
+    return (np.asarray(points, dtype=float) - pose[:2]) @ rotation(pose[2])
+
+
+def compose(parent_pose, local_pose) -> np.ndarray:
+    """Pose ``local_pose`` given in the frame ``parent_pose``, expressed in the parent's frame."""
+    parent_pose = np.asarray(parent_pose, dtype=float)
+    local_pose = np.asarray(local_pose, dtype=float)
+    xy = transform_points(local_pose[None, :2], parent_pose)[0]
+    yaw = (parent_pose[2] + local_pose[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([xy[0], xy[1], yaw])
+
+
+def relative(parent_pose, world_pose) -> np.ndarray:
+    """Inverse of :func:`compose`: ``world_pose`` expressed in the frame ``parent_pose``."""
+    parent_pose = np.asarray(parent_pose, dtype=float)
+    world_pose = np.asarray(world_pose, dtype=float)
+    xy = inverse_transform_points(world_pose[None, :2], parent_pose)[0]
+    yaw = (world_pose[2] - parent_pose[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([xy[0], xy[1], yaw])
+
+
+def _finite(name: str, *values: float) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Box:
+    """Rectangle obstacle: center ``(x, y)`` [m], ``yaw`` [rad], ``length`` x ``width`` [m]."""
+
+    x: float
+    y: float
+    yaw: float
+    length: float
+    width: float
+    name: str = "box"
+
+    def __post_init__(self) -> None:
+        _finite(f"{self.name} pose", self.x, self.y, self.yaw)
+        for dim in ("length", "width"):
+            v = getattr(self, dim)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{self.name} {dim} must be a finite number > 0, got {v!r}")
+
+    def corners(self) -> np.ndarray:
+        """``(4, 2)`` corners, counter-clockwise."""
+        hl, hw = self.length / 2, self.width / 2
+        local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
+        return transform_points(local, (self.x, self.y, self.yaw))
+
+    def edges(self) -> np.ndarray:
+        """``(4, 4)`` edges ``[x0, y0, x1, y1]``."""
+        c = self.corners()
+        return np.hstack([c, np.roll(c, -1, axis=0)])
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Circular obstacle (a piling): center ``(x, y)`` [m], ``radius`` [m]."""
+
+    x: float
+    y: float
+    radius: float
+    name: str = "circle"
+
+    def __post_init__(self) -> None:
+        _finite(f"{self.name} center", self.x, self.y)
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"{self.name} radius must be a finite number > 0, got {self.radius!r}")
+
+
+def dock_wall_segments_local(dock: DockConfig) -> np.ndarray:
+    """``(3, 4)`` wall center lines ``[x0, y0, x1, y1]`` in the dock frame.
+
+    Rows: starboard side wall, port side wall, back wall (REFERENCE.md s.2 table).
+    """
+    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
+    return np.array([
+        [-hd, -hw, hd, -hw],
+        [-hd, hw, hd, hw],
+        [hd, -hw - ht, hd, hw + ht],
+    ])
+
+
+def dock_walls(dock: DockConfig) -> tuple[Box, Box, Box]:
+    """The berth's three wall boxes in the world frame (starboard, port, back)."""
+    hd, hw, t = dock.depth / 2, dock.width / 2, dock.wall_thickness
+    local = [
+        (0.0, -hw, 0.0, dock.depth, t, "starboard wall"),
+        (0.0, hw, 0.0, dock.depth, t, "port wall"),
+        (hd, 0.0, math.pi / 2, dock.width + t, t, "back wall"),
+    ]
+    boxes = []
+    for x, y, yaw, length, width, name in local:
+        p = compose(dock.pose, (x, y, yaw))
+        boxes.append(Box(float(p[0]), float(p[1]), float(p[2]), length, width, name))
+    return tuple(boxes)
+
+
+@dataclass(frozen=True)
+class World:
+    """The berth plus optional obstacles, all in the world frame."""
+
+    dock: DockConfig = field(default_factory=DockConfig)
+    obstacles: tuple[Box | Circle, ...] = ()
+
+    def __post_init__(self) -> None:
+        for ob in self.obstacles:
+            if not isinstance(ob, (Box, Circle)):
+                raise ValueError(f"obstacles must be Box or Circle, got {type(ob).__name__}")
+
+    @property
+    def walls(self) -> tuple[Box, Box, Box]:
+        """The dock's wall boxes (starboard, port, back)."""
+        return dock_walls(self.dock)
+
+    @property
+    def boxes(self) -> tuple[Box, ...]:
+        """Every box: dock walls first, then box obstacles."""
+        return self.walls + tuple(o for o in self.obstacles if isinstance(o, Box))
+
+    @property
+    def circles(self) -> tuple[Circle, ...]:
+        return tuple(o for o in self.obstacles if isinstance(o, Circle))
+
+    def segment_array(self) -> np.ndarray:
+        """``(S, 4)`` all box edges ``[x0, y0, x1, y1]`` (4 per box, walls first)."""
+        if not self.boxes:
+            return np.zeros((0, 4))
+        return np.vstack([b.edges() for b in self.boxes])
+
+    def circle_array(self) -> np.ndarray:
+        """``(C, 3)`` circles ``[x, y, radius]``."""
+        return np.array([[c.x, c.y, c.radius] for c in self.circles]).reshape(-1, 3)
+
+    def polygon_array(self) -> np.ndarray:
+        """``(B, 4, 2)`` box corners (walls first)."""
+        return np.array([b.corners() for b in self.boxes]).reshape(-1, 4, 2)
+
+    def docked_pose(self) -> np.ndarray:
+        """``(3,)`` world pose of a vessel docked at the center, bow to the back wall."""
+        return self.dock.pose.copy()
+
+    def entry_point(self) -> np.ndarray:
+        """``(2,)`` world entry point: ``entry_offset`` out from the center (paper)."""
+        d = self.dock
+        return np.array([d.x + d.entry_offset * math.cos(d.yaw + math.pi),
+                         d.y + d.entry_offset * math.sin(d.yaw + math.pi)])
