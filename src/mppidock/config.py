@@ -182,6 +182,211 @@ class SimConfig:
             _check_positive(name, getattr(self, name))
 
 
+INTEGRATORS = ("euler", "rk4")
+FORMULATIONS = ("geodesic", "paper")
+SPEED_PENALTIES = ("excess", "paper")
+# The kernel's cost terms, in their fixed summation order (mppidock.control.kernel.T_*).
+COST_TERM_NAMES = ("dock_goal", "velocity", "dock_heading", "goal_ori", "dock_clear",
+                   "dock_entrance", "collision", "arrival", "hold", "terminal")
+
+
+@dataclass(frozen=True)
+class MPPIConfig:
+    """Sampling controller settings (paper section III; defaults measured, see docs/mppi.md).
+
+    The reference code used K = 500, T = 30, lambda = 0.1, Sigma = diag(6) N^2. mppidock's
+    default keeps dt, Sigma and the limits and uses K = 1024, T = 50 (5 s look-ahead, enough
+    to see around the dock; the compiled kernel makes this cheap).
+    """
+
+    samples: int = 1024  # K, number of sampled sequences
+    horizon: int = 50  # T, steps of dt
+    dt: float = 0.1  # s, rollout step = control period (ref code)
+    temperature: float = 0.1  # lambda (ref code)
+    noise_variance: float = 6.0  # N^2 per thruster, Sigma = diag(noise_variance) (ref code)
+    noise_knots: int = 10  # noise drawn at this many knots per sequence, linearly interpolated
+    control_cost: float = 1.0  # gamma of the importance-sampling term lambda*gamma*u^T S^-1 eps
+    null_sample: bool = True  # sample 0 is the nominal sequence itself (no noise)
+    zero_sample: bool = True  # sample 1 is all-zero thrust (drift)
+    adaptive_temperature: bool = True  # adapt lambda so the effective sample size is near target
+    target_ess: float = 0.05  # fraction of K
+    integrator: str = "euler"  # rollout integrator (ref code: forward Euler)
+    goal_noise_radius: float = 3.0  # m: exploration noise scaled by min(1, d/radius) near goal
+    goal_noise_min: float = 0.1  # floor of that scale
+    smoothing: float = 0.0  # 0..1, exponential smoothing of the applied command
+
+    def __post_init__(self) -> None:
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
+            raise ValueError(f"samples (K) must be an integer >= 1, got {self.samples!r}")
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 1:
+            raise ValueError(f"horizon (T) must be an integer >= 1, got {self.horizon!r}")
+        if (isinstance(self.noise_knots, bool) or not isinstance(self.noise_knots, int)
+                or self.noise_knots < 1):
+            raise ValueError(f"noise_knots must be an integer >= 1, got {self.noise_knots!r}")
+        _check_positive("dt", self.dt)
+        _check_positive("temperature (lambda)", self.temperature)
+        _check_positive("noise_variance (Sigma must be positive definite)", self.noise_variance)
+        _check_positive("control_cost", self.control_cost, allow_zero=True)
+        _check_positive("target_ess", self.target_ess)
+        if self.target_ess > 1:
+            raise ValueError(f"target_ess must be in (0, 1], got {self.target_ess!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
+        _check_positive("goal_noise_radius", self.goal_noise_radius)
+        _check_positive("goal_noise_min", self.goal_noise_min)
+        if self.goal_noise_min > 1:
+            raise ValueError(f"goal_noise_min must be in (0, 1], got {self.goal_noise_min!r}")
+        _check_positive("smoothing", self.smoothing, allow_zero=True)
+        if self.smoothing >= 1:
+            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Docking cost: the paper's six terms (Table I) plus mppidock's documented additions.
+
+    ``formulation = "paper"`` evaluates the terms as printed (straight-line goal and entrance
+    distances, squared angle errors with hard switches at ``d_th``, two-sided speed term);
+    ``"geodesic"`` (default) replaces straight-line distances by a fast-marching cost-to-go
+    around the perceived walls and the hard switches by smooth blends (docs/costs.md).
+    """
+
+    formulation: str = "geodesic"
+    # --- the paper's terms, Table I ---
+    # Table I: 1.0. Doubled so the pull toward the berth keeps the vessel near the speed
+    # limit rather than well below it under the stiff one-sided speed penalty.
+    w_dock_goal: float = 2.0  # per m
+    w_back: float = 0.08  # per m/s of backward surge (Table I)
+    w_rot: float = 10.0  # per (rad/s)^2 (Table I)
+    w_lat: float = 1.0  # per (m/s)^2 (Table I)
+    # Table I: 5.0 (ref code 100). The one-sided "excess" form below needs a stiff weight or
+    # the goal term outbids it (~0.5 m/s equilibrium at 5); the "paper" preset restores 5.
+    w_max_speed: float = 5000.0  # per (m/s)^2
+    v_max: float = 0.3  # m/s (Table I)
+    w_goal_ori: float = 1.0  # per rad^2 (Table I)
+    w_dock_heading: float = 3.0  # per rad^2 (Table I)
+    w_dock_clear: float = 2.0  # (Table I), times 10 below d_crit, 5 below d_warn
+    d_crit: float = 0.25  # m (Table I)
+    d_warn: float = 0.5  # m (Table I)
+    d_th: float = 0.5  # m, heading / orientation switch distance (Table I)
+    # Table I: 3.0. Off by default: the geodesic cost-to-go already routes through the open
+    # face, and the paper's switch (on while the vessel is > 0.5 m from the entry) pulls a
+    # vessel that is already inside the berth back out toward the entry point.
+    w_dock_entrance: float = 0.0  # per m
+    entrance_radius: float = 0.5  # m, entrance term off once this close to the entry (paper)
+    speed_penalty: str = "excess"  # "paper": w (|v| - v_max)^2 ; "excess": w relu(|v|-v_max)^2
+    # --- mppidock additions (0 disables; the "paper" preset sets them all to 0) ---
+    v_max_far: float = 0.5  # m/s, speed limit well outside the safety zone (geodesic only)
+    w_collision: float = 1000.0  # per step with the hull overlapping a perceived wall
+    w_arrival: float = 10.0  # per (m/s)^2, speed near the berth (smooth, within arrival_radius)
+    arrival_radius: float = 1.5  # m
+    w_terminal: float = 10.0  # per m of cost-to-go at the end of the horizon
+    w_hold: float = 15.0  # per (m, rad)^2 of pose error at the berth (smooth, inside hold_radius)
+    hold_radius: float = 1.5  # m
+    blend_radius: float = 2.0  # m, heading -> dock-orientation blend distance (geodesic)
+    grid_resolution: float = 0.1  # m, cost-to-go grid cell
+    grid_half_extent: float = 20.0  # m, cost-to-go grid half size around the dock center
+    inflation: float = 0.35  # m, walls inflated by this for the cost-to-go (half beam + margin)
+    disabled_terms: tuple[str, ...] = ()  # names from COST_TERM_NAMES switched off
+
+    def __post_init__(self) -> None:
+        for name in self.disabled_terms:
+            if name not in COST_TERM_NAMES:
+                raise ValueError(
+                    f"disabled_terms: unknown cost term {name!r}; expected any of "
+                    f"{', '.join(COST_TERM_NAMES)}")
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(
+                f"formulation must be one of {FORMULATIONS}, got {self.formulation!r}")
+        if self.speed_penalty not in SPEED_PENALTIES:
+            raise ValueError(
+                f"speed_penalty must be one of {SPEED_PENALTIES}, got {self.speed_penalty!r}")
+        for f in dataclasses.fields(self):
+            if f.name in ("formulation", "speed_penalty", "disabled_terms"):
+                continue
+            _check_positive(f.name, getattr(self, f.name), allow_zero=True)
+        for name in ("grid_resolution", "grid_half_extent", "v_max", "arrival_radius",
+                     "hold_radius", "blend_radius"):
+            _check_positive(name, getattr(self, name))
+        if self.d_crit >= self.d_warn:
+            raise ValueError(f"d_crit ({self.d_crit}) must be below d_warn ({self.d_warn})")
+
+
+def _default_perception():
+    from mppidock.perception import PerceptionConfig
+
+    return PerceptionConfig()
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything an episode needs; ``dock`` gives the nominal berth dimensions (perception
+    and the world share them) and the default dock pose."""
+
+    name: str = "default"
+    vessel: VesselParams = dataclasses.field(default_factory=VesselParams)
+    plant: PlantOptions = dataclasses.field(default_factory=PlantOptions)
+    dock: DockConfig = dataclasses.field(default_factory=DockConfig)
+    lidar: LidarConfig = dataclasses.field(default_factory=LidarConfig)
+    sim: SimConfig = dataclasses.field(default_factory=SimConfig)
+    perception: Any = dataclasses.field(default_factory=_default_perception)
+    mppi: MPPIConfig = dataclasses.field(default_factory=MPPIConfig)
+    cost: CostConfig = dataclasses.field(default_factory=CostConfig)
+
+
+def paper_config() -> Config:
+    """The paper as published: Table I weights, its formulas, the ref code's MPPI settings."""
+    cost = CostConfig(
+        formulation="paper", speed_penalty="paper", w_dock_goal=1.0, w_max_speed=5.0,
+        w_dock_entrance=3.0, w_collision=0.0, w_arrival=0.0, w_terminal=0.0, w_hold=0.0,
+    )
+    mppi = MPPIConfig(
+        samples=500, horizon=30, noise_knots=30, control_cost=0.0, null_sample=False,
+        zero_sample=False, adaptive_temperature=False, goal_noise_min=1.0,
+    )
+    return Config(name="paper", cost=cost, mppi=mppi)
+
+
+PRESETS = {"default": Config, "paper": paper_config}
+
+
+def load_config(spec: str | None = None) -> Config:
+    """A built-in preset name (``default``, ``paper``) or a TOML file of overrides.
+
+    A TOML file may set ``preset = "paper"`` at its top level to start from that preset
+    (default: ``default``); every other key must name a field, e.g. ``[cost] w_back = 0.2``.
+
+    Raises
+    ------
+    ValueError
+        Unknown preset, unreadable or invalid TOML, unknown key, invalid value.
+    """
+    import tomllib
+    from pathlib import Path
+
+    if spec is None or spec in PRESETS:
+        return PRESETS[spec or "default"]()
+    path = Path(spec)
+    if not path.is_file():
+        raise ValueError(
+            f"config {spec!r} is neither a preset ({', '.join(PRESETS)}) nor a readable file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read config {spec!r}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"invalid TOML in {spec!r}: {exc}") from None
+    preset = data.pop("preset", "default")
+    if preset not in PRESETS:
+        raise ValueError(f"{spec}: unknown preset {preset!r}; expected one of {list(PRESETS)}")
+    base = PRESETS[preset]()
+    data.setdefault("name", path.stem)
+    try:
+        return override(base, data)
+    except ValueError as exc:
+        raise ValueError(f"{spec}: {exc}") from None
+
+
 def _fields_to_dict(obj: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
@@ -284,6 +489,12 @@ def to_toml(values: dict[str, Any]) -> str:
 
 
 __all__ = [
+    "Config",
+    "MPPIConfig",
+    "CostConfig",
+    "load_config",
+    "paper_config",
+    "PRESETS",
     "VesselParams",
     "PlantOptions",
     "Disturbance",

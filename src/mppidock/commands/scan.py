@@ -37,7 +37,12 @@ def main(args: argparse.Namespace) -> int:
     sim = Simulator(world, VesselParams(), LidarConfig(), episode_streams(args.seed).lidar)
     obs = sim.reset(args.pose)
     fig = plot_scan(world, obs.scan)
-    save_figure(fig, args.out, dpi=120)
+    try:
+        save_figure(fig, args.out, dpi=120)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
     hits = int((obs.scan.ranges < float("inf")).sum())
     print(f"wrote {args.out}: {hits} of {len(obs.scan.ranges)} beams returned, "
           f"clearance {obs.clearance:.2f} m")

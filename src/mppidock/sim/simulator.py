@@ -14,9 +14,11 @@ from mppidock.vessel.model import (
     N_STATE,
     N_THRUST,
     disturbance_vector,
-    integrate,
+    euler_single,
     param_vector,
+    rk4_single,
     saturate,
+    wrap_angle,
 )
 from mppidock.world.geometry import World
 
@@ -108,6 +110,8 @@ class Simulator:
             self.backend = backend
         self.angles = beam_angles(self.lidar_config.n_beams)
         self._p = param_vector(self.vessel)
+        # Compiled single-state integrators over the shared model (same as model.integrate).
+        self._advance = rk4_single if self.plant.integrator == "rk4" else euler_single
         self._w = disturbance_vector(self.disturbance)
         self.state = np.zeros(N_STATE)
         self.thrust = np.zeros(N_THRUST)
@@ -130,7 +134,9 @@ class Simulator:
         """
         pose = np.asarray(start_pose, dtype=float).reshape(-1)
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-            raise ValueError(f"start pose must be three finite numbers X Y YAW, got {pose.tolist()}")
+            raise ValueError(
+                f"start pose must be three finite numbers X Y YAW, got {pose.tolist()}"
+            )
         vel = np.zeros(3) if start_velocity is None else np.asarray(start_velocity, float)
         if vel.shape != (3,) or not np.all(np.isfinite(vel)):
             raise ValueError(f"start velocity must be three finite numbers, got {vel.tolist()}")
@@ -141,7 +147,7 @@ class Simulator:
                 f"(clearance {clearance:.3f} m); expected a pose clear of every wall"
             )
         self.state = np.concatenate([pose, vel])
-        self.state[2] = (self.state[2] + math.pi) % (2 * math.pi) - math.pi
+        self.state[2] = wrap_angle(self.state[2])
         self.thrust = np.zeros(N_THRUST)
         self.t = 0.0
         self.steps = 0
@@ -166,7 +172,7 @@ class Simulator:
         if self.collided:
             raise RuntimeError("the episode ended in a collision; call reset() first")
         cmd = saturate(cmd, self.vessel)
-        x = self.state[None, :]
+        x = self.state
         h = self.dt / self.plant.substeps
         lag = self.plant.thruster_lag_s
         applied_sum = np.zeros(N_THRUST)
@@ -177,8 +183,10 @@ class Simulator:
             else:
                 self.thrust = cmd
             applied_sum += self.thrust
-            x = integrate(x, self.thrust[None, :], self._p, self._w, h, self.plant.integrator, 1)
-        self.state = x[0]
+            x = self._advance(x, self.thrust, self._p, self._w, h, 1)
+        x = x.copy()
+        x[2] = wrap_angle(x[2])
+        self.state = x
         self.steps += 1
         self.t = self.steps * self.dt
         clearance = self.backend.clearance(self.state[:3])

@@ -92,13 +92,19 @@ def damping_matrix(params: VesselParams, nu: np.ndarray) -> np.ndarray:
     ])
 
 
-def fossen_rhs(psi, u, v, r, f0, f1, f2, f3, p, w):
+def fossen_rhs(c, s, u, v, r, f0, f1, f2, f3, p, w):
     """Time derivative of the state; works elementwise on scalars or equal-shape arrays.
+
+    The heading enters as ``c = cos(psi)``, ``s = sin(psi)`` so that compiled rollouts can
+    carry them by exact incremental rotation instead of calling trigonometric functions at
+    every step.
 
     Parameters
     ----------
-    psi, u, v, r : float or ndarray
-        Heading [rad] and body velocity over ground [m/s, m/s, rad/s].
+    c, s : float or ndarray
+        Cosine and sine of the heading ``psi``.
+    u, v, r : float or ndarray
+        Body velocity over ground [m/s, m/s, rad/s].
     f0, f1, f2, f3 : float or ndarray
         Applied (already saturated) thrusts [N].
     p : ndarray, shape (11,)
@@ -111,8 +117,6 @@ def fossen_rhs(psi, u, v, r, f0, f1, f2, f3, p, w):
     tuple of six floats or ndarrays
         ``(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot)``.
     """
-    c = np.cos(psi)
-    s = np.sin(psi)
     # Current expressed in the body frame, and the velocity relative to the water.
     ucb = c * w[W_VCX] + s * w[W_VCY]
     vcb = -s * w[W_VCX] + c * w[W_VCY]
@@ -136,26 +140,32 @@ def fossen_rhs(psi, u, v, r, f0, f1, f2, f3, p, w):
     return x_dot, y_dot, r, u_dot, v_dot, r_dot
 
 
-fossen_rhs_jit = numba.njit(cache=True)(fossen_rhs)
+fossen_rhs_jit = numba.njit(cache=True, error_model="numpy", inline="always")(fossen_rhs)
 
 
 def wrap_angle(a):
     """Wrap angles to ``[-pi, pi)``."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+    w = (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+    # Just below -pi the modulo rounds up to 2 pi, giving +pi: map that onto -pi.
+    return w - 2.0 * np.pi * (w >= np.pi)
 
 
 @numba.njit(cache=True)
 def wrap_angle_jit(a: float) -> float:
     """Scalar :func:`wrap_angle` for compiled code."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    if w >= math.pi:
+        w -= 2.0 * math.pi
+    return w
 
 
 def _as_batch(name: str, arr, width: int) -> np.ndarray:
     a = np.asarray(arr, dtype=np.float64)
+    given = a.shape
     if a.ndim == 1:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != width:
-        raise ValueError(f"{name} must have shape (K, {width}) or ({width},), got {a.shape}")
+        raise ValueError(f"{name} must have shape (K, {width}) or ({width},), got {given}")
     if not np.all(np.isfinite(a)):
         bad = a[~np.isfinite(a)][0]
         raise ValueError(f"{name} must be finite, got {bad!r}")
@@ -185,7 +195,8 @@ def state_derivative(
 
 
 def _rhs_array(x: np.ndarray, f: np.ndarray, p: np.ndarray, w: np.ndarray) -> np.ndarray:
-    d = fossen_rhs(x[:, IPSI], x[:, IU], x[:, IV], x[:, IR],
+    psi = x[:, IPSI]
+    d = fossen_rhs(np.cos(psi), np.sin(psi), x[:, IU], x[:, IV], x[:, IR],
                    f[:, 0], f[:, 1], f[:, 2], f[:, 3], p, w)
     return np.stack(d, axis=1)
 
@@ -258,3 +269,43 @@ def kinetic_energy(x: np.ndarray, params: VesselParams) -> np.ndarray:
     x = np.atleast_2d(x)
     return 0.5 * (params.m11 * x[:, IU] ** 2 + params.m22 * x[:, IV] ** 2
                   + params.m33 * x[:, IR] ** 2)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def rk4_single(x: np.ndarray, f: np.ndarray, p: np.ndarray, w: np.ndarray, dt: float,
+               substeps: int) -> np.ndarray:
+    """One state ``(6,)`` advanced by ``dt`` with RK4 sub-steps (compiled; same model,
+    heading not wrapped)."""
+    out = x.copy()
+    h = dt / substeps
+    k = np.empty((4, 6))
+    tmp = np.empty(6)
+    for _ in range(substeps):
+        for stage in range(4):
+            if stage == 0:
+                tmp[:] = out
+            else:
+                a = 0.5 * h if stage < 3 else h
+                for i in range(6):
+                    tmp[i] = out[i] + a * k[stage - 1, i]
+            d = fossen_rhs_jit(math.cos(tmp[2]), math.sin(tmp[2]), tmp[3], tmp[4], tmp[5],
+                               f[0], f[1], f[2], f[3], p, w)
+            for i in range(6):
+                k[stage, i] = d[i]
+        for i in range(6):
+            out[i] += (h / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def euler_single(x: np.ndarray, f: np.ndarray, p: np.ndarray, w: np.ndarray, dt: float,
+                 substeps: int) -> np.ndarray:
+    """One state ``(6,)`` advanced by ``dt`` with forward-Euler sub-steps (compiled)."""
+    out = x.copy()
+    h = dt / substeps
+    for _ in range(substeps):
+        d = fossen_rhs_jit(math.cos(out[2]), math.sin(out[2]), out[3], out[4], out[5],
+                           f[0], f[1], f[2], f[3], p, w)
+        for i in range(6):
+            out[i] += h * d[i]
+    return out

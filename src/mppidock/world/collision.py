@@ -74,7 +74,9 @@ def _sat_overlap(a: np.ndarray, b: np.ndarray) -> float:
                 p = b[k, 0] * nx + b[k, 1] * ny
                 bmin = min(bmin, p)
                 bmax = max(bmax, p)
-            overlap = min(amax, bmax) - max(amin, bmin)
+            # Distance to push a out of b either way along this axis (also right when one
+            # projection contains the other, where the length of the intersection is not).
+            overlap = min(amax - bmin, bmax - amin)
             best = min(best, overlap)
     return best
 

@@ -1,0 +1,192 @@
+"""``mppidock run``: one docking episode, its metrics and figures."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+from mppidock.cli import finite_float
+
+
+def add_common_episode_flags(p: argparse.ArgumentParser) -> None:
+    """Flags shared by ``run`` and ``eval``."""
+    p.add_argument("--dock", nargs=3, type=finite_float, default=None, metavar=("X", "Y", "YAW"),
+                   help="dock center world pose [m, m, rad] (default: the configuration's, "
+                        "10 -5 0)")
+    p.add_argument("--config", default=None,
+                   help="built-in configuration (default, paper) or a TOML file overriding "
+                        "any field; see `mppidock config`")
+    p.add_argument("--duration", type=finite_float, default=None,
+                   help="time limit [s] (default 150)")
+    p.add_argument("--oracle-dock", action="store_true",
+                   help="ablation: give the controller the true dock pose instead of the "
+                        "LiDAR estimate")
+    p.add_argument("--backend", choices=("embedded", "pybullet"), default="embedded",
+                   help="who casts LiDAR rays and checks collisions (default embedded)")
+    p.add_argument("--hold-after", type=finite_float, default=0.0, metavar="S",
+                   help="keep simulating S seconds after a successful hold and report "
+                        "left_berth (default 0)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "run", help="run one docking episode",
+        description="Run one docking episode (LiDAR -> perception -> MPPI -> plant) and write "
+                    "metrics.json, trajectory.csv and trajectory.png into --out. Exits 0 "
+                    "whether or not the vessel docked (see outcome in metrics.json); 2 on bad "
+                    "input, with nothing written.")
+    p.add_argument("--scenario", default=None,
+                   help="start preset in the dock frame: front (-10, 0, 0), side (0, -8, 0), "
+                        "behind (10, 0, pi) (default front unless --start is given)")
+    p.add_argument("--start", nargs=3, type=finite_float, default=None,
+                   metavar=("X", "Y", "YAW"), help="world start pose [m, m, rad]")
+    p.add_argument("--seed", type=int, default=0,
+                   help="episode seed: LiDAR noise and MPPI sampling streams (default 0)")
+    add_common_episode_flags(p)
+    p.add_argument("--current", nargs=2, type=finite_float, default=None,
+                   metavar=("SPEED", "DIR"),
+                   help="constant current [m/s] flowing toward DIR [rad, world frame]")
+    p.add_argument("--wind", nargs=2, type=finite_float, default=None,
+                   metavar=("FORCE", "DIR"),
+                   help="steady wind force [N] pushing toward DIR [rad, world frame]")
+    p.add_argument("--out", default=None, help="output folder (default runs/<timestamp>)")
+    p.add_argument("--animate", action="store_true", help="also write run.gif (2D top view)")
+    p.add_argument("--gui", action="store_true",
+                   help="open the PyBullet GUI (needs --backend pybullet and a display)")
+    p.add_argument("--video", default=None, metavar="FILE",
+                   help="record the PyBullet scene (.gif via Pillow, .mp4 with the video "
+                        "extra); needs --backend pybullet")
+    p.add_argument("--quiet", action="store_true", help="print only the metrics table")
+    p.set_defaults(func=main)
+
+
+def build_spec(args: argparse.Namespace):
+    """Validate the flags into an EpisodeSpec (raises ValueError on bad input)."""
+    import dataclasses
+
+    from mppidock.config import Disturbance, load_config
+    from mppidock.sim.episode import EpisodeSpec
+    from mppidock.sim.scenarios import SCENARIOS, scenario_start
+    from mppidock.sim.seeding import check_seed
+
+    check_seed(args.seed)
+    cfg = load_config(args.config)
+    if args.dock is not None:
+        cfg = dataclasses.replace(cfg, dock=dataclasses.replace(
+            cfg.dock, x=args.dock[0], y=args.dock[1], yaw=args.dock[2]))
+    dock = tuple(float(v) for v in cfg.dock.pose)
+    if args.start is not None and args.scenario is not None:
+        raise ValueError("give either --scenario or --start, not both")
+    if args.start is not None:
+        start, scenario = tuple(args.start), "custom"
+    else:
+        scenario = args.scenario or "front"
+        if scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {scenario!r}; expected one of "
+                             f"{', '.join(SCENARIOS)}")
+        start = tuple(float(v) for v in scenario_start(scenario, dock))
+    if args.duration is not None and args.duration <= 0:
+        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
+    if args.hold_after < 0:
+        raise ValueError(f"--hold-after must be >= 0 s, got {args.hold_after}")
+    cur = getattr(args, "current", None) or (0.0, 0.0)
+    wind = getattr(args, "wind", None) or (0.0, 0.0)
+    disturbance = Disturbance(current_speed=cur[0], current_dir=cur[1], wind_force=wind[0],
+                              wind_dir=wind[1])
+    return EpisodeSpec(config=cfg, start=start, dock=dock, seed=args.seed, scenario=scenario,
+                       duration=args.duration, oracle_dock=args.oracle_dock,
+                       backend=args.backend, hold_after=args.hold_after,
+                       disturbance=disturbance)
+
+
+def _check_outputs(args, spec) -> Path:
+    if (args.gui or args.video) and spec.backend != "pybullet":
+        raise ValueError("--gui and --video need --backend pybullet")
+    if args.video is not None and Path(args.video).suffix.lower() not in (".gif", ".mp4"):
+        raise ValueError(f"--video must end in .gif or .mp4, got {args.video!r}")
+    out = Path(args.out) if args.out else Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    return out
+
+
+def write_outputs(result, spec, out: Path, argv, animate: bool) -> None:
+    """metrics.json (with provenance), trajectory.csv, trajectory.png[, run.gif]."""
+    import numpy as np
+
+    from mppidock.config import to_dict
+    from mppidock.io import atomic_path, save_figure, write_json
+    from mppidock.plots import animate_run, plot_trajectory, plt
+    from mppidock.provenance import provenance
+    from mppidock.sim.episode import LOG_COLUMNS
+    from mppidock.world.geometry import World
+
+    import dataclasses
+
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = spec.config
+    dock_cfg = dataclasses.replace(cfg.dock, x=spec.dock[0], y=spec.dock[1], yaw=spec.dock[2])
+    world = World(dock=dock_cfg)
+    table = np.column_stack([result.log[c] for c in LOG_COLUMNS]) if len(result.log["t"]) \
+        else np.zeros((0, len(LOG_COLUMNS)))
+    with atomic_path(out / "trajectory.csv") as tmp:
+        np.savetxt(tmp, table, delimiter=",", header=",".join(LOG_COLUMNS), comments="",
+                   fmt="%.6g")
+    fig = plot_trajectory(result, world, cfg.vessel)
+    try:
+        save_figure(fig, out / "trajectory.png", dpi=110)
+    finally:
+        plt.close(fig)
+    if animate:
+        animate_run(result, world, out / "run.gif", cfg.vessel)
+    metrics = dict(result.metrics)
+    metrics["provenance"] = provenance(argv, spec.backend, to_dict(cfg))
+    write_json(out / "metrics.json", metrics)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:.4g}" if math.isfinite(v) else str(v)
+    return str(v)
+
+
+TABLE_KEYS = ("outcome", "success", "strict_success", "docked_at_s", "position_error_m",
+              "heading_error_deg", "final_speed_mps", "max_speed_mps", "max_speed_in_zone_mps",
+              "min_clearance_m", "path_efficiency", "sim_time_s", "wall_time_s",
+              "real_time_factor")
+
+
+def main(args: argparse.Namespace) -> int:
+    from mppidock.sim.episode import run_episode
+
+    spec = build_spec(args)
+    out = _check_outputs(args, spec)
+    quiet = args.quiet
+
+    def progress(t, state):
+        if not quiet and int(round(t)) % 10 == 0:
+            print(f"  t = {t:6.1f} s  pos ({state[0]:7.2f}, {state[1]:7.2f})", file=sys.stderr)
+
+    if not quiet:
+        print(f"mppidock run: {spec.scenario} from ({spec.start[0]:.2f}, {spec.start[1]:.2f}, "
+              f"{spec.start[2]:.2f}), dock ({spec.dock[0]:.2f}, {spec.dock[1]:.2f}, "
+              f"{spec.dock[2]:.2f}), seed {spec.seed}, config {spec.config.name}",
+              file=sys.stderr)
+    result = run_episode(spec, keep_rollouts=True, progress=progress, video=args.video,
+                         gui=args.gui)
+    write_outputs(result, spec, out, args.argv, args.animate)
+    width = max(len(k) for k in TABLE_KEYS)
+    for k in TABLE_KEYS:
+        print(f"{k:<{width}}  {_fmt(result.metrics.get(k))}")
+    if result.metrics.get("error"):
+        print(f"{'error':<{width}}  {result.metrics['error']}")
+    print(f"wrote {out}/metrics.json, trajectory.csv, trajectory.png"
+          + (", run.gif" if args.animate else ""))
+    return 0

@@ -1,0 +1,154 @@
+"""Cost fields in the (estimated) dock frame: geodesic cost-to-go, its descent direction and
+the signed clearance to the walls, sampled on one grid for the compiled kernel.
+
+The perceived dock is the nominal U (dimensions from the configuration) placed at the
+estimated pose. Expressed in that estimated dock frame, the fields depend only on the nominal
+geometry and the cost settings, so they are computed once (fast marching, scikit-fmm) and
+cached; when the estimate moves, only the world -> dock transform handed to the kernel changes.
+
+Grid layout: ``data[i, j, c]`` at dock-frame point ``(x0 + i h, y0 + j h)`` with channels
+``C_CTG`` (geodesic distance to the berth center [m], walls inflated), ``C_DIRX``/``C_DIRY``
+(unit descent direction of the cost-to-go, dock frame) and ``C_CLEAR`` (signed distance to the
+nearest wall box [m], not inflated; negative inside a wall).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from mppidock.config import CostConfig, DockConfig
+from mppidock.world.geometry import dock_wall_segments_local
+
+C_CTG, C_DIRX, C_DIRY, C_CLEAR = range(4)
+N_CHANNELS = 4
+
+
+@dataclass(frozen=True)
+class CostField:
+    """Sampled fields: ``data`` ``(nx, ny, 4)``, origin ``(x0, y0)`` [m], cell ``h`` [m]."""
+
+    data: np.ndarray
+    x0: float
+    y0: float
+    h: float
+
+    def meta(self) -> np.ndarray:
+        """``(3,)`` ``[x0, y0, h]`` for the kernel."""
+        return np.array([self.x0, self.y0, self.h])
+
+    def lookup(self, points: np.ndarray) -> np.ndarray:
+        """Bilinear samples ``(N, 4)`` at dock-frame ``points`` ``(N, 2)`` (numpy; plots/tests)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.empty((pts.shape[0], N_CHANNELS))
+        for k in range(pts.shape[0]):
+            sample_field(self.data, self.x0, self.y0, self.h, pts[k, 0], pts[k, 1], out[k])
+        return out
+
+
+def wall_clearance(points: np.ndarray, dock: DockConfig) -> np.ndarray:
+    """Signed distance ``(N,)`` [m] from dock-frame ``points`` ``(N, 2)`` to the wall boxes."""
+    segs = dock_wall_segments_local(dock)
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    best = np.full(p.shape[0], np.inf)
+    for x0, y0, x1, y1 in segs:
+        a = np.array([x0, y0])
+        e = np.array([x1 - x0, y1 - y0])
+        t = np.clip(((p - a) @ e) / (e @ e), 0.0, 1.0)
+        d = np.linalg.norm(p - (a + t[:, None] * e), axis=1)
+        best = np.minimum(best, d)
+    # Distance to a wall's center line minus half its thickness; the ends of the center
+    # lines are capped by round caps, a < 5 mm difference from the true box only at the
+    # four outer corners (thickness 0.1 m).
+    return best - dock.wall_thickness / 2
+
+
+def build_field(dock: DockConfig, cost: CostConfig) -> CostField:
+    """Compute the fields for the nominal berth ``dock`` (its pose is ignored)."""
+    return _build_field_cached(dock.width, dock.depth, dock.wall_thickness,
+                               cost.grid_resolution, cost.grid_half_extent, cost.inflation)
+
+
+@functools.lru_cache(maxsize=8)
+def _build_field_cached(width: float, depth: float, thickness: float, h: float,
+                        half_extent: float, inflation: float) -> CostField:
+    import skfmm
+    from scipy import ndimage
+
+    dock = DockConfig(x=0.0, y=0.0, yaw=0.0, width=width, depth=depth,
+                      wall_thickness=thickness)
+    n = int(round(2 * half_extent / h)) + 1
+    xs = -half_extent + h * np.arange(n)
+    gx, gy = np.meshgrid(xs, xs, indexing="ij")
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    clear = wall_clearance(pts, dock).reshape(n, n)
+    blocked = clear < inflation
+    phi = np.ma.MaskedArray(np.hypot(gx, gy) - h, mask=blocked)
+    ctg = skfmm.distance(phi, dx=h)
+    ctg = np.ma.filled(ctg, np.nan)
+    # Blocked cells (inside the inflated walls) take the nearest free value plus twice the
+    # distance to it, so rollouts that graze the inflation are ranked, not flat.
+    free = np.isfinite(ctg)
+    dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
+    ctg = np.where(free, ctg, ctg[ii, jj] + 2.0 * dist)
+    ctg = np.maximum(ctg + h, np.hypot(gx, gy))  # undo the seed offset; never below Euclid
+    dx, dy = np.gradient(ctg, h, h)
+    norm = np.hypot(dx, dy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dirx = np.where(norm > 1e-9, -dx / norm, 0.0)
+        diry = np.where(norm > 1e-9, -dy / norm, 0.0)
+    data = np.ascontiguousarray(np.stack([ctg, dirx, diry, clear], axis=-1))
+    return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h))
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _cell(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float):
+    """Cell index, bilinear fractions and the distance outside the grid (0 inside)."""
+    nx = data.shape[0]
+    ny = data.shape[1]
+    fx = (px - x0) / h
+    fy = (py - y0) / h
+    extra = 0.0
+    if fx < 0.0 or fy < 0.0 or fx > nx - 1.000001 or fy > ny - 1.000001:
+        cx = min(max(fx, 0.0), nx - 1.000001)
+        cy = min(max(fy, 0.0), ny - 1.000001)
+        extra = math.sqrt(((fx - cx) * h) ** 2 + ((fy - cy) * h) ** 2)
+        fx = cx
+        fy = cy
+    i = int(fx)
+    j = int(fy)
+    return i, j, fx - i, fy - j, extra
+
+
+@numba.njit(cache=True, error_model="numpy")
+def sample_field(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float,
+                 out: np.ndarray) -> None:
+    """Bilinear sample of all channels at ``(px, py)`` into ``out`` ``(4,)``.
+
+    Outside the grid the point is clamped onto it and the cost-to-go grows by the Euclidean
+    distance to the clamped point (the clearance channel by the same distance).
+    """
+    i, j, tx, ty, extra = _cell(data, x0, y0, h, px, py)
+    w00 = (1.0 - tx) * (1.0 - ty)
+    w10 = tx * (1.0 - ty)
+    w01 = (1.0 - tx) * ty
+    w11 = tx * ty
+    for c in range(N_CHANNELS):
+        out[c] = (w00 * data[i, j, c] + w10 * data[i + 1, j, c] + w01 * data[i, j + 1, c]
+                  + w11 * data[i + 1, j + 1, c])
+    out[C_CTG] += extra
+    out[C_CLEAR] += extra
+
+
+@numba.njit(cache=True, error_model="numpy")
+def sample_clearance(data: np.ndarray, x0: float, y0: float, h: float, px: float,
+                     py: float) -> float:
+    """Bilinear sample of the clearance channel only (see :func:`sample_field`)."""
+    i, j, tx, ty, extra = _cell(data, x0, y0, h, px, py)
+    return ((1.0 - tx) * (1.0 - ty) * data[i, j, C_CLEAR] + tx * (1.0 - ty)
+            * data[i + 1, j, C_CLEAR] + (1.0 - tx) * ty * data[i, j + 1, C_CLEAR]
+            + tx * ty * data[i + 1, j + 1, C_CLEAR] + extra)

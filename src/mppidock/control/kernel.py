@@ -1,0 +1,437 @@
+"""The compiled MPPI kernel: sample, roll out through the shared vessel model, cost.
+
+Two numba functions do a controller call's heavy work: :func:`perturb` (noise -> applied
+thrust) and :func:`rollout_costs` (rollouts and costs). Arrays are planar, sample index
+last (``(4, T, K)`` thrust, ``(N_TERMS, K)`` terms) and time is the outer loop, so the inner
+loop over independent samples vectorises (AVX) under ``fastmath``; headings are carried as
+``(cos, sin)`` by exact incremental rotation, without trigonometric calls. Its structure stays visible in
+its arguments: the cost-term weights are one vector ``W`` indexed by the named ``T_*`` term
+constants (:mod:`mppidock.control.costs`), scalar settings one vector ``Q`` indexed by
+``Q_*``; the dynamics are :data:`mppidock.vessel.model.fossen_rhs_jit`, the same function the
+simulator's plant runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from mppidock.control.field import C_CLEAR, C_CTG, C_DIRX, C_DIRY
+from mppidock.vessel.model import fossen_rhs_jit
+
+# Cost terms (order fixed: the per-term breakdown's columns).
+(T_GOAL, T_VELOCITY, T_HEADING, T_ORIENT, T_CLEARANCE, T_ENTRANCE, T_COLLISION, T_ARRIVAL,
+ T_HOLD, T_TERMINAL) = range(10)
+N_TERMS = 10
+
+# Scalar settings vector Q.
+(Q_WBACK, Q_WLAT, Q_WROT, Q_WMAXSPD, Q_VMAX, Q_VFAR, Q_ZONE, Q_DCRIT, Q_DWARN, Q_DTH,
+ Q_ENTX, Q_ENTY, Q_ENT_ACTIVE, Q_BLEND, Q_ARRIVAL_R, Q_HOLD_R, Q_PAPER, Q_PAPER_SPEED,
+ Q_HULL_R) = range(19)
+N_Q = 19
+
+INTEG_EULER = 0
+INTEG_RK4 = 1
+
+
+JIT = {"cache": True, "error_model": "numpy", "fastmath": True}
+
+
+@numba.njit(inline="always", **JIT)
+def smoothstep(s: float) -> float:
+    """0 for s <= 0, 1 for s >= 1, C1-smooth in between (branch-free)."""
+    s = min(1.0, max(0.0, s))
+    return s * s * (3.0 - 2.0 * s)
+
+
+@numba.njit(inline="always", **JIT)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(inline="always", **JIT)
+def rotate(c: float, s: float, dpsi: float):
+    """``(cos, sin)`` of ``psi + dpsi`` from those of ``psi`` by the Taylor series of
+    ``cos dpsi``, ``sin dpsi`` to order 13: error below 1e-11 for ``|dpsi| <= 1`` rad (a
+    rollout step turns at most ``dt r_max`` ~ 0.6 rad), branch-free so it vectorises."""
+    x2 = dpsi * dpsi
+    cd = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (
+        1.0 - x2 / 90.0 * (1.0 - x2 / 132.0)))))
+    sd = dpsi * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (
+        1.0 - x2 / 110.0 * (1.0 - x2 / 156.0))))))
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@numba.njit(inline="always", **JIT)
+def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float,
+              ch: int):
+    """Channel ``ch`` at ``(px, py)`` (clamped onto the grid) and the distance outside it."""
+    nx = data.shape[0]
+    ny = data.shape[1]
+    fx = (px - x0) / h
+    fy = (py - y0) / h
+    cx = min(max(fx, 0.0), nx - 1.000001)
+    cy = min(max(fy, 0.0), ny - 1.000001)
+    extra = math.sqrt(((fx - cx) * h) ** 2 + ((fy - cy) * h) ** 2)
+    i = int(cx)
+    j = int(cy)
+    tx = cx - i
+    ty = cy - j
+    val = ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
+           + (1.0 - tx) * ty * data[i, j + 1, ch] + tx * ty * data[i + 1, j + 1, ch])
+    return val, extra, i, j, tx, ty
+
+
+@numba.njit(inline="always", **JIT)
+def _corner_mix(data: np.ndarray, i: int, j: int, tx: float, ty: float, ch: int) -> float:
+    return ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
+            + (1.0 - tx) * ty * data[i, j + 1, ch] + tx * ty * data[i + 1, j + 1, ch])
+
+
+@numba.njit(inline="always", **JIT)
+def _common_terms(k: int, de: float, px: float, py: float, cph: float, u: float, v: float,
+                  r: float, vlim: float, W: np.ndarray, Q: np.ndarray,
+                  terms: np.ndarray) -> float:
+    """Velocity, entrance, arrival and hold terms (shared by both formulations)."""
+    speed = math.sqrt(u * u + v * v)
+    # "paper": w (|v| - v_max)^2 (also rewards speed below v_max); "excess": w relu^2.
+    fp = Q[Q_PAPER_SPEED]
+    spd = fp * (speed - Q[Q_VMAX]) ** 2 + (1.0 - fp) * max(0.0, speed - vlim) ** 2
+    c = W[T_VELOCITY] * (Q[Q_WBACK] * max(0.0, -u) + Q[Q_WLAT] * v * v + Q[Q_WROT] * r * r
+                         + Q[Q_WMAXSPD] * spd)
+    terms[T_VELOCITY, k] += c
+    total = c
+    # Entrance: distance to the entry point while the vessel is still away from it.
+    ex = px - Q[Q_ENTX]
+    ey = py - Q[Q_ENTY]
+    c = Q[Q_ENT_ACTIVE] * W[T_ENTRANCE] * math.sqrt(ex * ex + ey * ey)
+    terms[T_ENTRANCE, k] += c
+    total += c
+    # Arrival: slow down near the berth (no reward for motion there).
+    near = smoothstep(1.0 - de / Q[Q_ARRIVAL_R])
+    c = W[T_ARRIVAL] * near * (u * u + v * v + r * r)
+    terms[T_ARRIVAL, k] += c
+    total += c
+    # Hold: a quadratic bowl around the berth, flat (R^2) outside hold_radius so it never
+    # forms a barrier; the heading part fades in with the same proximity.
+    rh = Q[Q_HOLD_R]
+    nh = smoothstep(1.0 - de / rh)
+    c = W[T_HOLD] * (min(de, rh) ** 2 + nh * 2.0 * (1.0 - cph))
+    terms[T_HOLD, k] += c
+    total += c
+    return total
+
+
+@numba.njit(inline="always", **JIT)
+def _dock_frame(x: float, y: float, cp: float, sp: float, dock: np.ndarray):
+    """Position and ``cos, sin`` of the heading in the estimated dock frame."""
+    ct = dock[3]
+    st = dock[4]
+    dxw = x - dock[0]
+    dyw = y - dock[1]
+    return (ct * dxw + st * dyw, -st * dxw + ct * dyw, cp * ct + sp * st, sp * ct - cp * st)
+
+
+@numba.njit(inline="always", **JIT)
+def stage_geodesic(k: int, x: float, y: float, cp: float, sp: float, u: float, v: float,
+                   r: float, dock: np.ndarray, data: np.ndarray, meta: np.ndarray,
+                   W: np.ndarray, Q: np.ndarray, terms: np.ndarray):
+    """mppidock's stage cost of sample ``k``'s state; adds into ``terms[:, k]``.
+
+    ``cp, sp`` are ``cos(psi), sin(psi)``; ``dock = [cx, cy, theta, cos theta, sin theta]``
+    (estimated, world frame). Returns ``(cost, clearance of the hull center)``; the
+    hull-point clearance terms come from :func:`_clearance_cost`.
+    """
+    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
+    g, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CTG)
+    g += extra
+    clr = _corner_mix(data, i, j, tx, ty, C_CLEAR) + extra
+    dirx = _corner_mix(data, i, j, tx, ty, C_DIRX)
+    diry = _corner_mix(data, i, j, tx, ty, C_DIRY)
+    de = math.sqrt(px * px + py * py)
+    # Dock goal: geodesic cost-to-go around the perceived walls.
+    c = W[T_GOAL] * g
+    terms[T_GOAL, k] += c
+    total = c
+    # Heading along the cost-to-go's descent far away, blended into the dock orientation.
+    b = smoothstep(1.0 - g / Q[Q_BLEND])
+    c = W[T_HEADING] * (1.0 - b) * 2.0 * (1.0 - (cph * dirx + sph * diry))
+    terms[T_HEADING, k] += c
+    total += c
+    c = W[T_ORIENT] * b * 2.0 * (1.0 - cph)
+    terms[T_ORIENT, k] += c
+    total += c
+    # Speed limit: v_max inside the safety zone and 0.5 m beyond it (so the vessel has
+    # slowed down on arrival), rising smoothly to v_max_far over the next 2 m.
+    vlim = Q[Q_VMAX] + (Q[Q_VFAR] - Q[Q_VMAX]) * smoothstep((de - Q[Q_ZONE] - 0.5) / 2.0)
+    total += _common_terms(k, de, px, py, cph, u, v, r, vlim, W, Q, terms)
+    return total, clr
+
+
+@numba.njit(inline="always", **JIT)
+def stage_paper(k: int, x: float, y: float, psi: float, cp: float, sp: float, u: float,
+                v: float, r: float, dock: np.ndarray, data: np.ndarray, meta: np.ndarray,
+                W: np.ndarray, Q: np.ndarray, terms: np.ndarray):
+    """The paper's stage cost as printed (straight-line distances, hard switch at d_th)."""
+    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
+    clr, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CLEAR)
+    clr += extra
+    de = math.sqrt(px * px + py * py)
+    c = W[T_GOAL] * de
+    terms[T_GOAL, k] += c
+    total = c
+    if de > Q[Q_DTH]:
+        err = _wrap(psi - math.atan2(dock[1] - y, dock[0] - x))
+        c = W[T_HEADING] * err * err
+        terms[T_HEADING, k] += c
+    else:
+        err = _wrap(psi - dock[2])
+        c = W[T_ORIENT] * err * err
+        terms[T_ORIENT, k] += c
+    total += c
+    total += _common_terms(k, de, px, py, cph, u, v, r, Q[Q_VMAX], W, Q, terms)
+    return total, clr
+
+
+@numba.njit(inline="always", **JIT)
+def terminal_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.ndarray,
+                  data: np.ndarray, meta: np.ndarray, W: np.ndarray, Q: np.ndarray,
+                  terms: np.ndarray) -> float:
+    """Cost-to-go (straight-line under ``paper``) at the end of the horizon."""
+    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
+    if Q[Q_PAPER] > 0.5:
+        g = math.sqrt(px * px + py * py)
+    else:
+        g, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CTG)
+        g += extra
+    c = W[T_TERMINAL] * g
+    terms[T_TERMINAL, k] += c
+    return c
+
+
+@numba.njit(inline="always", **JIT)
+def _clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.ndarray,
+                    data: np.ndarray, meta: np.ndarray, W: np.ndarray, Q: np.ndarray,
+                    hull: np.ndarray, terms: np.ndarray) -> float:
+    """Clearance (paper's piecewise levels or their continuous version) and collision cost
+    from the hull sample points ``hull`` ``(H, 2)`` (body frame) to the perceived walls."""
+    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
+    dmin = 1e9
+    for h in range(hull.shape[0]):
+        hx = px + cph * hull[h, 0] - sph * hull[h, 1]
+        hy = py + sph * hull[h, 0] + cph * hull[h, 1]
+        val, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], hx, hy, C_CLEAR)
+        dmin = min(dmin, val + extra)
+    dw = Q[Q_DWARN]
+    dc = Q[Q_DCRIT]
+    if Q[Q_PAPER] > 0.5:
+        level = 10.0 if dmin < dc else (5.0 if dmin < dw else 0.0)
+    elif dmin >= dw:
+        level = 0.0
+    elif dmin >= dc:
+        # Continuous through the paper's levels: 0 at d_warn, 5 at d_crit, 10 at contact.
+        level = 5.0 * (dw - dmin) / (dw - dc)
+    else:
+        level = 5.0 + 5.0 * min(1.0, (dc - dmin) / dc)
+    c = W[T_CLEARANCE] * level
+    terms[T_CLEARANCE, k] += c
+    if dmin <= 0.0:
+        terms[T_COLLISION, k] += W[T_COLLISION]
+        c += W[T_COLLISION]
+    return c
+
+
+@numba.njit(**JIT)
+def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: float,
+            null_sample: bool, zero_sample: bool, applied: np.ndarray,
+            ctrl: np.ndarray) -> None:
+    """Sampled thrust as applied: ``applied[:, :, k] = clip(U + sigma * interp(eps_k))``.
+
+    ``U`` is ``(T, 4)``; ``eps`` ``(4, knots, K)`` standard normal noise at ``knots``
+    instants spread evenly over the horizon, linearly interpolated in between
+    (``knots == T``: white noise per step); ``applied`` ``(4, T, K)`` out. Sample 0 is the
+    nominal itself when ``null_sample``, sample 1 all-zero thrust when ``zero_sample``.
+    ``ctrl[k] = sum_t U_t . (applied_t - U_t)`` (``K``,) out: the importance-sampling
+    control-cost sum (the caller scales it by ``lambda gamma / sigma^2``).
+    """
+    nk = eps.shape[1]
+    K = eps.shape[2]
+    T = U.shape[0]
+    for k in range(K):
+        ctrl[k] = 0.0
+    for t in range(T):
+        if nk > 1 and T > 1:
+            st = t * (nk - 1) / (T - 1)
+            ja = min(int(st), nk - 2)
+            f = st - ja
+        else:
+            ja = 0
+            f = 0.0
+        jb = min(ja + 1, nk - 1)
+        for i in range(4):
+            ut = U[t, i]
+            ea = eps[i, ja]
+            eb = eps[i, jb]
+            out = applied[i, t]
+            for k in range(K):
+                val = min(umax, max(umin, ut + sigma * ((1.0 - f) * ea[k] + f * eb[k])))
+                out[k] = val
+                ctrl[k] += ut * (val - ut)
+            if null_sample:
+                val = min(umax, max(umin, ut))
+                ctrl[0] += ut * (val - ut) - ut * (out[0] - ut)
+                out[0] = val
+            if zero_sample and K > 1:
+                val = min(umax, max(umin, 0.0))
+                ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
+                out[1] = val
+
+
+@numba.njit(**JIT)
+def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndarray,
+                  dt: float, integrator: int, dock: np.ndarray, data: np.ndarray,
+                  meta: np.ndarray, W: np.ndarray, Q: np.ndarray, hull: np.ndarray,
+                  costs: np.ndarray, terms: np.ndarray, traj: np.ndarray,
+                  store_traj: bool) -> None:
+    """Roll out the ``K`` applied thrust sequences from ``x0`` and cost them.
+
+    Parameters
+    ----------
+    x0 : (6,) start state.  applied : (4, T, K) thrust [N] (from :func:`perturb`).
+    p, w : model parameter and disturbance vectors (:mod:`mppidock.vessel.model`).
+    costs : (K,) out, state costs (stage + terminal).  terms : (N_TERMS, K) out.
+    traj : (3, T + 1, K) out, rollout poses when ``store_traj``.
+    """
+    T = applied.shape[1]
+    K = applied.shape[2]
+    X = np.full(K, x0[0])
+    Y = np.full(K, x0[1])
+    P = np.full(K, x0[2])
+    C = np.full(K, math.cos(x0[2]))
+    S = np.full(K, math.sin(x0[2]))
+    Uu = np.full(K, x0[3])
+    Vv = np.full(K, x0[4])
+    R = np.full(K, x0[5])
+    CLR = np.empty(K)
+    near_wall = Q[Q_HULL_R] + Q[Q_DWARN]
+    paper = Q[Q_PAPER] > 0.5
+    costs[:] = 0.0
+    terms[:, :] = 0.0
+    if store_traj:
+        for k in range(K):
+            traj[0, 0, k] = x0[0]
+            traj[1, 0, k] = x0[1]
+            traj[2, 0, k] = x0[2]
+    h2 = 0.5 * dt
+    s6 = dt / 6.0
+    for t in range(T):
+        A0 = applied[0, t]
+        A1 = applied[1, t]
+        A2 = applied[2, t]
+        A3 = applied[3, t]
+        for k in range(K):
+            c = C[k]
+            sn = S[k]
+            u = Uu[k]
+            v = Vv[k]
+            r = R[k]
+            a0 = A0[k]
+            a1 = A1[k]
+            a2 = A2[k]
+            a3 = A3[k]
+            if integrator == INTEG_EULER:
+                d0, d1, d2, d3, d4, d5 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
+                dx = dt * d0
+                dy = dt * d1
+                dpsi = dt * d2
+                du = dt * d3
+                dv = dt * d4
+                dr = dt * d5
+            else:
+                k1 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
+                c2, s2 = rotate(c, sn, h2 * k1[2])
+                k2 = fossen_rhs_jit(c2, s2, u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5],
+                                    a0, a1, a2, a3, p, w)
+                c3, s3 = rotate(c, sn, h2 * k2[2])
+                k3 = fossen_rhs_jit(c3, s3, u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5],
+                                    a0, a1, a2, a3, p, w)
+                c4, s4 = rotate(c, sn, dt * k3[2])
+                k4 = fossen_rhs_jit(c4, s4, u + dt * k3[3], v + dt * k3[4], r + dt * k3[5],
+                                    a0, a1, a2, a3, p, w)
+                dx = s6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+                dy = s6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+                dpsi = s6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+                du = s6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+                dv = s6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+                dr = s6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+            x = X[k] + dx
+            y = Y[k] + dy
+            psi = P[k] + dpsi
+            c, sn = rotate(c, sn, dpsi)
+            u += du
+            v += dv
+            r += dr
+            X[k] = x
+            Y[k] = y
+            P[k] = psi
+            C[k] = c
+            S[k] = sn
+            Uu[k] = u
+            Vv[k] = v
+            R[k] = r
+        # Stage costs in their own loop over samples (vectorises; the formulation is fixed
+        # for the whole call).
+        if paper:
+            for k in range(K):
+                cost, clr = stage_paper(k, X[k], Y[k], P[k], C[k], S[k], Uu[k], Vv[k], R[k],
+                                        dock, data, meta, W, Q, terms)
+                costs[k] += cost
+                CLR[k] = clr
+        else:
+            for k in range(K):
+                cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
+                                           dock, data, meta, W, Q, terms)
+                costs[k] += cost
+                CLR[k] = clr
+        # Hull-point clearance only where the center is within reach of a wall.
+        for k in range(K):
+            if CLR[k] < near_wall:
+                costs[k] += _clearance_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W,
+                                            Q, hull, terms)
+        if store_traj:
+            for k in range(K):
+                traj[0, t + 1, k] = X[k]
+                traj[1, t + 1, k] = Y[k]
+                traj[2, t + 1, k] = P[k]
+    for k in range(K):
+        costs[k] += terminal_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q, terms)
+
+
+@numba.njit(**JIT)
+def path_weights(costs: np.ndarray, lam: float, weights: np.ndarray) -> float:
+    """``w_k = exp(-(S_k - S_min) / lam) / sum``; returns the effective sample size."""
+    smin = costs.min()
+    total = 0.0
+    for k in range(costs.shape[0]):
+        weights[k] = math.exp(-(costs[k] - smin) / lam)
+        total += weights[k]
+    sq = 0.0
+    for k in range(costs.shape[0]):
+        weights[k] /= total
+        sq += weights[k] * weights[k]
+    return 1.0 / sq
+
+
+@numba.njit(**JIT)
+def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray) -> None:
+    """``out[t, i] = sum_k w_k applied[i, t, k]`` ``(T, 4)``."""
+    m, T, K = applied.shape
+    for t in range(T):
+        for i in range(m):
+            acc = 0.0
+            row = applied[i, t]
+            for k in range(K):
+                acc += weights[k] * row[k]
+            out[t, i] = acc

@@ -1,0 +1,213 @@
+"""MPPI controller (paper section III) with the practitioners' additions.
+
+Per call: draw ``K`` noise sequences, roll them out from the current state through the shared
+vessel model, cost them (:mod:`mppidock.control.kernel`), weight them
+``w_k = exp(-(S_k - S_min) / lambda) / sum``, and average ``U* = sum_k w_k U_k``; apply
+``U*[0]`` and keep ``U*`` shifted by one step as the next call's nominal sequence.
+
+Additions, each an option of :class:`mppidock.config.MPPIConfig`: importance-sampling control
+cost ``lambda gamma u^T Sigma^-1 eps``; samples costed as applied (thrust saturated before the
+rollout and the average); a null sample (the nominal itself) and a zero-thrust sample;
+temperature adapted toward a target effective sample size; noise drawn at a few knots and
+interpolated (smooth thrust, fewer draws); exploration noise scaled down near the berth; an
+online disturbance estimate from the model's one-step prediction error, fed into rollouts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams
+from mppidock.control import kernel as K
+from mppidock.control.costs import hull_points, settings_vector, weight_vector
+from mppidock.control.field import CostField, build_field
+from mppidock.vessel.model import (
+    N_DIST,
+    W_FX,
+    W_FY,
+    W_N,
+    param_vector,
+    rk4_single,
+)
+
+
+@dataclass
+class MPPIStep:
+    """Diagnostics of the last controller call (for plots and logs)."""
+
+    action: np.ndarray  # (4,) applied command [N]
+    nominal: np.ndarray  # (T, 4) U* before the shift
+    costs: np.ndarray  # (K,)
+    weights: np.ndarray  # (K,)
+    terms: np.ndarray  # (N_TERMS,) weight-averaged per-term cost
+    temperature: float
+    ess: float
+    sigma: float  # N, exploration std used
+    rollouts: np.ndarray | None  # (n, T + 1, 3) sampled rollout poses, lowest cost first
+    disturbance: np.ndarray  # (5,) disturbance estimate used in the rollouts
+
+
+def _dock_pose(dock) -> np.ndarray | None:
+    """``(3,)`` dock pose from a DockEstimate-like object, a (3,) array, or None."""
+    if dock is None:
+        return None
+    if hasattr(dock, "status"):
+        if dock.status == "none":
+            return None
+        c = np.asarray(dock.center, dtype=float)
+        return np.array([c[0], c[1], float(dock.theta)])
+    arr = np.asarray(dock, dtype=float).reshape(-1)
+    if arr.shape != (3,):
+        raise ValueError(f"dock must be a DockEstimate or (x, y, yaw), got shape {arr.shape}")
+    return arr
+
+
+class MPPIController:
+    """Sampling-based docking controller.
+
+    Parameters
+    ----------
+    vessel : VesselParams
+        Model parameters (the same the plant uses unless deliberately changed).
+    mppi : MPPIConfig
+        Sampling settings.
+    cost : CostConfig
+        Cost terms and weights.
+    dock : DockConfig
+        Nominal berth dimensions (its pose is not used: the dock comes from ``command``).
+    rng : numpy.random.Generator
+        Sampling noise stream.
+    observer : bool
+        Estimate a constant disturbance force online and feed it into the rollouts.
+    n_rollouts_kept : int
+        Rollouts kept in :attr:`last` for plotting (0: none, saves copying).
+    """
+
+    def __init__(self, vessel: VesselParams, mppi: MPPIConfig, cost: CostConfig,
+                 dock: DockConfig, rng: np.random.Generator, *, observer: bool = True,
+                 n_rollouts_kept: int = 0) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        self.vessel = vessel
+        self.mppi = mppi
+        self.cost = cost
+        self.dock = dock
+        self.rng = rng
+        self.observer = observer
+        self.n_rollouts_kept = int(n_rollouts_kept)
+        self.field: CostField = build_field(dock, cost)
+        self._p = param_vector(vessel)
+        self._W = weight_vector(cost)
+        self._hull = hull_points(vessel)
+        self._q_on = settings_vector(cost, dock, vessel, True)
+        self._q_off = settings_vector(cost, dock, vessel, False)
+        Kn, T = mppi.samples, mppi.horizon
+        self._costs = np.empty(Kn)
+        self._ctrl = np.empty(Kn)
+        self._weights = np.empty(Kn)
+        self._terms = np.empty((K.N_TERMS, Kn))
+        self._applied = np.empty((4, T, Kn))
+        self._traj = np.empty((3, T + 1, Kn)) if self.n_rollouts_kept else np.empty((3, 1, 1))
+        self._meta = self.field.meta()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start, temperature and disturbance estimate."""
+        self.U = np.zeros((self.mppi.horizon, 4))
+        self.temperature = self.mppi.temperature
+        self.disturbance = np.zeros(N_DIST)
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self._last_action = np.zeros(4)
+        self.last: MPPIStep | None = None
+
+    def _update_observer(self, state: np.ndarray) -> None:
+        if not self.observer or self._prev is None:
+            return
+        x_prev, f_prev = self._prev
+        pred = rk4_single(x_prev, f_prev, self._p, self.disturbance, self.mppi.dt, 4)
+        # Body-frame force / moment that would explain the velocity prediction error.
+        dnu = state[3:6] - pred[3:6]
+        m = np.array([self.vessel.m11, self.vessel.m22, self.vessel.m33])
+        tau_b = m * dnu / self.mppi.dt
+        c, s = math.cos(state[2]), math.sin(state[2])
+        fx = c * tau_b[0] - s * tau_b[1]
+        fy = s * tau_b[0] + c * tau_b[1]
+        gain = 0.05  # per step: ~2 s time constant at 10 Hz; rejects LiDAR-free noise
+        d = self.disturbance.copy()
+        d[W_FX] += gain * fx
+        d[W_FY] += gain * fy
+        d[W_N] += gain * tau_b[2]
+        limit = 4.0 * (self.vessel.thrust_max - self.vessel.thrust_min) / 2  # N, sanity bound
+        d[[W_FX, W_FY]] = np.clip(d[[W_FX, W_FY]], -limit, limit)
+        d[W_N] = float(np.clip(d[W_N], -2.0, 2.0))
+        self.disturbance = d
+
+    def command(self, state, dock) -> np.ndarray:
+        """Thrust ``(4,)`` [N] for ``state`` ``(6,)`` and the dock estimate.
+
+        ``dock`` is a DockEstimate (its ``center``, ``theta``, ``status``) or a world pose
+        ``(x, y, yaw)``. With no dock estimate (status ``none``) the vessel holds zero thrust
+        and the warm start is kept.
+        """
+        x0 = np.asarray(state, dtype=float).reshape(-1)
+        if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"state must be 6 finite numbers, got {x0.tolist()}")
+        self._update_observer(x0)
+        pose = _dock_pose(dock)
+        if pose is None:
+            action = np.zeros(4)
+            self._prev = (x0.copy(), action)
+            self._last_action = action
+            return action
+        cfg, cost = self.mppi, self.cost
+        cth, sth = math.cos(pose[2]), math.sin(pose[2])
+        dock_vec = np.array([pose[0], pose[1], pose[2], cth, sth])
+        d_goal = math.hypot(x0[0] - pose[0], x0[1] - pose[1])
+        entry = pose[:2] - self.dock.entry_offset * np.array([cth, sth])
+        entrance_active = math.hypot(x0[0] - entry[0], x0[1] - entry[1]) > cost.entrance_radius
+        Q = self._q_on if entrance_active else self._q_off
+        scale = min(1.0, max(cfg.goal_noise_min, d_goal / cfg.goal_noise_radius))
+        sigma = math.sqrt(cfg.noise_variance) * scale
+        eps = self.rng.standard_normal((4, cfg.noise_knots, cfg.samples), dtype=np.float32)
+        integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4
+        store = self.n_rollouts_kept > 0
+        K.perturb(self.U, eps, sigma, self.vessel.thrust_min, self.vessel.thrust_max,
+                  cfg.null_sample, cfg.zero_sample, self._applied, self._ctrl)
+        K.rollout_costs(x0, self._applied, self._p, self.disturbance, cfg.dt, integ, dock_vec,
+                        self.field.data, self._meta, self._W, Q, self._hull, self._costs,
+                        self._terms, self._traj, store)
+        # Importance-sampling control cost, lambda gamma u^T Sigma^-1 eps (base lambda: the
+        # adapted temperature only reweights).
+        self._costs += (cfg.temperature * cfg.control_cost / (sigma * sigma)) * self._ctrl
+        lam = self.temperature
+        ess = K.path_weights(self._costs, lam, self._weights)
+        if cfg.adaptive_temperature:
+            target = max(1.0, cfg.target_ess * cfg.samples)
+            for _ in range(8):
+                if 0.7 * target <= ess <= 1.3 * target:
+                    break
+                lam = float(np.clip(lam * (target / ess) ** 0.7, 1e-4, 1e4))
+                ess = K.path_weights(self._costs, lam, self._weights)
+            self.temperature = lam
+        U_star = np.empty_like(self.U)
+        K.weighted_sequence(self._weights, self._applied, U_star)
+        action = U_star[0].copy()
+        if cfg.smoothing > 0:
+            action = cfg.smoothing * self._last_action + (1 - cfg.smoothing) * action
+        action = np.clip(action, self.vessel.thrust_min, self.vessel.thrust_max)
+        self.U = np.vstack([U_star[1:], U_star[-1:]])
+        self._prev = (x0.copy(), action)
+        self._last_action = action
+        rollouts = None
+        if store:
+            order = np.argsort(self._costs)[: self.n_rollouts_kept]
+            rollouts = np.transpose(self._traj[:, :, order], (2, 1, 0)).copy()
+        self.last = MPPIStep(action=action, nominal=U_star, costs=self._costs.copy(),
+                             weights=self._weights.copy(),
+                             terms=self._terms @ self._weights, temperature=lam,
+                             ess=float(ess), sigma=sigma, rollouts=rollouts,
+                             disturbance=self.disturbance.copy())
+        return action
