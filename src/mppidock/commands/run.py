@@ -68,7 +68,7 @@ def build_spec(args: argparse.Namespace):
     import dataclasses
 
     from mppidock.config import Disturbance, load_config
-    from mppidock.sim.episode import EpisodeSpec
+    from mppidock.sim.episode import EpisodeSpec, validate_spec
     from mppidock.sim.scenarios import SCENARIOS, scenario_start
     from mppidock.sim.seeding import check_seed
 
@@ -96,10 +96,12 @@ def build_spec(args: argparse.Namespace):
     wind = getattr(args, "wind", None) or (0.0, 0.0)
     disturbance = Disturbance(current_speed=cur[0], current_dir=cur[1], wind_force=wind[0],
                               wind_dir=wind[1])
-    return EpisodeSpec(config=cfg, start=start, dock=dock, seed=args.seed, scenario=scenario,
+    spec = EpisodeSpec(config=cfg, start=start, dock=dock, seed=args.seed, scenario=scenario,
                        duration=args.duration, oracle_dock=args.oracle_dock,
                        backend=args.backend, hold_after=args.hold_after,
                        disturbance=disturbance)
+    validate_spec(spec)
+    return spec
 
 
 def _check_outputs(args, spec) -> Path:

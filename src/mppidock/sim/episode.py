@@ -116,6 +116,26 @@ def _strict(e: tuple[float, float, float, float]) -> bool:
             and e[3] <= STRICT_YAW_RATE)
 
 
+def validate_spec(spec: EpisodeSpec) -> None:
+    """Raise ``ValueError`` for anything that would make the episode invalid (non-finite
+    poses, a start whose hull overlaps a wall, bad seed / duration / backend)."""
+    import dataclasses
+
+    from mppidock.world.collision import CollisionChecker
+    from mppidock.world.geometry import World
+
+    _validate(spec)
+    d = spec.dock
+    world = World(dock=dataclasses.replace(spec.config.dock, x=float(d[0]), y=float(d[1]),
+                                           yaw=float(d[2])))
+    clearance = CollisionChecker(world, spec.config.vessel).clearance(spec.start)
+    if clearance <= 0.0:
+        s = spec.start
+        raise ValueError(
+            f"start pose ({s[0]:g}, {s[1]:g}, {s[2]:g}) overlaps an obstacle (clearance "
+            f"{clearance:.3f} m); expected a pose clear of every wall")
+
+
 def _validate(spec: EpisodeSpec) -> None:
     for name in ("start", "dock"):
         v = np.asarray(getattr(spec, name), dtype=float)
@@ -280,16 +300,24 @@ def _loop(spec, cfg, sim, perception, controller, obs, dock_pose, duration, keep
     done_at_step = None  # step index at which the successful hold completed
     left_berth = None
     last_scan = obs.scan
-    t0 = time.perf_counter()
+    clock = time.perf_counter
+    t_perc = t_ctrl = t_sim = 0.0
+    n_scans = 0
+    t0 = clock()
     try:
         for step in range(n_max + after_steps + 1):
+            ta = clock()
             if obs.scan is not None:
                 last_scan = obs.scan
                 estimate = perception.update(obs.scan)
+                n_scans += 1
             else:
                 estimate = perception.predict(obs.t)
+            tb = clock()
             target = dock_pose if spec.oracle_dock else estimate
             thrust = controller.command(obs.state, target)
+            t_perc += tb - ta
+            t_ctrl += clock() - tb
             e = _errors(obs.state, dock_pose)
             last = controller.last
             rows.append([
@@ -325,7 +353,9 @@ def _loop(spec, cfg, sim, perception, controller, obs, dock_pose, duration, keep
                     break
             if step >= n_max and done_at_step is None:
                 break
+            tc = clock()
             obs = sim.step(thrust)
+            t_sim += clock() - tc
             if obs.collided:
                 collided = True
                 e = _errors(obs.state, dock_pose)
@@ -345,6 +375,12 @@ def _loop(spec, cfg, sim, perception, controller, obs, dock_pose, duration, keep
     log = np.array(rows, dtype=float).reshape(-1, len(LOG_COLUMNS))
     metrics = _metrics(spec, cfg, log, outcome, collided, docked_at, done_at_step, strict_flags,
                        strict_steps, left_berth, zone, dock_pose, wall, error)
+    steps = max(1, log.shape[0])
+    metrics["timing_ms"] = {
+        "perception_per_scan": 1000 * t_perc / max(1, n_scans),
+        "control_per_step": 1000 * t_ctrl / steps,
+        "plant_lidar_per_step": 1000 * t_sim / steps,
+    }
     cols = {name: log[:, i] for i, name in enumerate(LOG_COLUMNS)}
     if snaps is not None:
         cols["snapshots"] = snaps.items  # type: ignore[assignment]

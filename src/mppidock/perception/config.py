@@ -1,0 +1,156 @@
+"""Perception settings: one frozen dataclass, validated at construction.
+
+Every constant carries its unit and where it comes from:
+
+paper
+    Vijayakumar et al., section "Lidar Scan Processing" (DBSCAN, GMM(3), RANSAC ``y = mx + c``,
+    centroid, entry point). The paper publishes no numeric values for its DBSCAN / RANSAC
+    settings; where it is silent, ``paper`` settings use scikit-learn's defaults.
+sensor
+    The simulated LiDAR (REFERENCE.md s.3): range noise sigma 0.1 m, 0.1 deg beams, 50 m.
+chosen
+    Picked here for the ``robust`` chain and checked by ``benchmarks/perception_accuracy.py``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+METHODS = ("robust", "paper")
+
+
+def _finite(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return float(value)
+
+
+def _positive(name: str, value, allow_zero: bool = False) -> None:
+    v = _finite(name, value)
+    if v < 0 or (v == 0 and not allow_zero):
+        raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+
+
+def _integer(name: str, value, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _fraction(name: str, value, allow_zero: bool = True) -> None:
+    v = _finite(name, value)
+    if v > 1 or v < 0 or (v == 0 and not allow_zero):
+        raise ValueError(f"{name} must be in {'[0' if allow_zero else '(0'}, 1], got {value!r}")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Dock detection and tracking settings (``method`` picks the chain).
+
+    ``"robust"`` (default): range filter -> voxel grid -> DBSCAN -> size-aware cluster merge ->
+    sequential normal-form RANSAC with a total-least-squares refit -> U hypotheses from the
+    nominal geometry -> ray-consistency scoring -> center by weighted least squares.
+    ``"paper"``: the published chain (DBSCAN -> centroid, GMM(3), ``y = mx + c`` RANSAC, mean
+    arctan of the parallel walls' slopes).
+    """
+
+    method: str = "robust"  # "robust" or "paper"
+    # --- point cloud (paper "Point Cloud Generation") ---
+    max_range: float = 50.0  # m, d_max: returns beyond are dropped (paper; sensor range)
+    min_range: float = 0.05  # m, returns closer are dropped (chosen: hull self-returns)
+    min_points: int = 10  # returns needed to try a detection at all (chosen)
+    # --- clustering (paper "Clustering and Dock Identification") ---
+    voxel_size: float = 0.2  # m, grid the points are merged on before DBSCAN (chosen: 2 sigma)
+    dbscan_eps: float = 0.5  # m, DBSCAN neighbourhood (sklearn default; paper gives none)
+    dbscan_min_samples: int = 3  # voxels within eps to be a core point (chosen: sparse walls)
+    merge_margin: float = 0.6  # m, slack on the dock diagonal when merging clusters (chosen)
+    max_candidates: int = 6  # merged clusters examined per scan, largest first (chosen)
+    min_group_spread: float = 1.5  # m, smaller groups cannot show enough of a dock (chosen)
+    max_fit_points: int = 700  # denser groups are thinned (every k-th beam) for fits (chosen)
+    max_score_beams: int = 900  # beyond this many returns, every k-th beam is scored (chosen)
+    # --- line fits (normal form n.p = d) ---
+    ransac_hypotheses: int = 160  # line hypotheses per extracted line (chosen)
+    ransac_score_points: int = 200  # points a hypothesis is scored on (subsample, chosen)
+    ransac_threshold: float = 0.25  # m, inlier band half-width (chosen: 2.5 sigma_range)
+    ransac_min_pair: float = 0.3  # m, least spacing of a hypothesis' two points (chosen)
+    ransac_seed: int = 20250117  # fixed seed of the internal generator (determinism)
+    max_lines: int = 5  # walls extracted per candidate (chosen: 3 walls + 2 spare)
+    line_min_inliers: int = 8  # points a wall fit needs (chosen; grazing walls have few)
+    line_min_length: float = 0.6  # m, shortest accepted wall segment (chosen)
+    line_max_gap: float = 1.0  # m, a wider gap along a line splits it (chosen: grazing beams)
+    corner_exclusion: float = 0.3  # m, returns this near a corner are left out of refits
+    tls_sigma_floor: float = 0.02  # m, floor on a fit's residual sigma in the weights (chosen)
+    # -, inflation of the TLS heading variance in the reported covariance (calibrated on the
+    # benchmark sweep: uninflated, only 78% of heading errors fell within 2 sigma)
+    theta_var_scale: float = 2.5
+    # --- U identification (nominal dims come from DockConfig) ---
+    # rad, walls this close in direction are parallel (or perpendicular); widened to 3 sigma
+    # of the fitted directions for short walls, at most 2.5 x
+    parallel_tol: float = math.radians(10.0)
+    width_tol: float = 0.4  # m, |separation - width| allowed for a side pair (chosen)
+    length_tol: float = 0.6  # m, a wall may be this much longer than nominal (chosen)
+    single_wall_min_length: float = 3.0  # m, a wall seen alone must show 3/4 of 4 m (chosen)
+    corner_tol: float = 0.8  # m, back wall end to side wall line distance allowed (chosen)
+    extent_prior_sigma: float = 0.3  # m, sigma of an along-wall position taken from extents
+    # --- ray-consistency scoring of a hypothesis (model U cast along the scan's beams) ---
+    score_range_tol: float = 0.3  # m, |measured - predicted| counted as support (3 sigma)
+    score_pose_tol: float = 0.08  # m, hypothesis pose slack, divided by |cos incidence|
+    score_cos_floor: float = 0.1  # -, floor on |cos incidence| (caps the grazing slack)
+    score_end_margin: float = 0.3  # m, see-through within this of a wall end is not counted
+    score_contra_weight: float = 2.0  # -, a see-through beam costs this many supports
+    intrude_margin: float = 0.5  # m, the footprint checked for returns grows by this (chosen)
+    intrude_tol: float = 0.35  # m, returns this clear of all walls are intruders (3.5 sigma)
+    min_support: int = 20  # beams that must agree with the accepted hypothesis (chosen)
+    # -, contradictions / (support + contradictions) allowed. Measured on the benchmark sweep:
+    # true detections <= 0.02 (99th percentile 0.003), dock-like clutter >= 0.17
+    max_contra_ratio: float = 0.08
+    hypothesis_keep_ratio: float = 0.7  # -, alternatives scoring >= this x best are kept
+    # --- tracker (constant pose; the dock is static in the world frame) ---
+    track_q_pos: float = 0.01  # m / sqrt(s), process noise of the center (chosen: static)
+    track_q_theta: float = math.radians(0.2)  # rad / sqrt(s), process noise of the heading
+    track_gate_chi2: float = 16.27  # Mahalanobis^2 gate, chi2(3 dof) at 0.999
+    track_reinit_after: int = 3  # consecutive gated-out full detections that re-start the track
+    track_stale_after_s: float = 0.5  # s, an estimate older than this is stale (2.5 scans @ 5 Hz)
+    track_quality_decay_s: float = 10.0  # s, quality decays as exp(-age / this)
+    # --- the paper's chain (method="paper") ---
+    paper_dbscan_eps: float = 0.5  # m (sklearn default; paper gives none)
+    paper_dbscan_min_samples: int = 5  # (sklearn default)
+    paper_gmm_components: int = 3  # M, one per wall (paper)
+    paper_seed: int = 0  # random_state of GaussianMixture and RANSACRegressor
+    paper_sigma_pos: float = 0.5  # m, nominal sigma reported as its covariance (no model)
+    paper_sigma_theta: float = math.radians(10.0)  # rad, likewise
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        for f in dataclasses.fields(self):
+            if f.name == "method":
+                continue
+            value = getattr(self, f.name)
+            if isinstance(f.default, int):
+                _integer(f.name, value, _INT_MIN.get(f.name, 1))
+            elif f.name in _FRACTIONS:
+                _fraction(f.name, value, allow_zero=f.name != "score_cos_floor")
+            else:
+                _positive(f.name, value, allow_zero=f.name in _ALLOW_ZERO)
+        if self.min_range >= self.max_range:
+            raise ValueError(f"min_range ({self.min_range}) must be below max_range "
+                             f"({self.max_range})")
+        if self.parallel_tol >= math.pi / 10:
+            raise ValueError(f"parallel_tol must be below pi/10 rad (it is widened up to "
+                             f"2.5 x), got {self.parallel_tol!r}")
+
+
+# validation: every float field is a finite number > 0 unless listed here
+_ALLOW_ZERO = frozenset({"min_range", "corner_exclusion", "score_pose_tol",
+                         "score_contra_weight", "intrude_margin"})
+_FRACTIONS = frozenset({"score_cos_floor", "max_contra_ratio", "hypothesis_keep_ratio"})
+# integer fields are >= 1 unless listed here
+_INT_MIN = {"ransac_score_points": 2, "line_min_inliers": 2, "paper_gmm_components": 2,
+            "max_fit_points": 10, "max_score_beams": 10, "ransac_seed": 0, "paper_seed": 0}
+
+
+__all__ = ["PerceptionConfig", "METHODS"]

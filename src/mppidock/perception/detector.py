@@ -1,0 +1,157 @@
+"""Single-scan dock detection (no memory): :func:`detect_dock`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mppidock.config import DockConfig
+from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.estimate import DockEstimate, entry_point, wrap_angle
+from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.segmentation import (
+    candidate_groups,
+    check_scan,
+    cluster_points,
+    scan_points,
+)
+from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses, score_hypothesis
+
+_DEFAULT = PerceptionConfig()
+# Alternatives closer than this to the primary (or to each other) are the same reading.
+_SAME_CENTER = 0.5  # m
+_SAME_THETA = math.radians(15.0)  # rad
+
+
+def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT) -> DockEstimate:
+    """Find the U-shaped berth in one LiDAR scan.
+
+    Parameters
+    ----------
+    scan : mppidock.sensors.lidar.Scan
+        ``ranges (N,)`` [m] (``inf`` / NaN = no return), ``angles (N,)`` vessel frame [rad],
+        ``pose (3,)`` world ``(x, y, psi)``, ``stamp`` [s], ``max_range`` [m].
+    dock : DockConfig
+        Nominal dimensions only (width, depth, wall thickness, entry offset); its pose is
+        never read.
+    config : PerceptionConfig
+        ``config.method`` picks the robust chain or the paper's.
+
+    Returns
+    -------
+    DockEstimate
+        World frame; ``status == "none"`` on empty, all-``inf``/NaN, clutter-only or too
+        sparse scans (never an exception for those).
+
+    Raises
+    ------
+    ValueError
+        When ranges and angles are not 1-D arrays of one length or the pose is not ``(3,)``.
+    """
+    check_scan(scan)
+    if config.method == "paper":
+        from mppidock.perception.paper import detect_dock_paper
+
+        return detect_dock_paper(scan, dock, config)
+    return _detect_robust(scan, dock, config)
+
+
+def _spread(points: np.ndarray) -> float:
+    """Largest extent [m] of ``(M, 2)`` points along x, y and the two diagonals."""
+    p = np.column_stack([points, points @ np.array([[0.7071, -0.7071], [0.7071, 0.7071]])])
+    return float(np.max(p.max(axis=0) - p.min(axis=0)))
+
+
+def _accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
+    return h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
+
+
+def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
+    return (float(np.hypot(*(a.center - b.center))) > _SAME_CENTER
+            or abs(float(wrap_angle(a.theta - b.theta))) > _SAME_THETA)
+
+
+def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig) -> DockEstimate:
+    stamp = float(scan.stamp)
+    pts = scan_points(scan, config)
+    if pts is None or pts.world.shape[0] < config.min_points:
+        return DockEstimate.none(stamp)
+    labels = cluster_points(pts.world, config)
+    groups = candidate_groups(pts.world, labels, dock, config)
+    if not groups:
+        return DockEstimate.none(stamp)
+    # dense scans (seen from inside the berth) are scored on every k-th beam; counts are
+    # scaled back by k so the thresholds keep their meaning
+    stride = max(1, -(-pts.world.shape[0] // config.max_score_beams))
+    angles = np.ascontiguousarray(np.asarray(scan.angles, dtype=np.float64)[::stride])
+    ranges = np.ascontiguousarray(pts.ranges[::stride])
+    returns = np.ascontiguousarray(pts.world[::stride])
+    max_range = min(config.max_range, float(getattr(scan, "max_range", np.inf)))
+    rng = np.random.default_rng(config.ransac_seed)
+    half_t = dock.wall_thickness / 2
+    scored: list[tuple[Hypothesis, list[Line], int]] = []
+    for g in groups:
+        if g.size < config.min_support or _spread(pts.world[g]) < config.min_group_spread:
+            continue  # too few returns to reach min_support, or too small to be the dock
+        most = max((h.n_walls for h, _, _ in scored), default=0)
+        if most == 3:
+            break  # a full U is explained; the remaining (smaller) groups are clutter
+        thin = max(1, -(-g.size // config.max_fit_points))
+        lines = extract_lines(pts.world[g[::thin]], pts.origin, config, rng)
+        if not lines:
+            continue
+        center_lines = [ln.shifted(half_t) for ln in lines]
+        # richest readings first; a stage with an accepted reading ends the group
+        for kinds in STAGES:
+            if kinds == STAGES[-1] and most >= 2:
+                break  # one-wall readings rank below the 2-wall reading already found
+            found = False
+            for h in enumerate_hypotheses(center_lines, dock, config, kinds):
+                score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock,
+                                 config, max_range, stride)
+                if _accepted(h, config):
+                    scored.append((h, center_lines, thin))
+                    found = True
+            if found:
+                break
+    if not scored:
+        return DockEstimate.none(stamp)
+    # more walls fitted to the U is stronger evidence than more beams: any straight object
+    # gives a single-wall reading, so a pair seen far away beats a long wall up close
+    scored.sort(key=lambda hl: (-hl[0].n_walls, -hl[0].score))
+    best, best_lines, best_thin = scored[0]
+    alts: list[Hypothesis] = []
+    for h, _, _ in scored:
+        if h.n_walls < best.n_walls or h.score < config.hypothesis_keep_ratio * best.score:
+            break
+        if _distinct(h, best) and all(_distinct(h, a) for a in alts):
+            alts.append(h)
+    return _estimate_from(best, best_lines, best_thin, alts, dock, stamp)
+
+
+def _estimate_from(h: Hypothesis, lines: list[Line], thin: int, alts: list[Hypothesis],
+                   dock: DockConfig, stamp: float) -> DockEstimate:
+    walls, normals, labels, counts = [], [], [], []
+    for k, label in sorted(h.roles, key=lambda r: r[1]):
+        ln = lines[k]
+        walls.append(ln.ends.reshape(4))
+        normals.append([ln.normal[0], ln.normal[1], ln.offset])
+        labels.append(label)
+        counts.append(ln.count * thin)  # points the fit stands for
+    agree = h.support / max(h.n_pred, 1)
+    seen = int(np.sum(h.wall_support >= 10))
+    quality = float(np.clip(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0, 1.0))
+    theta = float(wrap_angle(h.theta))
+    status = "full" if h.kind == "full" else "partial"
+    return DockEstimate(
+        status=status, center=h.center.copy(), theta=theta,
+        entry=entry_point(h.center, theta, dock.entry_offset),
+        walls=np.array(walls, dtype=float).reshape(-1, 4),
+        wall_normals=np.array(normals, dtype=float).reshape(-1, 3),
+        wall_labels=tuple(labels), inliers=np.array(counts, dtype=int),
+        covariance=h.covariance.copy(), quality=quality, stamp=stamp, stale=False, age_s=0.0,
+        hypotheses=tuple((a.center.copy(), float(wrap_angle(a.theta))) for a in alts))
+
+
+__all__ = ["detect_dock"]

@@ -1,0 +1,271 @@
+"""Wall lines in normal form ``n . p = d`` by vectorised RANSAC and a total-least-squares refit.
+
+``y = m x + c`` cannot represent a wall parallel to the y axis (REFERENCE.md s.6); the normal
+form can. Lines are extracted one after another: the best-supported hypothesis wins, its
+inliers are refit by total least squares (the principal axis of the centred points, i.e. the
+SVD, computed in closed form for 2-D), split at gaps along the line, and the largest
+contiguous run is kept as a finite wall segment; its points leave the pool and the next line
+is sought. Finally every line is refit on the points nearest to it, corners left out
+(:func:`refine_lines`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mppidock.perception.config import PerceptionConfig
+
+
+@dataclass(frozen=True)
+class Line:
+    """A fitted finite wall segment.
+
+    Attributes
+    ----------
+    normal : ndarray, shape (2,)
+        Unit normal, pointing toward the sensor.
+    offset : float
+        ``d`` in ``n . p = d`` [m].
+    ends : ndarray, shape (2, 2)
+        Segment end points on the line [m] (extreme inlier projections), ordered along
+        ``direction``.
+    count : int
+        Inliers.
+    sigma : float
+        RMS perpendicular residual of the inliers [m].
+    index : ndarray, shape (count,)
+        Inlier indices into the points the line was fitted to.
+    spread : float
+        Sum of the inliers' squared deviations along the line [m^2]; ``spread / sigma^2`` is
+        the information on the line's direction [1/rad^2].
+    """
+
+    normal: np.ndarray
+    offset: float
+    ends: np.ndarray
+    count: int
+    sigma: float
+    index: np.ndarray
+    spread: float = 0.0
+
+    @property
+    def direction(self) -> np.ndarray:
+        """``(2,)`` unit direction ``(-ny, nx)``."""
+        return np.array([-self.normal[1], self.normal[0]])
+
+    @property
+    def length(self) -> float:
+        """Segment length [m]."""
+        return float(np.hypot(*(self.ends[1] - self.ends[0])))
+
+    @property
+    def midpoint(self) -> np.ndarray:
+        return 0.5 * (self.ends[0] + self.ends[1])
+
+    @property
+    def angle(self) -> float:
+        """Direction angle [rad] in ``[0, pi)``."""
+        return math.atan2(self.normal[0], -self.normal[1]) % math.pi
+
+    def shifted(self, delta: float) -> Line:
+        """The parallel line ``delta`` [m] along ``-normal`` (away from the sensor)."""
+        return Line(self.normal, self.offset - delta, self.ends - delta * self.normal,
+                    self.count, self.sigma, self.index, self.spread)
+
+
+def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Total-least-squares line through ``(K, 2)`` points (K >= 2).
+
+    Returns
+    -------
+    normal : ndarray, shape (2,)
+        Unit normal (smallest right-singular vector of the centred points).
+    offset : float
+        ``d = n . mean``.
+    sigma : float
+        RMS perpendicular residual [m].
+    """
+    mean = points.mean(axis=0)
+    q = points - mean
+    # 2x2 scatter eigen-decomposition == SVD of q, cheaper
+    sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
+    # direction of largest spread: angle 0.5 atan2(2 sxy, sxx - syy)
+    phi = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    n = np.array([-math.sin(phi), math.cos(phi)])
+    res = q @ n
+    return n, float(n @ mean), float(math.sqrt(max(res @ res / len(points), 0.0)))
+
+
+def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
+    """Positions (into ``t``) of the largest run of sorted-adjacent values without a gap."""
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    breaks = np.flatnonzero(np.diff(ts) > max_gap)
+    starts = np.concatenate([[0], breaks + 1])
+    stops = np.concatenate([breaks + 1, [ts.size]])
+    k = int(np.argmax(stops - starts))
+    return order[starts[k]:stops[k]]
+
+
+def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConfig,
+                  rng: np.random.Generator) -> list[Line]:
+    """Sequentially extract up to ``config.max_lines`` wall segments from ``(M, 2)`` points.
+
+    Parameters
+    ----------
+    points : ndarray, shape (M, 2)
+        Points in beam order (neighbouring beams are neighbours here; two thirds of the
+        hypotheses pair a point with a nearby one in this order, which finds sparse grazing
+        walls).
+    origin : ndarray, shape (2,)
+        Sensor position, to orient each normal toward the sensor.
+    rng : numpy.random.Generator
+        Source of the hypotheses (seeded by the caller: results are deterministic).
+
+    Returns
+    -------
+    list of Line
+        Best-supported first, each refit by :func:`refine_lines`.
+    """
+    thr = config.ransac_threshold
+    pool = np.arange(points.shape[0])
+    lines: list[Line] = []
+    h = config.ransac_hypotheses
+    # a third of the pairs are beam-order neighbours 1-6 apart (sparse grazing walls), a third
+    # 2-40 apart (dense walls), a third anywhere in the pool: offset = base + floor(u span),
+    # base -1 marking "anywhere"
+    third = h // 3
+    base = np.concatenate([np.full(h - 2 * third, 1), np.full(third, 2), np.full(third, -1)])
+    span = np.concatenate([np.full(h - 2 * third, 6), np.full(third, 39), np.zeros(third)])
+    for _ in range(2 * config.max_lines + 2):
+        if len(lines) >= config.max_lines or pool.size < config.line_min_inliers:
+            break
+        q = points[pool]
+        m = q.shape[0]
+        u = rng.random((2, h))
+        i = (u[0] * m).astype(np.int64)
+        step = (u[1] * span).astype(np.int64) + base
+        j = (i + np.where(step < 0, (u[1] * m).astype(np.int64), step)) % m
+        e = q[j] - q[i]
+        length = np.hypot(e[:, 0], e[:, 1])
+        valid = length >= config.ransac_min_pair
+        if not np.any(valid):
+            break
+        n = np.column_stack([-e[:, 1], e[:, 0]]) / np.where(valid, length, 1.0)[:, None]
+        d = np.einsum("ij,ij->i", n, q[i])
+        if m > config.ransac_score_points:
+            sub = q[np.linspace(0, m - 1, config.ransac_score_points).astype(np.int64)]
+        else:
+            sub = q
+        score = (np.abs(sub @ n.T - d) < thr).sum(axis=0)
+        score[~valid] = -1
+        best = int(np.argmax(score))
+        if score[best] * (m / sub.shape[0]) < config.line_min_inliers:
+            break  # nothing line-like left
+        nb, db = n[best], d[best]
+        inl = np.flatnonzero(np.abs(q @ nb - db) < thr)
+        if inl.size < 2:
+            break
+        for _refit in range(1):
+            nb, db, _ = tls_fit(q[inl])
+            new = np.flatnonzero(np.abs(q @ nb - db) < thr)
+            if new.size < 2:
+                break
+            inl = new
+        direction = np.array([-nb[1], nb[0]])
+        run = inl[_largest_run(q[inl] @ direction, config.line_max_gap)]
+        if run.size >= 2:
+            nb, db, sig = tls_fit(q[run])
+        else:
+            sig = 0.0
+        direction = np.array([-nb[1], nb[0]])
+        tt = q[run] @ direction
+        if run.size >= config.line_min_inliers and np.ptp(tt) >= config.line_min_length:
+            if nb @ origin - db < 0:  # orient the normal toward the sensor
+                nb, db, direction, tt = -nb, -db, -direction, -tt
+            foot = db * nb
+            ends = np.array([foot + tt.min() * direction, foot + tt.max() * direction])
+            spread = float(np.sum((tt - tt.mean()) ** 2))
+            lines.append(Line(nb, float(db), ends, int(run.size), sig, pool[run], spread))
+        # accepted or not, these points are spent (a rejected short run must not block others)
+        keep = np.ones(m, dtype=bool)
+        keep[run if run.size >= 2 else inl] = False
+        pool = pool[keep]
+    return refine_lines(points, lines, origin, config)
+
+
+def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | None:
+    """TLS line through points ``q (K, 2)`` (their indices ``index``), normal toward
+    ``origin``."""
+    if q.shape[0] < 2:
+        return None
+    nb, db, sig = tls_fit(q)
+    if nb @ origin - db < 0:
+        nb, db = -nb, -db
+    direction = np.array([-nb[1], nb[0]])
+    tt = q @ direction
+    foot = db * nb
+    ends = np.array([foot + tt.min() * direction, foot + tt.max() * direction])
+    return Line(nb, float(db), ends, int(q.shape[0]), sig, index,
+                float(np.sum((tt - tt.mean()) ** 2)))
+
+
+def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
+                 config: PerceptionConfig) -> list[Line]:
+    """Refit every line on the points nearer to it than to any other line.
+
+    Sequential extraction lets the first line keep the points of its neighbours near a
+    corner (they are inside its band); up close those are many and tilt the fit. Here each
+    point inside a line's band and along its segment (plus the gap allowance) goes to the
+    nearest line only, returns within ``corner_exclusion`` of where two crossing lines meet go
+    to neither, and each line is refit by TLS on its share.
+    """
+    if not lines:
+        return lines
+    n = np.array([ln.normal for ln in lines])  # (L, 2)
+    d = np.array([ln.offset for ln in lines])
+    dist = np.abs(points @ n.T - d)  # (M, L)
+    along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
+    lo = np.array([min(ln.ends @ ln.direction) for ln in lines]) - config.ransac_threshold
+    hi = np.array([max(ln.ends @ ln.direction) for ln in lines]) + config.ransac_threshold
+    inside = (dist < config.ransac_threshold) & (along >= lo) & (along <= hi)
+    d_all = np.where(inside, dist, np.inf)
+    owner_all = np.argmin(d_all, axis=1)  # nearest line, corners included (for the ends)
+    owned_all = np.isfinite(d_all[np.arange(points.shape[0]), owner_all])
+    # near a corner (two crossing lines) the walls' returns mix: leave them out
+    for i in range(len(lines)):
+        for j in range(i + 1, len(lines)):
+            c = float(n[i] @ n[j])
+            if abs(c) > 0.7:  # closer than ~45 deg to parallel: no corner
+                continue
+            x = np.linalg.solve(np.array([n[i], n[j]]), np.array([d[i], d[j]]))
+            ti, tj = float(x @ lines[i].direction), float(x @ lines[j].direction)
+            m = config.corner_tol  # the first line took the corner: the other stops short
+            if lo[i] - m <= ti <= hi[i] + m and lo[j] - m <= tj <= hi[j] + m:
+                near = np.hypot(*(points - x).T) < config.corner_exclusion
+                inside[near, i] = inside[near, j] = False
+    dist = np.where(inside, dist, np.inf)
+    owner = np.argmin(dist, axis=1)
+    owned = np.isfinite(dist[np.arange(points.shape[0]), owner])
+    out = []
+    for k, ln in enumerate(lines):
+        idx = np.flatnonzero(owned & (owner == k))
+        new = (_make_line(points[idx], idx, origin)
+               if idx.size >= config.line_min_inliers else None)
+        if new is None:
+            out.append(ln)
+            continue
+        # the segment still reaches into the corner: ends from all the points it owns
+        ends_idx = np.flatnonzero(owned_all & (owner_all == k))
+        tt = points[ends_idx] @ new.direction
+        foot = new.offset * new.normal
+        ends = np.array([foot + tt.min() * new.direction, foot + tt.max() * new.direction])
+        out.append(Line(new.normal, new.offset, ends, new.count, new.sigma, new.index,
+                        new.spread))
+    return out
+
+
+__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines"]

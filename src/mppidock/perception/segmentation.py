@@ -1,0 +1,210 @@
+"""Scan -> point cloud -> clusters -> dock-sized candidate groups.
+
+Stages (paper "Point Cloud Generation", "Clustering and Dock Identification"): drop returns
+that are not finite or lie beyond ``d_max``; polar -> Cartesian in the vessel frame, then the
+world frame through the scan pose; DBSCAN (scikit-learn) on the centroids of a 0.2 m voxel
+grid of the points (a few hundred voxels instead of up to 3600 points: DBSCAN's cost follows
+the area the returns cover, not the beam count); merge clusters whose union still fits the
+dock's footprint (grazing walls break into pieces or become DBSCAN noise; the merge puts them
+back together).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.cluster import DBSCAN
+
+from mppidock.config import DockConfig
+from mppidock.perception.config import PerceptionConfig
+
+# Directions the cluster extents are measured along (0, 45, 90, 135 deg); the largest spread
+# is within cos(22.5 deg) = 0.92 of the true diameter.
+_AXES = np.array([[1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5)], [0.0, 1.0],
+                  [-math.sqrt(0.5), math.sqrt(0.5)]])
+
+
+@dataclass(frozen=True)
+class ScanPoints:
+    """The usable returns of one scan.
+
+    Attributes
+    ----------
+    world : ndarray, shape (M, 2)
+        Returns in the world frame [m], in beam order.
+    vessel : ndarray, shape (M, 2)
+        The same returns in the vessel frame [m].
+    beam : ndarray, shape (M,)
+        Index of each return's beam in the scan.
+    ranges : ndarray, shape (N,)
+        All beams' ranges with invalid / filtered beams set to ``inf`` (no return) and NaN
+        kept as NaN (unknown).
+    origin : ndarray, shape (2,)
+        Sensor position in the world [m].
+    psi : float
+        Sensor heading [rad].
+    """
+
+    world: np.ndarray
+    vessel: np.ndarray
+    beam: np.ndarray
+    ranges: np.ndarray
+    origin: np.ndarray
+    psi: float
+
+
+def check_scan(scan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated ``(ranges (N,), angles (N,), pose (3,))`` float arrays of ``scan``.
+
+    Raises
+    ------
+    ValueError
+        When ranges / angles are not 1-D of equal length or the pose is not ``(3,)``.
+    """
+    r = np.asarray(scan.ranges, dtype=float)
+    a = np.asarray(scan.angles, dtype=float)
+    pose = np.asarray(scan.pose, dtype=float)
+    if r.ndim != 1 or a.ndim != 1 or r.shape != a.shape:
+        raise ValueError(f"scan ranges and angles must be 1-D arrays of equal length, got "
+                         f"{r.shape} and {a.shape}")
+    if pose.shape != (3,):
+        raise ValueError(f"scan pose must have shape (3,), got {pose.shape}")
+    return r, a, pose
+
+
+def scan_points(scan, config: PerceptionConfig) -> ScanPoints | None:
+    """Range filter and polar -> Cartesian (vessel, then world frame).
+
+    Returns ``None`` when the pose is not finite (nothing can be placed in the world).
+    """
+    r, a, pose = check_scan(scan)
+    if not np.all(np.isfinite(pose)):
+        return None
+    d_max = config.max_range
+    sensor_max = float(getattr(scan, "max_range", np.inf))
+    if math.isfinite(sensor_max) and sensor_max > 0:
+        d_max = min(d_max, sensor_max)
+    nan = np.isnan(r) | ~np.isfinite(a)
+    ok = np.isfinite(r) & (r <= d_max) & (r >= config.min_range) & ~nan
+    ranges = np.where(ok, r, np.inf)
+    ranges[nan] = np.nan
+    beam = np.flatnonzero(ok)
+    rr, aa = r[beam], a[beam]
+    vessel = np.column_stack([rr * np.cos(aa), rr * np.sin(aa)])
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    world = np.column_stack([pose[0] + c * vessel[:, 0] - s * vessel[:, 1],
+                             pose[1] + s * vessel[:, 0] + c * vessel[:, 1]])
+    return ScanPoints(world=world, vessel=vessel, beam=beam, ranges=ranges,
+                      origin=pose[:2].copy(), psi=float(pose[2]))
+
+
+def voxel_grid(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge ``(M, 2)`` points on a square grid of ``size`` [m].
+
+    Returns
+    -------
+    centroids : ndarray, shape (V, 2)
+        Mean of the points in each occupied voxel.
+    counts : ndarray, shape (V,)
+        Points per voxel.
+    inverse : ndarray, shape (M,)
+        Voxel index of every point.
+    """
+    ij = np.floor(points / size).astype(np.int64)
+    ij -= ij.min(axis=0)
+    key = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    cx = np.bincount(inverse, weights=points[:, 0]) / counts
+    cy = np.bincount(inverse, weights=points[:, 1]) / counts
+    return np.column_stack([cx, cy]), counts, inverse
+
+
+def cluster_points(points: np.ndarray, config: PerceptionConfig) -> np.ndarray:
+    """``(M,)`` DBSCAN labels of ``(M, 2)`` points (``-1`` = noise).
+
+    DBSCAN runs on the occupied voxels' centroids (``min_samples`` counts voxels), so its cost
+    depends on the area the returns cover, not on how many beams hit (a berth seen from inside
+    returns ~2700 points but only ~150 voxels of 0.2 m).
+    """
+    if points.shape[0] == 0:
+        return np.zeros(0, dtype=int)
+    cent, _, inverse = voxel_grid(points, config.voxel_size)
+    # brute force is the cheapest neighbour search for the few hundred voxels of a dock view
+    algorithm = "brute" if cent.shape[0] <= 600 else "auto"
+    db = DBSCAN(eps=config.dbscan_eps, min_samples=config.dbscan_min_samples,
+                algorithm=algorithm)
+    vlab = db.fit_predict(cent)
+    return vlab[inverse]
+
+
+def dock_diameter(dock: DockConfig) -> float:
+    """Largest extent [m] of the nominal U (outer corners' diagonal)."""
+    t = dock.wall_thickness
+    return math.hypot(dock.depth + t, dock.width + t)
+
+
+def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
+                     config: PerceptionConfig) -> list[np.ndarray]:
+    """Groups of point indices that could hold the whole dock, largest first.
+
+    Clusters are merged greedily (largest first, nearest next) while the union's spread along
+    four directions stays within the dock diagonal plus ``merge_margin``; clusters larger than
+    that on their own are skipped. DBSCAN noise points that fit inside a group's allowed spread
+    join it (grazing walls give sparse returns DBSCAN calls noise).
+
+    Parameters
+    ----------
+    points : ndarray, shape (M, 2)
+    labels : ndarray, shape (M,)
+
+    Returns
+    -------
+    list of ndarray
+        Index arrays into ``points``, at most ``config.max_candidates``.
+    """
+    limit = dock_diameter(dock) + config.merge_margin
+    ids = np.unique(labels[labels >= 0])
+    if ids.size == 0:
+        return []
+    proj = points @ _AXES.T  # (M, 4)
+    members = [np.flatnonzero(labels == k) for k in ids]
+    lo = np.array([proj[m].min(axis=0) for m in members])  # (C, 4)
+    hi = np.array([proj[m].max(axis=0) for m in members])
+    size = np.array([m.size for m in members])
+    center = 0.5 * (lo[:, [0, 2]] + hi[:, [0, 2]])
+    order = np.argsort(-size, kind="stable")
+    used = np.zeros(ids.size, dtype=bool)
+    used[np.max(hi - lo, axis=1) > limit] = True
+    noise = np.flatnonzero(labels < 0)
+    groups: list[np.ndarray] = []
+    for seed in order:
+        if used[seed]:
+            continue
+        used[seed] = True
+        glo, ghi = lo[seed].copy(), hi[seed].copy()
+        chosen = [seed]
+        dist = np.hypot(*(center - center[seed]).T)
+        for k in np.argsort(dist, kind="stable"):
+            if used[k]:
+                continue
+            nlo, nhi = np.minimum(glo, lo[k]), np.maximum(ghi, hi[k])
+            if np.max(nhi - nlo) <= limit:
+                glo, ghi = nlo, nhi
+                chosen.append(k)
+                used[k] = True
+        idx = np.concatenate([members[k] for k in chosen])
+        if noise.size:
+            pn = proj[noise]
+            fits = np.all((np.maximum(ghi, pn) - np.minimum(glo, pn)) <= limit, axis=1)
+            idx = np.concatenate([idx, noise[fits]])
+        groups.append(np.sort(idx))
+        if len(groups) >= config.max_candidates:
+            break
+    return groups
+
+
+__all__ = ["ScanPoints", "check_scan", "scan_points", "voxel_grid", "cluster_points",
+           "candidate_groups", "dock_diameter"]

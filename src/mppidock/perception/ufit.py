@@ -1,0 +1,462 @@
+"""U identification: wall lines -> dock pose hypotheses -> ray-consistency scores.
+
+The nominal U (``DockConfig`` width, depth, wall thickness; never its pose) is fitted to the
+wall lines of a candidate group:
+
+* every seen face is moved half a wall thickness away from the sensor: the sensor sees the
+  face of a wall that faces it, so this gives the wall's center line from any side;
+* hypotheses: two parallel lines ``width`` apart plus a perpendicular back wall (``full``);
+  the pair alone, one side wall + back wall (an ``L``), and a single wall (``partial``);
+* orientation: weighted doubled-angle mean ``atan2(sum w sin 2a, sum w cos 2a) / 2`` of the
+  walls' directions (the back wall's turned by pi/2), ``w = sum (t - mean t)^2 / sigma^2``
+  (inverse variance of a TLS direction), the sign from where the back wall / open face is;
+* center: weighted least squares on the known geometry (each wall's center line is
+  ``width / 2`` or ``depth / 2`` from the center), never the centroid of the points; a
+  direction no wall constrains (along the side walls without a back wall; along a back wall
+  seen alone) comes from the seen segment's extent, with a large variance;
+* score: the model U is cast along the scan's own beams. A beam whose return agrees with the
+  model's range supports it; a beam that goes *through* a model wall (its return is farther
+  or absent) contradicts it, and so does a return inside the berth's open water (clear of
+  every wall); a shorter return is occlusion and neutral. This tells the open face from the
+  back wall, rejects clutter that is not dock-sized, and ranks ambiguous readings (a wall
+  seen alone).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from mppidock.config import DockConfig
+from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.lines import Line
+from mppidock.world.geometry import dock_walls
+
+# ----------------------------------------------------------------------------- model U
+_MODEL_CACHE: dict[tuple[float, float, float], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def model_segments_local(dock: DockConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The nominal U's wall-box edges in the dock frame.
+
+    Returns
+    -------
+    segments : ndarray, shape (12, 4)
+        ``[x0, y0, x1, y1]``, 4 edges per wall box (starboard, port, back).
+    wall : ndarray, shape (12,)
+        Wall index of each edge (0 starboard, 1 port, 2 back).
+    """
+    key = (dock.width, dock.depth, dock.wall_thickness)
+    if key not in _MODEL_CACHE:
+        local = dataclasses.replace(dock, x=0.0, y=0.0, yaw=0.0)  # dimensions only
+        segs = np.vstack([b.edges() for b in dock_walls(local)])
+        _MODEL_CACHE[key] = (np.ascontiguousarray(segs), np.repeat(np.arange(3), 4))
+    return _MODEL_CACHE[key]
+
+
+def place_segments(segs: np.ndarray, center: np.ndarray, theta: float) -> np.ndarray:
+    """``(S, 4)`` segments from the dock frame at ``(center, theta)`` into the world."""
+    c, s = math.cos(theta), math.sin(theta)
+    r = np.array([[c, -s], [s, c]])
+    return (segs.reshape(-1, 2, 2) @ r.T + center).reshape(-1, 4)
+
+
+@numba.njit(cache=True)
+def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, max_range,
+                  range_tol, pose_tol, cos_floor, end_margin, wall_support):
+    """Cast the beams against the model edges; count support / see-through / occlusion."""
+    n_pred = 0
+    n_sup = 0
+    n_con = 0
+    dcx, dcy = cx - ox, cy - oy
+    dist = math.sqrt(dcx * dcx + dcy * dcy)
+    half = math.pi
+    bearing = 0.0
+    if dist > radius:
+        half = math.asin(radius / dist) + 0.01
+        bearing = math.atan2(dcy, dcx)
+    for i in range(angles.shape[0]):
+        r = ranges[i]
+        if math.isnan(r):
+            continue
+        a = psi + angles[i]
+        if half < math.pi:
+            da = (a - bearing + math.pi) % (2.0 * math.pi) - math.pi
+            if abs(da) > half:
+                continue
+        dx, dy = math.cos(a), math.sin(a)
+        best = np.inf
+        bj = -1
+        bs = 0.0
+        for j in range(segs.shape[0]):
+            px, py = segs[j, 0] - ox, segs[j, 1] - oy
+            ex, ey = segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
+            den = dx * ey - dy * ex
+            if den == 0.0:
+                continue
+            t = (px * ey - py * ex) / den
+            s = (px * dy - py * dx) / den
+            if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
+                best = t
+                bj = j
+                bs = s
+        if bj < 0 or best > max_range:
+            continue
+        ex, ey = segs[bj, 2] - segs[bj, 0], segs[bj, 3] - segs[bj, 1]
+        length = math.sqrt(ex * ex + ey * ey)
+        cosinc = abs(dx * ey - dy * ex) / length
+        tol = range_tol + pose_tol / max(cosinc, cos_floor)
+        n_pred += 1
+        if abs(r - best) <= tol:
+            n_sup += 1
+            wall_support[seg_wall[bj]] += 1
+        elif r > best + tol:
+            if min(bs, 1.0 - bs) * length >= end_margin:
+                n_con += 1
+    return n_pred, n_sup, n_con
+
+
+@numba.njit(cache=True)
+def _intruders(points, cx, cy, theta, hd, hw, ht, margin, tol):
+    """Points inside the U's footprint (grown by ``margin``) but ``tol`` clear of every wall
+    box: things where the dock's open water should be."""
+    c, s = math.cos(theta), math.sin(theta)
+    n = 0
+    for i in range(points.shape[0]):
+        dx, dy = points[i, 0] - cx, points[i, 1] - cy
+        x = c * dx + s * dy
+        y = -s * dx + c * dy
+        if x < -hd - margin or x > hd + ht + margin or abs(y) > hw + ht + margin:
+            continue
+        # distance to the three axis-aligned wall boxes in the dock frame
+        ex = max(abs(x) - hd, 0.0)
+        d = math.sqrt(ex * ex + max(abs(y + hw) - ht, 0.0) ** 2)
+        d = min(d, math.sqrt(ex * ex + max(abs(y - hw) - ht, 0.0) ** 2))
+        bx = max(abs(x - hd) - ht, 0.0)
+        d = min(d, math.sqrt(bx * bx + max(abs(y) - hw - ht, 0.0) ** 2))
+        if d > tol:
+            n += 1
+    return n
+
+
+@dataclass
+class Hypothesis:
+    """One reading of the lines as a U (internal)."""
+
+    center: np.ndarray  # (2,)
+    theta: float
+    roles: tuple[tuple[int, str], ...]  # (line index, label)
+    kind: str  # "full", "pair", "L", "back", "side"
+    covariance: np.ndarray  # (3, 3)
+    n_pred: int = 0
+    support: int = 0
+    contra: int = 0  # beams through a model wall + returns inside the open water
+    intruders: int = 0  # of which: returns inside the footprint, clear of the walls
+    wall_support: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
+    score: float = -math.inf  # support - score_contra_weight * contra
+
+    @property
+    def contra_ratio(self) -> float:
+        return self.contra / max(self.support + self.contra, 1)
+
+    @property
+    def n_walls(self) -> int:
+        return len(self.roles)
+
+
+def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.ndarray,
+                     ranges: np.ndarray, points: np.ndarray, dock: DockConfig,
+                     config: PerceptionConfig, max_range: float, stride: int = 1) -> None:
+    """Fill ``h``'s support / contradiction counts from the scan (in place).
+
+    ``angles`` / ``ranges`` ``(N,)`` are the beams, ``points`` ``(M, 2)`` the returns (world),
+    each possibly every ``stride``-th one; counts are scaled by ``stride``. Contradictions are
+    beams that pass through a model wall and returns inside the berth's open water.
+    """
+    segs_local, wall = model_segments_local(dock)
+    segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
+    radius = 0.5 * math.hypot(dock.depth + dock.wall_thickness,
+                              dock.width + dock.wall_thickness) + 0.05
+    ws = np.zeros(3, dtype=np.int64)
+    n_pred, sup, con = _score_kernel(
+        float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
+        float(h.center[0]), float(h.center[1]), radius, float(max_range),
+        config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
+        config.score_end_margin, ws)
+    t = dock.wall_thickness
+    intr = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
+                      dock.depth / 2, dock.width / 2, t / 2, config.intrude_margin,
+                      config.intrude_tol)
+    h.n_pred, h.support = int(n_pred) * stride, int(sup) * stride
+    h.intruders = int(intr) * stride
+    h.contra = int(con) * stride + h.intruders
+    h.wall_support = ws * stride
+    h.score = float(h.support) - config.score_contra_weight * float(h.contra)
+
+
+# ----------------------------------------------------------------------------- geometry
+def _wrap_pi_half(a: float) -> float:
+    """Wrap an axial angle difference to ``[-pi/2, pi/2)``."""
+    return (a + math.pi / 2) % math.pi - math.pi / 2
+
+
+def _direction_weight(line: Line, config: PerceptionConfig) -> float:
+    """Inverse variance [1/rad^2] of a TLS line direction: ``sum (t - mean t)^2 / sigma^2``
+    over the inliers' positions ``t`` along the line (``n L^2 / 12 / sigma^2`` when evenly
+    spread; a wall seen up close has its returns bunched near the sensor and counts less)."""
+    sig = max(line.sigma, config.tls_sigma_floor)
+    spread = line.spread if line.spread > 0 else line.count * line.length ** 2 / 12.0
+    return max(spread, 1e-9) / (sig * sig)
+
+
+def _offset_var(line: Line, config: PerceptionConfig) -> float:
+    """Variance [m^2] of a line's offset at its centroid (plus a small model floor)."""
+    sig = max(line.sigma, config.tls_sigma_floor)
+    return sig * sig / line.count + 0.01 ** 2
+
+
+def axis_angle(lines: list[Line], roles, config: PerceptionConfig) -> tuple[float, float]:
+    """Doubled-angle weighted mean of the dock axis from its walls.
+
+    Returns ``(axis angle in [-pi/2, pi/2), variance [rad^2])``; a back wall's direction is
+    turned by pi/2 first (it is perpendicular to the axis). The variance is
+    ``theta_var_scale / sum(w)``.
+    """
+    sx = sy = wsum = 0.0
+    for k, label in roles:
+        a = lines[k].angle + (math.pi / 2 if label == "back" else 0.0)
+        w = _direction_weight(lines[k], config)
+        sx += w * math.cos(2 * a)
+        sy += w * math.sin(2 * a)
+        wsum += w
+    return 0.5 * math.atan2(sy, sx), config.theta_var_scale / max(wsum, 1e-12)
+
+
+def solve_center(lines: list[Line], roles, theta: float, var_theta: float, dock: DockConfig,
+                 config: PerceptionConfig, priors=()) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted least squares for the center given the heading ``theta``.
+
+    With ``u = (cos theta, sin theta)`` and ``v`` its left normal, a side wall's center line
+    lies at ``v . p = v . c + s width/2`` (``s = +1`` port, ``-1`` starboard) and the back
+    wall's at ``u . p = u . c + depth/2``; each wall gives one row through its seen segment's
+    midpoint ``m``: ``v . c = v . m - s width/2`` or ``u . c = u . m - depth/2`` (the ideal
+    normal, not the fitted one, so two nearly parallel walls do not fix the along-axis
+    position through a spurious intersection).
+    ``priors`` ``((axis (2,), value), ...)`` add ``axis . c = value`` rows with sigma
+    ``extent_prior_sigma`` (positions taken from seen extents).
+
+    Returns
+    -------
+    center : ndarray, shape (2,)
+    covariance : ndarray, shape (3, 3)
+        ``(cx, cy, theta)``; the heading's variance is ``var_theta`` (cross terms ignored).
+    """
+    ux, uy = math.cos(theta), math.sin(theta)
+    vx, vy = -uy, ux
+    hw, hd = dock.width / 2, dock.depth / 2
+    # normal equations of the 2x2 weighted least squares, accumulated in scalars
+    a11 = a12 = a22 = b1 = b2 = 0.0
+    for k, label in roles:
+        ln = lines[k]
+        # the wall's ideal normal (+-v for a side wall, +-u for the back wall) through the
+        # seen segment's midpoint: two nearly parallel side walls must not "intersect"
+        mx, my = float(ln.midpoint[0]), float(ln.midpoint[1])
+        if label == "back":
+            nx, ny = ux, uy
+            rhs = nx * mx + ny * my - hd
+        else:
+            s = 1.0 if label == "side_port" else -1.0
+            nx, ny = vx, vy
+            rhs = nx * mx + ny * my - s * hw
+        w = 1.0 / _offset_var(ln, config)
+        a11 += w * nx * nx
+        a12 += w * nx * ny
+        a22 += w * ny * ny
+        b1 += w * nx * rhs
+        b2 += w * ny * rhs
+    pw = 1.0 / config.extent_prior_sigma ** 2
+    for axis, value in priors:
+        nx, ny = float(axis[0]), float(axis[1])
+        a11 += pw * nx * nx
+        a12 += pw * nx * ny
+        a22 += pw * ny * ny
+        b1 += pw * nx * value
+        b2 += pw * ny * value
+    a11 += 1e-9
+    a22 += 1e-9
+    det = a11 * a22 - a12 * a12
+    center = np.array([(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det])
+    cov = np.array([[a22 / det, -a12 / det, 0.0], [-a12 / det, a11 / det, 0.0],
+                    [0.0, 0.0, var_theta]])
+    return center, cov
+
+
+def _sign_toward(theta_axis: float, hint: np.ndarray) -> float:
+    """``theta_axis`` or ``theta_axis + pi``, whichever points along ``hint``."""
+    u = np.array([math.cos(theta_axis), math.sin(theta_axis)])
+    return theta_axis if float(u @ hint) >= 0 else theta_axis + math.pi
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _make(lines, roles, hint, dock, config, kind, priors=()):
+    """Hypothesis from wall roles; ``hint`` picks the sign of the axis (into the berth)."""
+    ax, var_t = axis_angle(lines, roles, config)
+    theta = _wrap(_sign_toward(ax, hint))
+    center, cov = solve_center(lines, roles, theta, var_t, dock, config, priors)
+    return Hypothesis(center=center, theta=theta, roles=tuple(roles), kind=kind,
+                      covariance=cov)
+
+
+def _extent(line: Line, axis: np.ndarray) -> tuple[float, float]:
+    t = line.ends @ axis
+    return float(t.min()), float(t.max())
+
+
+STAGES = (("full",), ("pair", "L"), ("back", "side"))
+
+
+def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: PerceptionConfig,
+                         kinds: tuple[str, ...] = ("full", "pair", "L", "back", "side")
+                         ) -> list[Hypothesis]:
+    """U readings of the (center-line) ``lines`` of the given ``kinds``.
+
+    ``"full"``: a parallel pair ``width`` apart plus a perpendicular back wall; ``"pair"``:
+    the pair alone (both directions); ``"L"``: a side wall and the back wall meeting at a
+    corner; ``"back"`` / ``"side"``: one wall alone, read every way it can be.
+    """
+    hw, hd = dock.width / 2, dock.depth / 2
+    t = dock.wall_thickness
+    max_len = max(dock.width, dock.depth) + t + config.length_tol
+    ok = [ln.length <= max_len for ln in lines]
+    out: list[Hypothesis] = []
+    n = len(lines)
+
+    def par(a: Line, b: Line) -> float:
+        """Angle tolerance [rad]: parallel_tol, widened to 3 sigma of the two directions for
+        short or sparse walls (at most 2.5 x parallel_tol)."""
+        sig = math.sqrt(1.0 / _direction_weight(a, config) + 1.0 / _direction_weight(b, config))
+        return min(max(config.parallel_tol, 3.0 * sig), 2.5 * config.parallel_tol)
+
+    def side_labels(i, j, v):
+        """(label_i, label_j): the one further along +v is port."""
+        if float(lines[i].midpoint @ v) >= float(lines[j].midpoint @ v):
+            return "side_port", "side_starboard"
+        return "side_starboard", "side_port"
+
+    # --- parallel pairs (+ back wall)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if not (ok[i] and ok[j]):
+                continue
+            li, lj = lines[i], lines[j]
+            if abs(_wrap_pi_half(li.angle - lj.angle)) > par(li, lj):
+                continue
+            sep = 0.5 * (abs(li.normal @ lj.midpoint - li.offset)
+                         + abs(lj.normal @ li.midpoint - lj.offset))
+            if abs(sep - dock.width) > config.width_tol:
+                continue
+            ax, _ = axis_angle(lines, ((i, "side"), (j, "side")), config)
+            dirp = np.array([math.cos(ax), math.sin(ax)])
+            perp = np.array([-dirp[1], dirp[0]])
+            ei, ej = _extent(li, dirp), _extent(lj, dirp)
+            lo, hi = min(ei[0], ej[0]), max(ei[1], ej[1])
+            if hi - lo > dock.depth + t + config.length_tol:
+                continue
+            lab_i, lab_j = side_labels(i, j, perp)
+            mid_lat = 0.5 * (li.midpoint @ perp + lj.midpoint @ perp)
+            for k in range(n if "full" in kinds else 0):
+                if k in (i, j) or not ok[k]:
+                    continue
+                lk = lines[k]
+                if abs(_wrap_pi_half(lk.angle - ax - math.pi / 2)) > par(lk, lk):
+                    continue
+                if abs(float(lk.midpoint @ perp) - mid_lat) > hw + config.corner_tol:
+                    continue
+                a_k = float(lk.midpoint @ dirp)
+                if a_k >= 0.5 * (lo + hi):
+                    sgn, near_end, far_end = 1.0, hi, lo
+                else:
+                    sgn, near_end, far_end = -1.0, lo, hi
+                if abs(a_k - near_end) > config.corner_tol + hd or \
+                        abs(a_k - far_end) > dock.depth + config.corner_tol:
+                    continue
+                roles = ((i, lab_i), (j, lab_j), (k, "back"))
+                # the port/starboard labels hold for +dirp; flip them for -dirp
+                if sgn < 0:
+                    roles = ((i, lab_j), (j, lab_i), (k, "back"))
+                out.append(_make(lines, roles, sgn * dirp, dock, config, "full"))
+            # pair alone: both directions, along-axis position from the extents
+            for sgn in ((1.0, -1.0) if "pair" in kinds else ()):
+                roles = ((i, lab_i), (j, lab_j)) if sgn > 0 else ((i, lab_j), (j, lab_i))
+                for a0 in _anchors(lo, hi, dock.depth):
+                    out.append(_make(lines, roles, sgn * dirp, dock, config, "pair",
+                                     priors=((dirp, a0),)))
+
+    # --- L: one side wall + the back wall meeting it at a corner
+    for i in range(n if "L" in kinds else 0):
+        for k in range(n):
+            if i == k or not (ok[i] and ok[k]):
+                continue
+            li, lk = lines[i], lines[k]
+            if abs(_wrap_pi_half(li.angle - lk.angle - math.pi / 2)) > par(li, lk):
+                continue
+            # the back's end nearest the side line, and the side's end nearest the back line
+            db_end = np.abs(lk.ends @ li.normal - li.offset)
+            ds_end = np.abs(li.ends @ lk.normal - lk.offset)
+            if db_end.min() > config.corner_tol or ds_end.min() > config.corner_tol:
+                continue
+            # into the berth: along the side, toward the back line
+            di = li.direction
+            hint = di if float((lk.midpoint - li.midpoint) @ di) >= 0 else -di
+            # the berth lies on the side of the side wall the back wall extends to
+            far = lk.ends[int(np.argmax(db_end))]
+            e = 1.0 if float(far @ li.normal - li.offset) >= 0 else -1.0
+            # port if the side wall is at +v from the center: v . (-e n) > 0
+            v = np.array([-hint[1], hint[0]])
+            label = "side_port" if float(v @ (-e * li.normal)) > 0 else "side_starboard"
+            out.append(_make(lines, ((i, label), (k, "back")), hint, dock, config, "L"))
+
+    if "back" in kinds or "side" in kinds:
+        for k in range(n):
+            lk = lines[k]
+            if not ok[k] or lk.length < config.single_wall_min_length:
+                continue
+            nk, dk = lk.normal, lk.direction
+            # as the back wall, berth toward the sensor (u = -n) or away (u = +n)
+            for sgn in ((-1.0, 1.0) if "back" in kinds else ()):
+                hint = sgn * nk
+                lo, hi = _extent(lk, dk)
+                for a0 in _anchors(lo, hi, dock.width + t):
+                    out.append(_make(lines, ((k, "back"),), hint, dock, config, "back",
+                                     priors=((dk, a0),)))
+            # as a side wall: berth toward the sensor (e=+1) or away, back at either end
+            for e in ((1.0, -1.0) if "side" in kinds else ()):
+                for sgn in (1.0, -1.0):
+                    hint = sgn * dk
+                    v = np.array([-hint[1], hint[0]])
+                    label = "side_port" if float(v @ (-e * nk)) > 0 else "side_starboard"
+                    lo, hi = _extent(lk, dk)
+                    for a0 in _anchors(lo, hi, dock.depth):
+                        out.append(_make(lines, ((k, label),), hint, dock, config, "side",
+                                         priors=((dk, a0),)))
+    return out
+
+
+def _anchors(lo: float, hi: float, nominal: float) -> list[float]:
+    """Center positions [m] along a seen extent ``[lo, hi]`` of a wall of ``nominal`` length:
+    its middle, and when the extent is clearly short also flush with either seen end."""
+    out = [0.5 * (lo + hi)]
+    if hi - lo < nominal - 0.5:
+        out += [lo + nominal / 2, hi - nominal / 2]
+    return out
+
+
+__all__ = ["Hypothesis", "model_segments_local", "place_segments", "score_hypothesis",
+           "enumerate_hypotheses", "axis_angle", "solve_center", "STAGES"]

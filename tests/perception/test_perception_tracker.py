@@ -1,0 +1,151 @@
+"""DockPerception: fusing scans, holding a stale estimate, gating outliers, re-starting."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from _perception_helpers import angle_error, empty_scan, nominal, view
+
+from mppidock.config import DockConfig
+from mppidock.perception import DockPerception, PerceptionConfig, detect_dock
+
+DOCK = DockConfig(x=10.0, y=-5.0, yaw=0.3)
+
+
+def err(est, dock=DOCK) -> float:
+    return float(np.hypot(*(est.center - dock.pose[:2])))
+
+
+def test_no_track_yet():
+    tr = DockPerception(nominal(DOCK))
+    est = tr.update(empty_scan(stamp=1.0))
+    assert est.status == "none" and est.stale and not tr.has_track
+    assert tr.predict(2.0).status == "none"
+
+
+def test_fuses_scans_and_beats_single_scans():
+    tr = DockPerception(nominal(DOCK))
+    single, fused = [], []
+    for k in range(12):
+        scan = view(DOCK, (-18.0 + 0.5 * k, 1.0), seed=k, stamp=0.2 * k)
+        single.append(err(detect_dock(scan, nominal(DOCK))))
+        est = tr.update(scan)
+        fused.append(err(est))
+        assert not est.stale and est.age_s == 0.0 and est.stamp == pytest.approx(0.2 * k)
+    assert est.status == "full"
+    assert np.mean(fused[4:]) < np.mean(single[4:])
+    assert fused[-1] < 0.05
+    assert angle_error(est.theta, DOCK.yaw) < math.radians(0.5)
+    # the covariance shrinks as scans are fused
+    first = DockPerception(nominal(DOCK)).update(view(DOCK, (-18.0, 1.0), seed=0))
+    assert np.trace(est.covariance) < np.trace(first.covariance)
+
+
+def test_holds_a_stale_estimate_when_the_dock_leaves_view():
+    tr = DockPerception(nominal(DOCK))
+    for k in range(3):
+        last = tr.update(view(DOCK, (-10.0, 0.0), seed=k, stamp=0.2 * k))
+    held = []
+    for k in range(3, 8):
+        est = tr.update(empty_scan(stamp=0.2 * k))
+        held.append(est)
+        assert est.stale and est.status == "full"
+        np.testing.assert_array_equal(est.center, last.center)
+        assert est.stamp == pytest.approx(0.4)  # the scan it comes from
+    ages = [e.age_s for e in held]
+    assert np.all(np.diff(ages) > 0) and ages[-1] == pytest.approx(1.0)  # 1.4 s - 0.4 s
+    assert held[-1].quality < last.quality
+    assert np.trace(held[-1].covariance) > np.trace(last.covariance)
+    # predict between scans: age grows, track unchanged
+    p = tr.predict(5.0)
+    assert p.age_s == pytest.approx(4.6) and p.stale
+    np.testing.assert_array_equal(p.center, last.center)
+    # the dock comes back into view
+    back = tr.update(view(DOCK, (-9.0, 0.0), seed=9, stamp=2.0))
+    assert not back.stale and back.age_s == 0.0
+
+
+def test_predict_is_fresh_just_after_a_scan():
+    tr = DockPerception(nominal(DOCK))
+    tr.update(view(DOCK, (-10.0, 0.0), seed=1, stamp=3.0))
+    p = tr.predict(3.1)
+    assert not p.stale and p.age_s == pytest.approx(0.1)
+
+
+def test_rejects_an_outlier_and_restarts_when_the_dock_really_moved():
+    cfg = PerceptionConfig(track_reinit_after=3)
+    tr = DockPerception(nominal(DOCK), cfg)
+    for k in range(4):
+        good = tr.update(view(DOCK, (-10.0, 0.5), seed=k, stamp=0.2 * k))
+    moved = DockConfig(x=DOCK.x + 3.0, y=DOCK.y - 1.0, yaw=DOCK.yaw)
+    for k in range(4, 6):  # two scans of a displaced dock: rejected, estimate held
+        est = tr.update(view(moved, (-10.0, 0.5), seed=k, stamp=0.2 * k))
+        assert tr.last_measurement.status == "full"
+        assert est.stale
+        np.testing.assert_allclose(est.center, good.center)
+    est = tr.update(view(moved, (-10.0, 0.5), seed=7, stamp=1.4))  # third in a row: restart
+    assert not est.stale
+    assert err(est, moved) < 0.1
+
+
+def test_ambiguous_start_is_resolved_by_a_full_view():
+    # first scans from behind (back wall alone: ambiguous), then from the front
+    dock = DockConfig(x=0.0, y=0.0, yaw=0.0)
+    tr = DockPerception(nominal(dock))
+    est = tr.update(view(dock, (12.0, 0.0), seed=1, stamp=0.0))
+    assert est.status == "partial" and len(est.hypotheses) >= 1
+    assert err(est, dock) < 0.1  # the readings share the center
+    est = tr.update(view(dock, (-10.0, 0.0), seed=2, stamp=0.2))
+    assert est.status == "full" and est.hypotheses == ()
+    assert err(est, dock) < 0.1
+    assert angle_error(est.theta, dock.yaw) < math.radians(1.0)
+
+
+def test_partial_updates_what_it_sees():
+    # a track from full views, then back-wall-only scans: the heading and the along-axis
+    # position stay consistent; nothing jumps to the alternative reading
+    dock = DockConfig(x=2.0, y=1.0, yaw=-0.7)
+    tr = DockPerception(nominal(dock))
+    for k in range(3):
+        tr.update(view(dock, (-10.0, 0.0), seed=k, stamp=0.2 * k))
+    for k in range(3, 8):
+        est = tr.update(view(dock, (-30.0, 0.0), seed=k, stamp=0.2 * k))
+        assert not est.stale
+        assert err(est, dock) < 0.1
+        assert angle_error(est.theta, dock.yaw) < math.radians(1.0)
+
+
+def test_reset():
+    tr = DockPerception(nominal(DOCK))
+    tr.update(view(DOCK, (-10.0, 0.0)))
+    assert tr.has_track
+    tr.reset()
+    assert not tr.has_track and tr.predict(0.0).status == "none"
+
+
+def test_paper_method_tracks_without_error():
+    tr = DockPerception(nominal(DOCK), PerceptionConfig(method="paper"))
+    for k in range(3):
+        est = tr.update(view(DOCK, (-10.0, 0.0), seed=k, stamp=0.2 * k))
+    assert est.status in ("partial", "full")
+    assert np.all(np.isfinite(est.center))
+
+
+def test_wrong_single_wall_start_is_replaced_by_an_unambiguous_view():
+    # beside the berth only one side wall is seen: the readings share the center but the
+    # heading is ambiguous; the first unambiguous (pair / L / full) reading takes over
+    dock = DockConfig(x=0.0, y=0.0, yaw=0.0)
+    tr = DockPerception(nominal(dock))
+    est = tr.update(view(dock, (0.0, 8.0), seed=1, stamp=0.0))
+    assert est.status == "partial" and len(est.hypotheses) >= 1
+    # here the primary reading is "back wall seen from behind", 90 deg off (a near tie)
+    assert angle_error(est.theta, dock.yaw) > math.radians(45.0)
+    # 60 deg off the axis, 10 m out: both side walls, no back wall (a partial "pair")
+    est = tr.update(view(dock, (-5.0, 8.66), seed=2, stamp=0.2))
+    assert tr.last_measurement.status == "partial"
+    assert tr.last_measurement.hypotheses == ()
+    assert not est.stale and est.hypotheses == ()
+    assert err(est, dock) < 0.15
+    assert angle_error(est.theta, dock.yaw) < math.radians(1.0)

@@ -1,0 +1,78 @@
+"""`mppidock run` and `mppidock config`: outputs, exit codes, nothing written on bad input."""
+
+import json
+import tomllib
+
+import pytest
+
+from mppidock.cli import main
+
+
+def test_run_writes_metrics_trajectory_and_figure(tmp_path, capsys):
+    out = tmp_path / "r"
+    rc = main(["run", "--start", "7.3", "-5.2", "0.1", "--duration", "40", "--seed", "1",
+               "--out", str(out), "--quiet"])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["outcome"] == "docked" and m["seed"] == 1 and m["scenario"] == "custom"
+    assert m["provenance"]["version"] and m["provenance"]["backend"] == "embedded"
+    assert m["provenance"]["config"]["cost"]["formulation"] == "geodesic"
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "x", "y", "psi"] and "est_status" in header
+    assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    printed = capsys.readouterr().out
+    assert "outcome" in printed and "docked" in printed
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "--scenario", "sideways"], "unknown scenario"),
+    (["run", "--start", "12", "-5", "0"], "overlaps"),
+    (["run", "--start", "0", "nan", "0"], "finite"),
+    (["run", "--config", "no-such-file.toml"], "neither a preset"),
+    (["run", "--seed", "-1"], "seed"),
+    (["run", "--duration", "0"], "duration"),
+    (["run", "--scenario", "front", "--start", "0", "0", "0"], "either"),
+    (["run", "--video", "x.gif"], "pybullet"),
+])
+def test_run_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, argv,
+                                                                 message):
+    out = tmp_path / "never"
+    rc = main(argv + ["--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_invalid_toml_and_unknown_key_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[cost\nw_back = 1")
+    assert main(["run", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "invalid TOML" in capsys.readouterr().err
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text("[cost]\nw_bak = 1.0\n")
+    assert main(["run", "--config", str(unknown), "--out", str(tmp_path / "o")]) == 2
+    assert "w_bak" in capsys.readouterr().err
+    neg = tmp_path / "neg.toml"
+    neg.write_text("[mppi]\nsamples = 0\n")
+    assert main(["config", "--config", str(neg)]) == 2
+    assert "samples" in capsys.readouterr().err
+    lam = tmp_path / "lam.toml"
+    lam.write_text("[mppi]\ntemperature = 0.0\n")
+    assert main(["config", "--config", str(lam)]) == 2
+    assert "lambda" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_config_prints_valid_toml_that_round_trips(tmp_path, capsys):
+    assert main(["config", "--config", "paper"]) == 0
+    text = capsys.readouterr().out
+    data = tomllib.loads(text)
+    assert data["preset"] == "paper" and data["cost"]["formulation"] == "paper"
+    assert data["cost"]["w_max_speed"] == 5.0 and data["mppi"]["samples"] == 500
+    f = tmp_path / "again.toml"
+    f.write_text(text)
+    assert main(["config", "--config", str(f)]) == 0
+    again = tomllib.loads(capsys.readouterr().out)
+    again.pop("name"), data.pop("name")
+    assert again == data
