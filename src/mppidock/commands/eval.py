@@ -1,0 +1,155 @@
+"""``mppidock eval``: Monte Carlo evaluation campaigns over start families and configs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import replace
+
+from mppidock.cli import finite_float
+
+# The episode function run_campaign uses; None means mppidock.sim.episode.run_episode.
+# Tests set a module-level fake here.
+EPISODE_FN = None
+
+DESCRIPTION = """\
+Run a Monte Carlo evaluation campaign: for every configuration (--config, repeatable), every
+scenario family and every episode index, one docking episode from a random start, run in
+parallel worker processes. Families are defined in the dock frame (origin at the dock center,
++x into the berth, open face toward -x): front = 6-15 m out within +-30 deg of -x; side =
+5-12 m within +-30 deg of +y or -y; behind = 6-15 m within +-45 deg of +x; heading uniform;
+starts closer than 0.3 m to a wall are redrawn. An episode's seed depends only on (campaign
+seed, family, index), so every configuration meets the same starts, and each failure is
+listed with the `mppidock run` command that replays it alone.
+
+Writes DIR/episodes.csv, summary.json, summary.md, summary.png, failures.txt, plus
+campaign.json and episodes.jsonl (the append-only record --resume continues from).
+Ctrl-C stops cleanly (exit 130) and keeps the finished episodes."""
+
+EPILOG = """\
+examples:
+  mppidock eval --episodes 50 --out runs/base
+  mppidock eval --config default --config paper --scenarios front,behind --episodes 30
+  mppidock eval --resume --out runs/base          # continue an interrupted campaign
+see docs/evaluation.md for the output files and the summary's fields."""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("eval", help="run a Monte Carlo evaluation campaign",
+                       description=DESCRIPTION, epilog=EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenarios", default=None, metavar="LIST",
+                   help="comma-separated start families from front, side, behind "
+                        "(default: front,side,behind)")
+    p.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="episodes per configuration and scenario, >= 1 (default 20)")
+    p.add_argument("--seed", type=int, default=None, metavar="S",
+                   help="campaign seed, >= 0; episode seeds derive from it (default 0)")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="worker processes, >= 1 (default: all cores, os.cpu_count()); "
+                        "1 runs episodes in this process")
+    p.add_argument("--config", action="append", default=None, metavar="SPEC",
+                   help="configuration: a preset (default, paper) or a TOML file; repeat to "
+                        "compare several side by side on the same starts (default: default)")
+    dock = p.add_mutually_exclusive_group()
+    dock.add_argument("--dock", nargs=3, type=finite_float, default=None,
+                      metavar=("X", "Y", "YAW"),
+                      help="world dock pose [m, m, rad] (default: the configuration's, "
+                           "10 -5 0)")
+    dock.add_argument("--random-dock", action="store_true", default=None,
+                      help="draw the dock pose per episode from its start stream: center "
+                           "within 50 m of the origin, any yaw")
+    p.add_argument("--duration", type=finite_float, default=None, metavar="S",
+                   help="episode time limit [s] (default: the configuration's sim.duration)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="campaign directory (default runs/eval-<timestamp>)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted campaign in --out DIR without re-running "
+                        "its finished episodes; options not given are taken from the "
+                        "campaign, options given must match it")
+    p.add_argument("--oracle-dock", action="store_true", default=None,
+                   help="ablation: the controller gets the true dock pose, not the perceived "
+                        "one")
+    p.add_argument("--backend", choices=("embedded", "pybullet"), default=None,
+                   help="simulation backend (default embedded)")
+    p.add_argument("--current", type=finite_float, default=None, metavar="SPEED",
+                   help="current speed [m/s], >= 0; its direction is drawn per episode "
+                        "(default 0)")
+    p.add_argument("--wind", type=finite_float, default=None, metavar="FORCE",
+                   help="wind force [N], >= 0; its direction is drawn per episode (default 0)")
+    p.add_argument("--hold-after", type=finite_float, default=None, metavar="S",
+                   help="keep simulating S seconds after a successful hold and report "
+                        "left_berth (default 0)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress line on stderr (the summary table still goes to "
+                        "stdout)")
+    p.set_defaults(func=main)
+
+
+# CLI option -> CampaignParams field
+_PARAM_OPTIONS = {"scenarios": "scenarios", "episodes": "episodes", "seed": "seed",
+                  "dock": "dock", "random_dock": "random_dock", "duration": "duration",
+                  "oracle_dock": "oracle_dock", "backend": "backend", "current": "current",
+                  "wind": "wind", "hold_after": "hold_after"}
+
+
+def main(args: argparse.Namespace) -> int:
+    from mppidock.evaluation.campaign import (
+        CampaignParams,
+        ConfigEntry,
+        WorkerStartupError,
+        read_campaign,
+        run_campaign,
+    )
+    from mppidock.evaluation.report import failure_line, summary_table
+
+    if args.resume:
+        if args.out is None:
+            raise ValueError("--resume needs --out DIR, the campaign to continue")
+        stored = read_campaign(args.out)
+        base = CampaignParams.from_dict(stored["params"])
+        specs = args.config or [c["source"] for c in stored.get("configs", [])]
+    else:
+        base = CampaignParams()
+        specs = args.config or ["default"]
+    given = {field: getattr(args, opt) for opt, field in _PARAM_OPTIONS.items()
+             if getattr(args, opt) is not None}
+    if "scenarios" in given:
+        given["scenarios"] = tuple(s.strip() for s in given["scenarios"].split(","))
+    if "dock" in given:
+        given["dock"] = tuple(given["dock"])
+        given.setdefault("random_dock", False)
+    if given.get("random_dock"):
+        given.setdefault("dock", None)
+    params = replace(base, **given)
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    entries = [ConfigEntry.load(s) for s in specs]
+    out = args.out or os.path.join("runs", time.strftime("eval-%Y%m%d-%H%M%S"))
+
+    try:
+        outcome = run_campaign(params, entries, out, workers=workers, episode_fn=EPISODE_FN,
+                               resume=args.resume, quiet=args.quiet,
+                               argv=getattr(args, "argv", None))
+    except WorkerStartupError as exc:
+        print(f"mppidock: error: {exc} (finished episodes kept; continue with: mppidock "
+              f"eval --resume --out {out})", file=sys.stderr)
+        return 1
+    camp = outcome.summary["campaign"]
+    print(summary_table(outcome.summary), end="")
+    if outcome.failures:
+        print(f"\n{len(outcome.failures)} failed episode(s); replay one alone with:")
+        for rec, cmd in outcome.failures:
+            print(f"  # {failure_line(rec)}\n  {cmd}")
+    print(f"\nwrote {out}/: episodes.csv, summary.json, summary.md, summary.png, failures.txt "
+          f"({camp['episodes_done']} of {camp['episodes_planned']} episodes, "
+          f"{outcome.ran} run now)")
+    if outcome.interrupted:
+        print(f"mppidock: interrupted after {camp['episodes_done']} of "
+              f"{camp['episodes_planned']} episodes; continue with: mppidock eval --resume "
+              f"--out {out}", file=sys.stderr)
+        return 130
+    return 0

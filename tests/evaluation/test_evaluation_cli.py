@@ -1,0 +1,210 @@
+"""``mppidock eval`` through mppidock.cli.main: bad input, a full run, Ctrl-C and --resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _evalfakes  # noqa: E402
+
+import mppidock.commands.eval as eval_cmd  # noqa: E402
+import mppidock.perception  # noqa: E402
+from mppidock.cli import main  # noqa: E402
+
+HERE = Path(__file__).parent
+REPO = HERE.parents[1]
+FLAGS = ("--scenarios", "--episodes", "--seed", "--workers", "--config", "--dock",
+         "--random-dock", "--duration", "--out", "--resume", "--oracle-dock", "--backend",
+         "--current", "--wind", "--hold-after", "--quiet")
+
+
+@pytest.fixture(autouse=True)
+def _fake(monkeypatch, tmp_path):
+    # Until mppidock.perception provides PerceptionConfig, configs need a stand-in.
+    if not hasattr(mppidock.perception, "PerceptionConfig"):
+        monkeypatch.setattr(mppidock.perception, "PerceptionConfig",
+                            _evalfakes.StubPerceptionConfig, raising=False)
+    monkeypatch.setattr(eval_cmd, "EPISODE_FN", _evalfakes.fake_episode)
+    monkeypatch.chdir(tmp_path)  # the default --out lands here if a test forgets it
+
+
+def _timeless(path):
+    s = json.loads(Path(path).read_text())
+    for k in ("wall_time_s", "sessions"):
+        s["campaign"].pop(k)
+    s.pop("provenance")
+    return s
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--episodes", "0"], "--episodes"),
+    (["--scenarios", "front,upside"], "front, side, behind"),
+    (["--scenarios", ""], "--scenarios"),
+    (["--config", "missing.toml"], "missing.toml"),
+    (["--config", "bad.toml"], "bad.toml"),
+    (["--config", "unknown.toml"], "nonsense"),
+    (["--workers", "0"], "--workers"),
+    (["--seed", "-1"], "--seed"),
+    (["--duration", "0"], "--duration"),
+    (["--current", "-0.1"], "--current"),
+    (["--backend", "gazebo"], "gazebo"),
+    (["--dock", "1", "2", "3", "--random-dock"], "--random-dock"),
+    (["--episodes", "many"], "many"),
+])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(argv, words, tmp_path, capsys):
+    (tmp_path / "bad.toml").write_text("[cost\nw_back = ")
+    (tmp_path / "unknown.toml").write_text("[cost]\nnonsense = 1\n")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    rc = main(["eval", *argv, "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("mppidock: error:") and words in err
+    assert not (tmp_path / "out").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_resume_without_campaign_exits_2(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["eval", "--resume", "--out", str(tmp_path / "empty")]) == 2
+    assert "holds no evaluation campaign" in capsys.readouterr().err
+    assert not list((tmp_path / "empty").iterdir())
+    assert main(["eval", "--resume"]) == 2
+    assert "--resume needs --out" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_full_run_two_configs(tmp_path, capsys):
+    toml = tmp_path / "slow.toml"
+    toml.write_text('name = "slow"\n[cost]\nw_back = 0.2\n')
+    out = tmp_path / "camp"
+    rc = main(["eval", "--scenarios", "front,side", "--episodes", "3", "--seed", "2",
+               "--workers", "2", "--config", "default", "--config", str(toml),
+               "--current", "0.1", "--wind", "2", "--duration", "80", "--out", str(out),
+               "--quiet"])
+    cap = capsys.readouterr()
+    assert rc == 0 and cap.err == ""
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["campaign"]["configs"] == ["default", "slow"]
+    assert summary["provenance"]["command"][:2] == ["mppidock", "eval"]
+    assert summary["provenance"]["config"]["slow"]["cost"]["w_back"] == 0.2
+    # the side-by-side table on stdout is summary.md's
+    table = [ln for ln in cap.out.splitlines() if ln.startswith("|")]
+    assert len(table) == 2 + 3 * 2  # header, rule, (front, side, all) x 2 configs
+    assert all(ln in (out / "summary.md").read_text() for ln in table)
+    # every failure is listed with a command that replays it alone
+    cmds = re.findall(r"^  (mppidock run .*)$", cap.out, re.M)
+    fails = [r for r in map(json.loads, (out / "episodes.jsonl").read_text().splitlines())
+             if not r["metrics"]["success"]]
+    assert len(cmds) == len(fails) > 0
+    rec = fails[0]
+    args = cmds[0].split()
+    assert args[args.index("--seed") + 1] == str(rec["seed"])
+    start = [float(v) for v in args[args.index("--start") + 1:args.index("--start") + 4]]
+    assert start == rec["start"]  # full precision: replays the exact start
+    assert args[args.index("--current") + 1] == "0.1" and "--wind" in args
+    assert args[args.index("--duration") + 1] == "80.0"
+    cfg = args[args.index("--config") + 1]
+    assert cfg in ("default", str(toml.resolve()))
+
+
+def test_help_and_docs_name_every_flag(capsys):
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    text = capsys.readouterr().out
+    docs = (REPO / "docs" / "evaluation.md").read_text()
+    for flag in FLAGS:
+        assert flag in text, flag
+        assert f"`{flag}" in docs, flag
+
+
+def _run_cli_subprocess(argv, env_extra):
+    code = (
+        "import sys\n"
+        f"sys.path.insert(0, {str(HERE)!r})\n"
+        "import _evalfakes, mppidock.perception as p\n"
+        "if not hasattr(p, 'PerceptionConfig'):\n"
+        "    p.PerceptionConfig = _evalfakes.StubPerceptionConfig\n"
+        "import mppidock.commands.eval as e\n"
+        "e.EPISODE_FN = _evalfakes.sleepy_episode\n"
+        "from mppidock.cli import main\n"
+        "if __name__ == '__main__':\n"
+        f"    sys.exit(main({argv!r}))\n"
+    )
+    env = {**os.environ, **env_extra}
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO / "src"), env.get("PYTHONPATH", "")])
+    return subprocess.Popen([sys.executable, "-c", code], env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_ctrl_c_stops_cleanly_and_resume_completes(tmp_path, capsys):
+    out = tmp_path / "camp"
+    argv = ["eval", "--episodes", "10", "--seed", "9", "--workers", "2", "--out", str(out),
+            "--quiet"]
+    proc = _run_cli_subprocess(argv, {"FAKE_SLEEP_S": "0.2"})
+    jsonl = out / "episodes.jsonl"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        if jsonl.exists() and len(jsonl.read_text().splitlines()) >= 4:
+            break
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: parent and workers
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert "--resume" in stderr and "Traceback" not in stderr
+    lines = [json.loads(x) for x in jsonl.read_text().splitlines()]  # every line complete
+    done = {(r["scenario"], r["index"]) for r in lines}
+    assert 4 <= len(lines) < 30
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["campaign"]["episodes_done"] == len(lines)
+    assert summary["campaign"]["complete"] is False
+    assert not list(out.glob(".*"))
+
+    # resume in this process (the non-sleeping fake gives the same metrics)
+    ran = []
+    orig = eval_cmd.EPISODE_FN
+
+    def spy(spec):  # workers=1 runs in-process, so a closure is fine
+        ran.append((spec.scenario, spec.seed))
+        return orig(spec)
+
+    eval_cmd.EPISODE_FN = spy
+    capsys.readouterr()
+    rc = main(["eval", "--resume", "--out", str(out), "--workers", "1", "--quiet"])
+    assert rc == 0, capsys.readouterr().err
+    assert len(ran) == 30 - len(lines)
+    assert not {(s, r["seed"]) for r in lines for s in [r["scenario"]]} & set(ran)
+    keys = [(r["scenario"], r["index"]) for r in
+            map(json.loads, jsonl.read_text().splitlines())]
+    assert len(keys) == len(set(keys)) == 30 and done <= set(keys)
+
+    eval_cmd.EPISODE_FN = orig
+    assert main(["eval", "--episodes", "10", "--seed", "9", "--workers", "1",
+                 "--out", str(tmp_path / "ref"), "--quiet"]) == 0
+    assert _timeless(out / "summary.json") == _timeless(tmp_path / "ref" / "summary.json")
+    capsys.readouterr()
+
+
+def test_resume_flags_must_match(tmp_path, capsys):
+    out = tmp_path / "camp"
+    assert main(["eval", "--episodes", "2", "--scenarios", "behind", "--out", str(out),
+                 "--workers", "1", "--quiet", "--seed", "4"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    assert main(["eval", "--resume", "--out", str(out), "--episodes", "3"]) == 2
+    assert "episodes: campaign 2, now 3" in capsys.readouterr().err
+    assert main(["eval", "--resume", "--out", str(out), "--config", "paper"]) == 2
+    assert "configs" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # matching flags (and flags left out) are fine
+    assert main(["eval", "--resume", "--out", str(out), "--seed", "4", "--quiet"]) == 0
