@@ -181,6 +181,8 @@ def main(args: argparse.Namespace) -> int:
               f"{spec.start[2]:.2f}), dock ({spec.dock[0]:.2f}, {spec.dock[1]:.2f}, "
               f"{spec.dock[2]:.2f}), seed {spec.seed}, config {spec.config.name}",
               file=sys.stderr)
+    if args.video is not None:
+        Path(args.video).parent.mkdir(parents=True, exist_ok=True)
     result = run_episode(spec, keep_rollouts=True, progress=progress, video=args.video,
                          gui=args.gui)
     write_outputs(result, spec, out, args.argv, args.animate)

@@ -54,17 +54,22 @@ def wall_clearance(points: np.ndarray, dock: DockConfig) -> np.ndarray:
     """Signed distance ``(N,)`` [m] from dock-frame ``points`` ``(N, 2)`` to the wall boxes."""
     segs = dock_wall_segments_local(dock)
     p = np.asarray(points, dtype=float).reshape(-1, 2)
+    ht = dock.wall_thickness / 2
     best = np.full(p.shape[0], np.inf)
     for x0, y0, x1, y1 in segs:
-        a = np.array([x0, y0])
+        # Each wall is the rectangle of its center line (no end caps) and the thickness:
+        # in the wall's own axes, the exact signed distance to a box of half sizes (L/2, ht).
+        mid = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
         e = np.array([x1 - x0, y1 - y0])
-        t = np.clip(((p - a) @ e) / (e @ e), 0.0, 1.0)
-        d = np.linalg.norm(p - (a + t[:, None] * e), axis=1)
+        length = float(np.hypot(e[0], e[1]))
+        along = e / length
+        across = np.array([-along[1], along[0]])
+        q = np.column_stack([np.abs((p - mid) @ along) - length / 2,
+                             np.abs((p - mid) @ across) - ht])
+        d = np.hypot(np.maximum(q[:, 0], 0.0), np.maximum(q[:, 1], 0.0)) + np.minimum(
+            q.max(axis=1), 0.0)
         best = np.minimum(best, d)
-    # Distance to a wall's center line minus half its thickness; the ends of the center
-    # lines are capped by round caps, a < 5 mm difference from the true box only at the
-    # four outer corners (thickness 0.1 m).
-    return best - dock.wall_thickness / 2
+    return best
 
 
 def build_field(dock: DockConfig, cost: CostConfig) -> CostField:
@@ -119,8 +124,8 @@ def _cell(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float
         extra = math.sqrt(((fx - cx) * h) ** 2 + ((fy - cy) * h) ** 2)
         fx = cx
         fy = cy
-    i = int(fx)
-    j = int(fy)
+    i = min(max(int(fx), 0), nx - 2)  # NaN points: stay on the grid (the value is NaN)
+    j = min(max(int(fy), 0), ny - 2)
     return i, j, fx - i, fy - j, extra
 
 

@@ -54,8 +54,9 @@ def _wrap(a: float) -> float:
 @numba.njit(inline="always", **JIT)
 def rotate(c: float, s: float, dpsi: float):
     """``(cos, sin)`` of ``psi + dpsi`` from those of ``psi`` by the Taylor series of
-    ``cos dpsi``, ``sin dpsi`` to order 13: error below 1e-11 for ``|dpsi| <= 1`` rad (a
-    rollout step turns at most ``dt r_max`` ~ 0.6 rad), branch-free so it vectorises."""
+    ``cos dpsi``, ``sin dpsi`` to order 13: error below 1.2e-11 (``1 / 14!``) for
+    ``|dpsi| <= 1`` rad, branch-free so it vectorises. A sane rollout step turns at most
+    ``dt r_max`` ~ 0.6 rad; :func:`rollout_costs` clamps the step to 1 rad for the rest."""
     x2 = dpsi * dpsi
     cd = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (
         1.0 - x2 / 90.0 * (1.0 - x2 / 132.0)))))
@@ -75,8 +76,10 @@ def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: f
     cx = min(max(fx, 0.0), nx - 1.000001)
     cy = min(max(fy, 0.0), ny - 1.000001)
     extra = math.sqrt(((fx - cx) * h) ** 2 + ((fy - cy) * h) ** 2)
-    i = int(cx)
-    j = int(cy)
+    # Integer clamp too: a diverged rollout (NaN / inf position) must not read outside the
+    # grid (the float clamp above does not catch NaN); its cost comes out non-finite.
+    i = min(max(int(cx), 0), nx - 2)
+    j = min(max(int(cy), 0), ny - 2)
     tx = cx - i
     ty = cy - j
     val = ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
@@ -315,7 +318,11 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
     Vv = np.full(K, x0[4])
     R = np.full(K, x0[5])
     CLR = np.empty(K)
-    near_wall = Q[Q_HULL_R] + Q[Q_DWARN]
+    # A hull point is at most Q_HULL_R from the center, but the bilinear clearance is not
+    # exactly 1-Lipschitz: it sits below the distance it samples by up to h / 4 at the kinks
+    # (ridges) of that distance. Without the h / 4 margin, centers ~1 mm outside
+    # Q_HULL_R + d_warn skipped hull points inside d_warn (2 mm is the worst excess measured).
+    near_wall = Q[Q_HULL_R] + Q[Q_DWARN] + 0.25 * meta[2]
     paper = Q[Q_PAPER] > 0.5
     costs[:] = 0.0
     terms[:, :] = 0.0
@@ -369,7 +376,11 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
             x = X[k] + dx
             y = Y[k] + dy
             psi = P[k] + dpsi
-            c, sn = rotate(c, sn, dpsi)
+            # The series is valid for |dpsi| <= 1 (a no-op clamp for any sane step); a sample
+            # spinning faster (forward Euler can drive r to tens of rad/s) would otherwise grow
+            # (cos, sin) without bound and turn the heading terms (1 - cos) hugely negative,
+            # so that a diverged rollout won the weighting.
+            c, sn = rotate(c, sn, min(1.0, max(-1.0, dpsi)))
             u += du
             v += dv
             r += dr

@@ -33,6 +33,8 @@ from mppidock.vessel.model import (
     rk4_single,
 )
 
+_DIVERGED_COST = 1e300  # cost given to a non-finite rollout: exp(-(S - S_min) / lambda) = 0
+
 
 @dataclass
 class MPPIStep:
@@ -182,6 +184,13 @@ class MPPIController:
         # Importance-sampling control cost, lambda gamma u^T Sigma^-1 eps (base lambda: the
         # adapted temperature only reweights).
         self._costs += (cfg.temperature * cfg.control_cost / (sigma * sigma)) * self._ctrl
+        # A rollout that diverged (forward Euler blows up at high yaw rates, e.g. under a
+        # large disturbance estimate) costs NaN / inf: it gets no weight instead of poisoning
+        # the average.
+        finite = np.isfinite(self._costs)
+        if not finite.all():
+            self._costs[~finite] = _DIVERGED_COST
+            self._terms[:, ~finite] = 0.0
         lam = self.temperature
         ess = K.path_weights(self._costs, lam, self._weights)
         if cfg.adaptive_temperature:

@@ -214,6 +214,8 @@ def run_episode(spec: EpisodeSpec, *, keep_rollouts: bool = False, progress=None
     import dataclasses
     import time
 
+    from threadpoolctl import threadpool_limits
+
     from mppidock.control.mppi import MPPIController
     from mppidock.perception import DockPerception
     from mppidock.sim.seeding import episode_streams
@@ -248,8 +250,11 @@ def run_episode(spec: EpisodeSpec, *, keep_rollouts: bool = False, progress=None
                                     n_rollouts_kept=20 if keep_rollouts else 0)
         _warm_up(cfg, obs)
         startup = time.perf_counter() - t_begin
-        result = _loop(spec, cfg, sim, perception, controller, obs, dock_pose, duration,
-                       keep_rollouts, progress, recorder)
+        # One thread for the per-scan numerics (DBSCAN, BLAS): the work per call is small,
+        # and thread pools only add hand-off latency (and oversubscribe eval's workers).
+        with threadpool_limits(limits=1):
+            result = _loop(spec, cfg, sim, perception, controller, obs, dock_pose, duration,
+                           keep_rollouts, progress, recorder)
         if recorder is not None:
             recorder.close()
             recorder = None

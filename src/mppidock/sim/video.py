@@ -318,6 +318,9 @@ class VideoRecorder:
             else:
                 self._mp4.close()
                 self._mp4 = None
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp made it 0600
             os.replace(self._tmp, self.path)
             self._tmp = None
             return self.path

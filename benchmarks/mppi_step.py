@@ -1,0 +1,226 @@
+"""MPPI controller call timings on one core: full ``MPPIController.command`` and a breakdown.
+
+Run: ``.venv/bin/python benchmarks/mppi_step.py [--repeats N] [--integrator euler|rk4]``.
+Prints medians and p90s; asserts nothing (speed lives here, not in the tests). Target (issue
+"MPPI"): one full call (noise, perturb, rollouts + costs, weights, average) <= 2 ms at
+K = 1024, T = 50 on one core.
+
+The state is fixed, 3 m from the dock center in front and offset toward the port wall's open
+end, moving in at 0.3 m/s, so rollouts pass within reach of a wall (hull clearance evaluated),
+enter the arrival and hold radii and the entrance test runs. The observer stays on (it is part
+of the call), but its estimate is zeroed before each timed call: with the state held fixed it
+would read the missing motion as an ever larger disturbance (up to its 24 N bound), which
+no closed loop produces and under which forward-Euler rollouts diverge.
+"""
+
+from __future__ import annotations
+
+import os
+
+# "One core" (REFERENCE.md s.10): must be set before numpy / numba are imported.
+os.environ["NUMBA_NUM_THREADS"] = "1"
+os.environ["OMP_NUM_THREADS"] = "1"
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from mppidock.config import (  # noqa: E402
+    COST_TERM_NAMES,
+    CostConfig,
+    DockConfig,
+    MPPIConfig,
+    VesselParams,
+)
+from mppidock.control import kernel as K  # noqa: E402
+from mppidock.control.mppi import MPPIController  # noqa: E402
+
+TARGET_MS = 2.0
+SIZES = [(256, 30), (256, 50), (1024, 30), (1024, 50), (4096, 30), (4096, 50)]
+
+
+def timeit(fn: Callable[[], object], repeats: int, warmup: int = 10) -> tuple[float, float]:
+    """Median and p90 of ``fn()`` in milliseconds (after ``warmup`` untimed calls)."""
+    for _ in range(warmup):
+        fn()
+    samples = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples[i] = time.perf_counter() - t0
+    return float(np.median(samples) * 1e3), float(np.percentile(samples, 90) * 1e3)
+
+
+def report(label: str, median_ms: float, p90_ms: float, note: str = "") -> None:
+    print(f"{label:<52s} median {median_ms:8.4f} ms   p90 {p90_ms:8.4f} ms{note}")
+
+
+def dock_state(dock: DockConfig, x: float, y: float, speed: float) -> np.ndarray:
+    """World state at dock-frame ``(x, y)``, heading at the center, surging at ``speed``."""
+    psi = math.atan2(-y, -x)
+    c, s = math.cos(dock.yaw), math.sin(dock.yaw)
+    return np.array([dock.x + c * x - s * y, dock.y + s * x + c * y, dock.yaw + psi,
+                     speed, 0.02, 0.01])
+
+
+# Dock-frame starts 3.0 m from the center: a typical approach through the open face, and the
+# worst case for the hull clearance (every rollout starts within reach of a wall end).
+STATES = {
+    "approach (-2.97, 0.4)": (-2.97, 0.4, 0.3),
+    "at a wall end (-2.6, 1.5)": (-2.6, 1.5, 0.3),
+}
+
+
+def command_fn(ctl: MPPIController, x: np.ndarray, pose: np.ndarray) -> Callable[[], object]:
+    """One full controller call from ``x``, the observer's estimate zeroed first."""
+
+    def call():
+        ctl.disturbance = np.zeros(5)
+        return ctl.command(x, pose)
+
+    return call
+
+
+class _StubRng:
+    """Stands in for the Generator: returns a fixed noise array (no draw)."""
+
+    def __init__(self, eps: np.ndarray) -> None:
+        self.eps = eps
+
+    def standard_normal(self, shape, dtype=None):
+        return self.eps
+
+
+def python_overhead(ctl: MPPIController, x: np.ndarray, pose: np.ndarray, n: int) -> float:
+    """Median ms of ``command`` with noise, perturb and rollout_costs stubbed out: what is
+    left is mppi.py's own work (checks, observer, path_weights, weighted_sequence, copies)."""
+    eps = ctl.rng.standard_normal((4, ctl.mppi.noise_knots, ctl.mppi.samples),
+                                  dtype=np.float32)
+    costs, terms = ctl._costs.copy(), ctl._terms.copy()
+
+    def rollout_stub(*args):
+        ctl._costs[:] = costs  # as the kernel leaves them: a realistic weighting follows
+        ctl._terms[:] = terms
+
+    saved = K.perturb, K.rollout_costs, ctl.rng
+    K.perturb, K.rollout_costs, ctl.rng = (lambda *a: None), rollout_stub, _StubRng(eps)
+    try:
+        med, _ = timeit(command_fn(ctl, x, pose), n)
+    finally:
+        K.perturb, K.rollout_costs, ctl.rng = saved
+    return med
+
+
+def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
+    print(f"\n== {label}: state {np.round(x, 3).tolist()} "
+          f"({math.hypot(x[0] - dock.x, x[1] - dock.y):.2f} m from the dock center)")
+    for samples, horizon in SIZES:
+        cfg = MPPIConfig(samples=samples, horizon=horizon, integrator=args.integrator)
+        ctl = MPPIController(vessel, cfg, cost, dock, np.random.default_rng(1))
+        repeats = args.repeats if samples < 4096 else max(10, args.repeats // 3)
+        med, p90 = timeit(command_fn(ctl, x, dock.pose), repeats)
+        note = ""
+        if (samples, horizon) == (1024, 50):
+            note = f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms]"
+        report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
+
+    # Breakdown at K = 1024, T = 50, each stage on the controller's own buffers.
+    cfg = MPPIConfig(samples=1024, horizon=50, integrator=args.integrator)
+    ctl = MPPIController(vessel, cfg, cost, dock, np.random.default_rng(2))
+    call = command_fn(ctl, x, dock.pose)
+    for _ in range(20):  # a warmed-up nominal and temperature
+        call()
+    last = ctl.last
+    share = ", ".join(f"{n} {100 * np.mean(row > 0):.0f}%"
+                      for n, row in zip(COST_TERM_NAMES, ctl._terms, strict=True))
+    print(f"samples with each term non-zero (K=1024 T=50): {share}; ESS {last.ess:.1f}, "
+          f"lambda {last.temperature:.3g}")
+    n = args.repeats
+    full, full90 = timeit(call, n)
+    rng = np.random.default_rng(3)
+    shape = (4, cfg.noise_knots, cfg.samples)
+    noise, noise90 = timeit(lambda: rng.standard_normal(shape, dtype=np.float32), n)
+    eps = rng.standard_normal(shape, dtype=np.float32)
+    sigma = last.sigma
+    pert, pert90 = timeit(lambda: K.perturb(ctl.U, eps, sigma, vessel.thrust_min,
+                                            vessel.thrust_max, cfg.null_sample,
+                                            cfg.zero_sample, ctl._applied, ctl._ctrl), n)
+    pose = dock.pose
+    dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
+    integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4
+    ctl.disturbance = np.zeros(5)
+    roll, roll90 = timeit(lambda: K.rollout_costs(
+        x, ctl._applied, ctl._p, ctl.disturbance, cfg.dt, integ, dock_vec, ctl.field.data,
+        ctl._meta, ctl._W, ctl._q_on, ctl._hull, ctl._costs, ctl._terms, ctl._traj, False), n)
+    call()  # restore the controller's own buffers
+    costs = ctl._costs.copy()
+    weights = np.empty_like(costs)
+    pw, _ = timeit(lambda: K.path_weights(costs, ctl.temperature, weights), n)
+    U_star = np.empty_like(ctl.U)
+    ws, _ = timeit(lambda: K.weighted_sequence(weights, ctl._applied, U_star), n)
+    obs, _ = timeit(lambda: ctl._update_observer(x), n)
+    # One call's number of path_weights evaluations (adaptive temperature), counted.
+    calls = []
+    orig = K.path_weights
+
+    def counting(*a):
+        calls.append(1)
+        return orig(*a)
+
+    K.path_weights = counting
+    try:
+        for _ in range(20):
+            call()
+    finally:
+        K.path_weights = orig
+    per_call = len(calls) / 20
+    over = python_overhead(ctl, x, dock.pose, n)
+    print("breakdown at K=1024 T=50:")
+    report("  full command", full, full90)
+    report("  noise draw (numpy float32, 4 x knots x K)", noise, noise90)
+    report("  perturb", pert, pert90)
+    report("  rollout_costs", roll, roll90)
+    print(f"  {'weights / average / overhead (kernels, noise stubbed)':<50s} "
+          f"median {over:8.4f} ms")
+    print(f"    of which path_weights {pw:.4f} ms x {per_call:.2f} per call "
+          f"(adaptive temperature), weighted_sequence {ws:.4f} ms, observer {obs:.4f} ms")
+    print(f"  {'sum of the parts':<50s} median {noise + pert + roll + over:8.4f} ms")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=100, help="timed calls per size")
+    parser.add_argument("--integrator", choices=("euler", "rk4"), default="euler")
+    args = parser.parse_args(argv)
+
+    print(f"set NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']} "
+          f"OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']} before importing numpy/numba")
+    try:
+        print(f"load average (1, 5, 15 min): {os.getloadavg()}, cpus: {os.cpu_count()}")
+    except OSError:
+        pass
+    vessel, dock, cost = VesselParams(), DockConfig(), CostConfig()
+    print(f"default cost (formulation {cost.formulation}, none of "
+          f"{len(COST_TERM_NAMES)} terms disabled; w_dock_entrance = {cost.w_dock_entrance} by "
+          f"default, computed all the same); rollout integrator {args.integrator}")
+    t0 = time.perf_counter()
+    ctl = MPPIController(vessel, MPPIConfig(samples=64, horizon=10,
+                                            integrator=args.integrator), cost, dock,
+                         np.random.default_rng(0))
+    ctl.command(dock_state(dock, -3.0, 0.0, 0.3), dock.pose)
+    print(f"start-up (field build + JIT / cache load + first call): "
+          f"{(time.perf_counter() - t0) * 1e3:.1f} ms")
+    for label, (x, y, speed) in STATES.items():
+        run_state(label, dock_state(dock, x, y, speed), args, vessel, dock, cost)
+    try:
+        print(f"\nload average at the end: {os.getloadavg()}")
+    except OSError:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,332 @@
+"""The compiled kernel equals a plain numpy evaluation through the shared vessel model.
+
+``reference.py`` recomputes the rollouts with :func:`mppidock.vessel.model.integrate` and every
+cost term from the named configuration fields; here the kernel (:func:`perturb`,
+:func:`rollout_costs`) must agree with it to 1e-9 (absolute) on the costs, on every per-term
+column and on the stored trajectories, for both formulations and both integrators, from starts
+chosen so that every term is exercised.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import reference as ref  # noqa: E402
+
+from mppidock.config import CostConfig, DockConfig, VesselParams  # noqa: E402
+from mppidock.control import kernel as K  # noqa: E402
+from mppidock.control.costs import hull_points, settings_vector, weight_vector  # noqa: E402
+from mppidock.control.field import build_field  # noqa: E402
+from mppidock.vessel.model import param_vector  # noqa: E402
+
+ATOL = 1e-9
+DOCK = DockConfig()
+DT = 0.1
+KS, TS = 64, 20
+
+
+def paper_cost() -> CostConfig:
+    """``paper_config().cost`` (the preset builds a full Config, which needs perception)."""
+    try:
+        from mppidock.config import paper_config
+
+        return paper_config().cost
+    except ImportError:  # perception mid-edit elsewhere: the same preset, spelled out
+        return CostConfig(formulation="paper", speed_penalty="paper", w_dock_goal=1.0,
+                          w_max_speed=5.0, w_dock_entrance=3.0, w_collision=0.0,
+                          w_arrival=0.0, w_terminal=0.0, w_hold=0.0)
+
+
+COSTS = {
+    "geodesic": CostConfig(),
+    "paper": paper_cost(),
+    # geodesic with the paper's entrance term and two-sided speed penalty switched on
+    "geodesic+entrance": CostConfig(w_dock_entrance=3.0, speed_penalty="paper"),
+}
+
+# Dock-frame starts (x, y, heading, u, v, r) chosen to exercise every term.
+STARTS = {
+    "far off the grid": (-23.0, 6.0, 0.4, 0.9, 0.1, 0.1),  # beyond the 20 m half extent
+    "open water": (-9.0, -3.0, 0.2, 0.6, 0.0, -0.1),
+    "at the port wall": (0.0, 1.5, 0.0, 0.0, 0.4, 0.0),  # sliding into it: clearance, collision
+    "at a wall end": (-2.3, -2.0, 0.3, 0.3, 0.0, 0.2),
+    "inside the berth": (0.2, 0.1, 0.1, 0.1, 0.0, 0.0),  # arrival, hold, goal orientation
+    "behind the back wall": (3.4, 0.2, math.pi, 0.3, 0.0, 0.0),
+    "at the entry point": (-2.0, 0.2, 0.0, 0.2, 0.0, 0.0),
+}
+
+
+def world_state(pose, start):
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    dx, dy, dpsi, u, v, r = start
+    return np.array([pose[0] + c * dx - s * dy, pose[1] + s * dx + c * dy,
+                     float(ref.wrap(pose[2] + dpsi)), u, v, r])
+
+
+def run_kernel(x0, applied, p, w, integrator, pose, field, cost, vessel, entrance,
+               store_traj=True):
+    Kn, T = applied.shape[2], applied.shape[1]
+    costs = np.empty(Kn)
+    terms = np.empty((K.N_TERMS, Kn))
+    traj = np.empty((3, T + 1, Kn)) if store_traj else np.empty((3, 1, 1))
+    dock = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
+    K.rollout_costs(x0, applied, p, w, DT,
+                    K.INTEG_EULER if integrator == "euler" else K.INTEG_RK4, dock,
+                    field.data, field.meta(), weight_vector(cost),
+                    settings_vector(cost, DOCK, vessel, entrance), hull_points(vessel),
+                    costs, terms, traj, store_traj)
+    return costs, terms, traj
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+@pytest.mark.parametrize("name", list(COSTS))
+def test_rollout_costs_equal_the_numpy_reference(name, integrator):
+    cost = COSTS[name]
+    # Quadratic damping under rk4 so the |u| branches of the shared model are exercised too.
+    vessel = (VesselParams(d11q=5.0, d22q=5.0, d33q=0.5) if integrator == "rk4"
+              else VesselParams())
+    field = build_field(DOCK, cost)
+    p = param_vector(vessel)
+    rng = np.random.default_rng([sorted(COSTS).index(name), integrator == "rk4"])
+    seen = np.zeros(K.N_TERMS, dtype=bool)
+    clipped = 0
+    for i, (label, start) in enumerate(STARTS.items()):
+        pose = np.array([rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-math.pi,
+                                                                                 math.pi)])
+        x0 = world_state(pose, start)
+        # Current and wind on every other start (rollouts see the disturbance vector).
+        w = (np.array([0.1, -0.05, 0.5, -0.3, 0.05]) * rng.uniform(0.5, 1.5)
+             if i % 2 else np.zeros(5))
+        U = rng.uniform(-4.0, 4.0, (TS, 4))
+        eps = rng.standard_normal((4, 5, KS)).astype(np.float32)
+        applied = np.empty((4, TS, KS))
+        ctrl = np.empty(KS)
+        K.perturb(U, eps, 2.5, vessel.thrust_min, vessel.thrust_max, True, True, applied, ctrl)
+        clipped += int(np.sum(np.abs(applied) == vessel.thrust_max))
+        for entrance in (True, False):
+            costs, terms, traj = run_kernel(x0, applied, p, w, integrator, pose, field, cost,
+                                            vessel, entrance)
+            S = ref.Setup(cost, DOCK, vessel, field, entrance)
+            rc, rt, states = ref.rollout_costs(S, x0, applied, p, w, DT, integrator, pose)
+            where = f"{name} {integrator} {label} entrance={entrance}"
+            np.testing.assert_allclose(costs, rc, rtol=0, atol=ATOL, err_msg=where)
+            for t in range(K.N_TERMS):
+                np.testing.assert_allclose(terms[t], rt[t], rtol=0, atol=ATOL,
+                                           err_msg=f"{where} term {t}")
+            np.testing.assert_allclose(terms.sum(axis=0), costs, rtol=0, atol=ATOL)
+            np.testing.assert_allclose(traj[0], states[:, :, 0], rtol=0, atol=ATOL)
+            np.testing.assert_allclose(traj[1], states[:, :, 1], rtol=0, atol=ATOL)
+            # The kernel carries psi unwrapped; integrate() wraps it: compare modulo 2 pi.
+            np.testing.assert_allclose(ref.wrap(traj[2] - states[:, :, 2]), 0.0, rtol=0,
+                                       atol=ATOL)
+            seen |= np.any(terms != 0.0, axis=1)
+            if i == 0:  # storing the trajectories changes nothing else
+                c2, t2, _ = run_kernel(x0, applied, p, w, integrator, pose, field, cost,
+                                       vessel, entrance, store_traj=False)
+                np.testing.assert_array_equal(c2, costs)
+                np.testing.assert_array_equal(t2, terms)
+    assert clipped > 0  # some samples ran into the thrust limits
+    names = np.array(list(ref.TERM))
+    weighted = np.array([ref.Setup(cost, DOCK, vessel, field, True).weight(n) > 0
+                         for n in ref.TERM])
+    # Every term with a non-zero weight contributed somewhere; zero-weight terms never did.
+    assert list(names[weighted & ~seen]) == []
+    assert not np.any(seen & ~weighted)
+
+
+def test_every_term_is_weighted_in_some_configuration():
+    # The parametrised comparison above only proves terms whose weights are non-zero; between
+    # the three configurations all ten are.
+    on = np.zeros(K.N_TERMS, dtype=bool)
+    for cost in COSTS.values():
+        on |= weight_vector(cost) > 0
+    assert on.all()
+
+
+def test_hull_clearance_is_not_skipped_just_outside_the_gate():
+    # Regression: rollout_costs looks at the hull points only where the center's clearance is
+    # below hull radius + d_warn (+ an h / 4 margin). Without the margin, this state (center
+    # clearance 1.05955 m, just above 0.55902 + 0.5) was skipped although a hull point sits
+    # 0.49946 m from the starboard wall's corner, inside d_warn: the paper's level 5
+    # (x w 2 = 10) was lost.
+    cost = COSTS["paper"]
+    vessel = VesselParams()
+    field = build_field(DOCK, cost)
+    S = ref.Setup(cost, DOCK, vessel, field, True)
+    base = np.array([3.102548, -2.161529, -2.788188, 0.0, 0.0, 0.0])
+    assert ref.clearance(field, base[0], base[1]) > math.hypot(0.5, 0.25) + cost.d_warn
+    assert ref.hull_clearance(S, base[None], (0.0, 0.0, 0.0))[0] < cost.d_warn
+    zero = np.zeros((4, 1, 1))  # at rest, no thrust: the state after the step is x0 itself
+    rng = np.random.default_rng(8)
+    for k in range(300):
+        x0 = base.copy()
+        if k:
+            x0[:3] += rng.normal(0.0, [0.02, 0.02, 0.05])
+        for name in ("paper", "geodesic"):
+            c = COSTS[name]
+            f = build_field(DOCK, c)
+            _, terms, _ = run_kernel(x0, zero, param_vector(vessel), np.zeros(5), "euler",
+                                     np.zeros(3), f, c, vessel, True, store_traj=False)
+            rc, rt, _ = ref.rollout_costs(ref.Setup(c, DOCK, vessel, f, True), x0, zero,
+                                          param_vector(vessel), np.zeros(5), DT, "euler",
+                                          (0.0, 0.0, 0.0))
+            assert terms[K.T_CLEARANCE, 0] == pytest.approx(rt[K.T_CLEARANCE, 0], abs=ATOL), x0
+            if k == 0 and name == "paper":
+                assert terms[K.T_CLEARANCE, 0] == pytest.approx(10.0)  # 2.0 * level 5
+
+
+def test_hull_clearance_gate_margin_covers_the_field():
+    # The gate is exact if no pose has its center's clearance above hull radius + d_warn +
+    # h / 4 while a hull point is inside d_warn, i.e. if the bilinear clearance never drops
+    # faster than 1 m/m by more than h / 4 over the hull. Checked on random poses around the
+    # berth (the worst excess measured is ~2 mm).
+    cost, vessel = COSTS["geodesic"], VesselParams()
+    field = build_field(DOCK, cost)
+    S = ref.Setup(cost, DOCK, vessel, field, True)
+    rng = np.random.default_rng(10)
+    n = 300_000
+    X = np.zeros((n, 6))
+    X[:, 0] = rng.uniform(-4.5, 4.5, n)
+    X[:, 1] = rng.uniform(-4.5, 4.5, n)
+    X[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    center = ref.clearance(field, X[:, 0], X[:, 1])
+    dmin = ref.hull_clearance(S, X, (0.0, 0.0, 0.0))
+    hull_r = math.hypot(vessel.length / 2, vessel.beam / 2)
+    excess = center - dmin - hull_r
+    assert excess.max() < field.h / 4
+    assert not np.any((center >= hull_r + cost.d_warn + field.h / 4) & (dmin < cost.d_warn))
+
+
+# --- perturb ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("knots", [1, 2, 5, 21])
+@pytest.mark.parametrize("specials", [(True, True), (False, False), (True, False)])
+def test_perturb_equals_the_numpy_reference(knots, specials):
+    null_sample, zero_sample = specials
+    rng = np.random.default_rng(knots)
+    T, Kn, sigma = 21, 64, 3.0
+    U = rng.uniform(-5.0, 5.0, (T, 4))
+    eps = rng.standard_normal((4, knots, Kn)).astype(np.float32)
+    applied = np.full((4, T, Kn), np.nan)
+    ctrl = np.full(Kn, np.nan)
+    K.perturb(U, eps, sigma, -6.0, 6.0, null_sample, zero_sample, applied, ctrl)
+    ra, rc = ref.perturb(U, eps, sigma, -6.0, 6.0, null_sample, zero_sample)
+    np.testing.assert_allclose(applied, ra, rtol=0, atol=ATOL)
+    np.testing.assert_allclose(ctrl, rc, rtol=0, atol=ATOL)
+    # Clipped to the limits, and the limits are reached.
+    assert applied.min() == -6.0 and applied.max() == 6.0
+    # At the knot instants (every (T - 1) / (knots - 1) = 5 steps for 5 knots) the noise is
+    # the knot's own value; between knots linear (checked by the reference above).
+    if knots > 1:
+        first = 2 if null_sample else 0  # skip the special samples
+        for j in range(knots):
+            t = j * (T - 1) // (knots - 1)
+            want = np.clip(U[t][:, None] + sigma * eps[:, j, first:].astype(float), -6, 6)
+            np.testing.assert_allclose(applied[:, t, first:], want, atol=1e-12)
+    if null_sample:
+        np.testing.assert_array_equal(applied[:, :, 0], np.clip(U.T, -6, 6))
+        # U within the limits: the nominal sample's control cost is exactly 0
+        assert ctrl[0] == pytest.approx(0.0, abs=1e-12)
+    if zero_sample:
+        np.testing.assert_array_equal(applied[:, :, 1], 0.0)
+        # U . (0 - U) summed: -sum |U_t|^2
+        assert ctrl[1] == pytest.approx(-np.sum(U * U), abs=ATOL)
+
+
+def test_perturb_with_one_sample_and_one_step():
+    U = np.array([[1.0, -2.0, 3.0, 7.0]])  # 7 N above the 6 N limit
+    eps = np.array([[[0.5]], [[0.0]], [[-1.0]], [[0.0]]], dtype=np.float32)
+    applied = np.empty((4, 1, 1))
+    ctrl = np.empty(1)
+    # zero_sample needs K > 1: sample 0 is the (clipped) nominal, nothing else.
+    K.perturb(U, eps, 2.0, -6.0, 6.0, True, True, applied, ctrl)
+    np.testing.assert_array_equal(applied[:, 0, 0], [1.0, -2.0, 3.0, 6.0])
+    # ctrl = U . (clip(U) - U) = 7 * (6 - 7) = -7
+    assert ctrl[0] == pytest.approx(-7.0)
+    K.perturb(U, eps, 2.0, -6.0, 6.0, False, False, applied, ctrl)
+    # 1 + 2 * 0.5 = 2, -2, 3 + 2 * (-1) = 1, clip(7) = 6; ctrl = 1*1 + 0 + 3*(-2) + 7*(-1) = -12
+    np.testing.assert_array_equal(applied[:, 0, 0], [2.0, -2.0, 1.0, 6.0])
+    assert ctrl[0] == pytest.approx(-12.0)
+
+
+# --- weights and averaging ----------------------------------------------------------------
+
+def test_path_weights_and_weighted_sequence_equal_the_reference():
+    rng = np.random.default_rng(9)
+    costs = rng.uniform(0.0, 50.0, 500)
+    weights = np.empty(500)
+    for lam in (0.1, 3.0, 1e3):
+        ess = K.path_weights(costs, lam, weights)
+        rw, ress = ref.path_weights(costs, lam)
+        np.testing.assert_allclose(weights, rw, rtol=1e-12, atol=1e-300)
+        assert ess == pytest.approx(ress, rel=1e-12)
+    applied = rng.uniform(-6, 6, (4, 7, 500))
+    out = np.empty((7, 4))
+    K.weighted_sequence(weights, applied, out)
+    np.testing.assert_allclose(out, np.einsum("k,itk->ti", weights, applied), atol=1e-12)
+
+
+def test_rotate_matches_trigonometry_over_a_step():
+    # Order-13 Taylor series: the first dropped term bounds the error, |dpsi|^14 / 14!
+    # (1.1e-11 at 1 rad, 7e-15 at the 0.6 rad a rollout step turns at most).
+    for dpsi in np.linspace(-1.0, 1.0, 41):
+        bound = abs(dpsi) ** 14 / math.factorial(14) + 1e-15
+        c, s = K.rotate(math.cos(0.3), math.sin(0.3), dpsi)
+        assert abs(c - math.cos(0.3 + dpsi)) <= bound
+        assert abs(s - math.sin(0.3 + dpsi)) <= bound
+
+
+# --- diverged rollouts --------------------------------------------------------------------
+
+@pytest.mark.parametrize("start, wind", [
+    ((-5.0, 0.0, 0.0, 0.3, 0.0, 0.0), 6.0),  # overflows to NaN: a segfault before the fix
+    ((-5.0, 0.0, 0.0, 1.5, 1.0, 0.0), 0.0),  # spins at ~60 rad/s: cost -6e59 before the fix
+])
+def test_diverging_euler_rollouts_cost_more_and_do_not_crash(start, wind):
+    # Forward Euler at dt = 0.1 s is unstable for this model at high yaw rates: under the
+    # maximum yaw moment (thrust +-[6, -6, 6, -6]) the shared model itself spins up without
+    # bound (and overflows with a 6 N wind) within the 5 s horizon. The kernel must neither
+    # read outside its grid (NaN indices) nor let such a sample win the weighting (with
+    # |dpsi| > 1 per step the rotation series grew (cos, sin) without bound and the heading
+    # terms 1 - cos went hugely negative).
+    cost, vessel = COSTS["geodesic"], VesselParams()
+    field = build_field(DOCK, cost)
+    p = param_vector(vessel)
+    w = np.array([0.0, 0.0, wind, 0.0, 0.0])
+    x0 = np.array(start)
+    thrusts = np.array([[0.0, 0.0, 0.0, 0.0], [6.0, -6.0, 6.0, -6.0], [-6.0, 6.0, -6.0, 6.0],
+                        [6.0, -6.0, 6.0, 0.0]])
+    applied = np.repeat(thrusts.T[:, None, :], 50, axis=1)  # (4, 50, 4), constant
+    with np.errstate(all="ignore"):
+        states = ref.rollouts(x0, applied, p, w, DT, "euler")
+    assert np.all(np.isfinite(states[:, 0]))
+    r_max = np.nanmax(np.abs(states[:, 1:, 5]), axis=0)
+    assert np.all(~(r_max[:2] < 30.0))  # the max-yaw pair spins up (or overflows: NaN)
+    costs, terms, traj = run_kernel(x0, applied, p, w, "euler", np.zeros(3), field, cost,
+                                    vessel, True)
+    rc, rt, _ = ref.rollout_costs(ref.Setup(cost, DOCK, vessel, field, True), x0,
+                                  applied[:, :, :1], p, w, DT, "euler", (0.0, 0.0, 0.0))
+    assert costs[0] == pytest.approx(rc[0], abs=ATOL)  # the sane sample is unaffected
+    for k in (1, 2):
+        assert not (costs[k] <= costs[0])  # NaN, inf or larger: never preferred
+    for k in (1, 2, 3):
+        finite = np.isfinite(terms[:, k])
+        assert np.all(terms[finite, k] >= 0.0)  # no term went negative
+
+
+def test_non_finite_start_reads_no_memory_outside_the_field():
+    cost, vessel = COSTS["geodesic"], VesselParams()
+    field = build_field(DOCK, cost)
+    for bad in (np.nan, np.inf, -np.inf):
+        x0 = np.array([bad, 0.0, 0.0, 0.0, 0.0, 0.0])
+        costs, _, _ = run_kernel(x0, np.zeros((4, 3, 2)), param_vector(vessel), np.zeros(5),
+                                 "euler", np.zeros(3), field, cost, vessel, True)
+        assert not np.any(np.isfinite(costs))
+        s = field.lookup(np.array([[bad, 0.0]]))[0]
+        assert not np.isfinite(s[0]) and not np.isfinite(s[3])  # cost-to-go, clearance

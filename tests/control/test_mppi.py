@@ -1,0 +1,317 @@
+"""MPPI controller: weights, bounds, determinism, warm start, a toy problem, a known answer,
+input and configuration validation, and a whole call recomputed in numpy."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import reference as ref  # noqa: E402
+
+from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams  # noqa: E402
+from mppidock.control.mppi import MPPIController  # noqa: E402
+from mppidock.vessel.model import integrate, param_vector  # noqa: E402
+
+VESSEL = VesselParams()
+DOCK = DockConfig()  # center (10, -5), yaw 0
+P = param_vector(VESSEL)
+SMALL = MPPIConfig(samples=256, horizon=30)
+
+
+def controller(mppi=SMALL, cost=None, seed=0, **kwargs):
+    return MPPIController(VESSEL, mppi, cost or CostConfig(), DOCK, np.random.default_rng(seed),
+                          **kwargs)
+
+
+def plant(x, f):
+    """The controller's own model (forward Euler, no disturbance) as the plant."""
+    return integrate(x[None], f[None], P, np.zeros(5), 0.1, "euler", 1)[0]
+
+
+def dock_state(x, y, psi=0.0, u=0.0, v=0.0, r=0.0):
+    return np.array([DOCK.x + x, DOCK.y + y, psi, u, v, r])
+
+
+# --- weights, ESS, bounds -----------------------------------------------------------------
+
+def test_weights_sum_to_one_are_non_negative_and_ess_is_in_range():
+    ctl = controller()
+    x = dock_state(-5.0, 1.0, 0.3, 0.2)
+    for _ in range(20):
+        a = ctl.command(x, DOCK.pose)
+        last = ctl.last
+        assert last.weights.shape == (SMALL.samples,)
+        assert np.all(last.weights >= 0.0)
+        assert last.weights.sum() == pytest.approx(1.0, abs=1e-12)
+        assert 1.0 <= last.ess <= SMALL.samples
+        assert last.ess == pytest.approx(1.0 / np.sum(last.weights**2), rel=1e-9)
+        # the weights are the softmax of the costs at the reported temperature
+        want, _ = ref.path_weights(last.costs, last.temperature)
+        np.testing.assert_allclose(last.weights, want, rtol=1e-9, atol=1e-300)
+        x = plant(x, a)
+
+
+def test_adaptive_temperature_reaches_the_target_ess():
+    ctl = controller()
+    target = SMALL.target_ess * SMALL.samples  # 0.05 * 256 = 12.8
+    x = dock_state(-5.0, 0.0)
+    for _ in range(10):
+        x = plant(x, ctl.command(x, DOCK.pose))
+    assert 0.7 * target <= ctl.last.ess <= 1.3 * target
+    assert ctl.temperature == ctl.last.temperature > 0
+
+
+@pytest.mark.parametrize("variance", [6.0, 1e6])
+def test_action_and_nominal_stay_within_thrust_bounds(variance):
+    ctl = controller(MPPIConfig(samples=256, horizon=30, noise_variance=variance))
+    x = dock_state(-6.0, 2.0, 1.0, 0.5, 0.1)
+    for _ in range(10):
+        a = ctl.command(x, DOCK.pose)
+        assert a.shape == (4,)
+        assert np.all(a >= VESSEL.thrust_min) and np.all(a <= VESSEL.thrust_max)
+        assert np.all(ctl.U >= VESSEL.thrust_min) and np.all(ctl.U <= VESSEL.thrust_max)
+        x = plant(x, a)
+    if variance > 1e3:
+        # With huge noise (sigma 1000 N) nearly every sampled thrust sits at a limit.
+        assert np.mean(np.abs(ctl._applied) == 6.0) > 0.9
+
+
+# --- determinism and warm start -----------------------------------------------------------
+
+def run_actions(seed, n=5):
+    ctl = controller(seed=seed)
+    x = dock_state(-4.0, 1.0, 0.2)
+    out = []
+    for _ in range(n):
+        a = ctl.command(x, DOCK.pose)
+        out.append(a)
+        x = plant(x, a)
+    return np.array(out)
+
+
+def test_same_seed_same_actions_different_seed_different():
+    a = run_actions(1)
+    np.testing.assert_array_equal(a, run_actions(1))
+    b = run_actions(2)
+    assert np.max(np.abs(a - b)) > 1e-3
+
+
+def test_reset_restores_the_initial_behaviour():
+    ctl = controller(seed=5)
+    x = dock_state(-4.0, 1.0)
+    first = ctl.command(x, DOCK.pose)
+    ctl.command(x, DOCK.pose)
+    ctl.reset()
+    ctl.rng = np.random.default_rng(5)
+    np.testing.assert_array_equal(ctl.command(x, DOCK.pose), first)
+    assert ctl.disturbance.shape == (5,)
+
+
+def test_warm_start_is_the_shifted_average():
+    ctl = controller()
+    x = dock_state(-4.0, 0.5)
+    for _ in range(3):
+        a = ctl.command(x, DOCK.pose)
+        nominal = ctl.last.nominal
+        np.testing.assert_array_equal(ctl.U, np.vstack([nominal[1:], nominal[-1:]]))
+        np.testing.assert_array_equal(a, np.clip(nominal[0], -6.0, 6.0))
+        x = plant(x, a)
+
+
+def test_one_call_equals_the_numpy_reference():
+    # A whole call recomputed in numpy from the same noise stream: noise draw, perturb,
+    # rollouts through the shared model, costs, importance-sampling control cost, weights,
+    # average. Two calls, so the second has a non-zero nominal (and control cost).
+    mppi = MPPIConfig(samples=128, horizon=20)
+    cost = CostConfig()
+    ctl = controller(mppi, cost, seed=11, observer=False)
+    rng = np.random.default_rng(11)  # a twin of the controller's stream
+    x = dock_state(-2.5, 0.8, 0.3, 0.2, 0.05, 0.02)  # 2.6 m out: noise scaled by 2.6 / 3
+    U = np.zeros((mppi.horizon, 4))
+    S = ref.Setup(cost, DOCK, VESSEL, ctl.field, entrance_active=True)
+    for call in range(2):
+        a = ctl.command(x, DOCK.pose)
+        last = ctl.last
+        scale = min(1.0, max(mppi.goal_noise_min,
+                             math.hypot(x[0] - DOCK.x, x[1] - DOCK.y) / mppi.goal_noise_radius))
+        sigma = math.sqrt(mppi.noise_variance) * scale
+        assert last.sigma == pytest.approx(sigma, rel=1e-12)
+        eps = rng.standard_normal((4, mppi.noise_knots, mppi.samples), dtype=np.float32)
+        applied, ctrl = ref.perturb(U, eps, sigma, -6.0, 6.0, True, True)
+        state, terms, _ = ref.rollout_costs(S, x, applied, P, np.zeros(5), mppi.dt, "euler",
+                                            DOCK.pose)
+        total = state + ref.control_cost(ctrl, mppi.temperature, mppi.control_cost, sigma)
+        np.testing.assert_allclose(last.costs, total, rtol=0, atol=1e-9)
+        if call == 1:
+            assert np.ptp(ctrl) > 1.0  # the control cost really varies across samples
+        w, _ = ref.path_weights(total, last.temperature)
+        np.testing.assert_allclose(last.weights, w, rtol=1e-9, atol=1e-300)
+        U_star = np.einsum("k,itk->ti", w, applied)
+        np.testing.assert_allclose(last.nominal, U_star, atol=1e-9)
+        np.testing.assert_allclose(a, U_star[0], atol=1e-9)
+        np.testing.assert_allclose(last.terms, terms @ w, atol=1e-9)
+        U = np.vstack([U_star[1:], U_star[-1:]])
+        x = plant(x, a)
+
+
+def test_paper_sampling_settings_keep_the_temperature():
+    # The reference code's sampler: white noise per step, no adaptation, no special samples.
+    mppi = MPPIConfig(samples=200, horizon=30, noise_knots=30, control_cost=0.0,
+                      null_sample=False, zero_sample=False, adaptive_temperature=False,
+                      goal_noise_min=1.0)
+    ctl = controller(mppi)
+    x = dock_state(-1.0, 0.0)  # 1 m out: goal_noise_min = 1 keeps the full noise
+    ctl.command(x, DOCK.pose)
+    assert ctl.last.temperature == 0.1
+    assert ctl.last.sigma == pytest.approx(math.sqrt(6.0))
+
+
+def test_rollouts_kept_for_plotting_are_sorted_and_start_at_the_state():
+    ctl = controller(n_rollouts_kept=5)
+    x = dock_state(-4.0, 1.0, 0.5)
+    a = ctl.command(x, DOCK.pose)
+    r = ctl.last.rollouts
+    assert r.shape == (5, SMALL.horizon + 1, 3)
+    np.testing.assert_allclose(r[:, 0, :], np.tile(x[:3], (5, 1)))
+    # Keeping rollouts changes nothing else (same seed, same action), and none are kept by
+    # default.
+    plain = controller()
+    np.testing.assert_array_equal(plain.command(x, DOCK.pose), a)
+    assert plain.last.rollouts is None
+    # The best rollout ends where the lowest-cost applied sequence takes the vessel: closer
+    # to the dock than the start.
+    end = r[0, -1, :2]
+    assert math.hypot(*(end - DOCK.pose[:2])) < math.hypot(*(x[:2] - DOCK.pose[:2]))
+
+
+# --- the controller does its job ----------------------------------------------------------
+
+def test_closed_loop_docks_from_five_metres_in_front():
+    # The controller's own model as the plant; 5 m in front of the center, at rest.
+    ctl = controller(seed=0)
+    x = dock_state(-5.0, 0.0)
+    dist, costs = [], []
+    for _ in range(250):  # 25 s
+        a = ctl.command(x, DOCK.pose)
+        costs.append(float(ctl.last.weights @ ctl.last.costs))
+        x = plant(x, a)
+        dist.append(math.hypot(x[0] - DOCK.x, x[1] - DOCK.y))
+    # Much closer after 15 s (at ~v_max = 0.3 m/s inside the safety zone; 1.6-1.8 m measured)
+    assert dist[149] < 2.5
+    # and docked by 25 s by the success criteria (0.3 m, 15 deg, 0.1 m/s; 5 mm measured)
+    assert dist[-1] < 0.1
+    assert abs(x[2]) < math.radians(3.0)
+    assert math.hypot(x[3], x[4]) < 0.02
+    # The weighted-average cost falls as the vessel closes in.
+    assert costs[-1] < 0.2 * costs[0]
+    assert costs[150] < costs[50] < costs[0]
+
+
+def test_known_answer_at_rest_at_the_berth_holds_still():
+    # From rest at the dock center with the oracle pose the right action is ~0 thrust, and
+    # the vessel stays put (noise is scaled down to 0.1x there).
+    ctl = controller(seed=3)
+    x = dock_state(0.0, 0.0)
+    worst_f, worst_d = 0.0, 0.0
+    for _ in range(100):  # 10 s
+        a = ctl.command(x, DOCK.pose)
+        worst_f = max(worst_f, float(np.max(np.abs(a))))
+        x = plant(x, a)
+        worst_d = max(worst_d, math.hypot(x[0] - DOCK.x, x[1] - DOCK.y))
+    assert ctl.last.sigma == pytest.approx(0.1 * math.sqrt(6.0))
+    assert worst_f < 0.3  # N, of the 6 N available (0.07 N measured)
+    assert worst_d < 0.03  # m (1 mm measured)
+    assert abs(x[2]) < math.radians(1.0)
+
+
+def test_no_dock_estimate_gives_zero_thrust_and_keeps_the_warm_start():
+    ctl = controller()
+    x = dock_state(-4.0, 0.0)
+    ctl.command(x, DOCK.pose)
+    U, last = ctl.U.copy(), ctl.last
+    for dock in (SimpleNamespace(status="none", center=None, theta=None), None):
+        a = ctl.command(x, dock)
+        np.testing.assert_array_equal(a, np.zeros(4))
+        np.testing.assert_array_equal(ctl.U, U)
+        assert ctl.last is last
+
+
+def test_a_dock_estimate_object_acts_like_its_pose():
+    est = SimpleNamespace(status="tracking", center=np.array([DOCK.x, DOCK.y]), theta=DOCK.yaw)
+    x = dock_state(-4.0, 1.0, 0.2)
+    a = controller(seed=4).command(x, est)
+    np.testing.assert_array_equal(a, controller(seed=4).command(x, DOCK.pose))
+
+
+# --- validation ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("state", [
+    [1.0, 2.0, np.nan, 0.0, 0.0, 0.0],
+    [1.0, 2.0, 0.0, np.inf, 0.0, 0.0],
+    [1.0, 2.0, 0.0, 0.0, 0.0],  # 5 numbers
+    np.zeros((2, 6)),
+])
+def test_bad_state_raises(state):
+    with pytest.raises(ValueError, match="state"):
+        controller().command(state, DOCK.pose)
+
+
+def test_bad_dock_pose_raises():
+    with pytest.raises(ValueError, match="dock"):
+        controller().command(dock_state(-4.0, 0.0), [1.0, 2.0])
+
+
+@pytest.mark.parametrize("rng", [np.random.RandomState(0), 0, None])
+def test_rng_must_be_a_generator(rng):
+    with pytest.raises(ValueError, match="Generator"):
+        MPPIController(VESSEL, SMALL, CostConfig(), DOCK, rng)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"samples": 0}, "samples"),
+    ({"samples": -5}, "samples"),
+    ({"horizon": 0}, "horizon"),
+    ({"temperature": 0.0}, "temperature"),
+    ({"temperature": -0.1}, "temperature"),
+    ({"noise_variance": 0.0}, "noise_variance"),
+    ({"noise_variance": -6.0}, "noise_variance"),
+    ({"noise_knots": 0}, "noise_knots"),
+    ({"integrator": "midpoint"}, "integrator"),
+])
+def test_mppi_config_validation_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        MPPIConfig(**kwargs)
+
+
+def test_non_positive_noise_variance_mentions_positive_definite():
+    with pytest.raises(ValueError, match="positive definite"):
+        MPPIConfig(noise_variance=0.0)
+
+
+def test_unknown_disabled_term_names_the_field_and_the_term():
+    with pytest.raises(ValueError, match="disabled_terms.*'dock_gaol'"):
+        CostConfig(disabled_terms=("dock_gaol",))
+
+
+def test_diverged_samples_get_no_weight():
+    # Regression: with a disturbance estimate in the rollouts (observer) and the maximum yaw
+    # moment as the warm start, forward-Euler rollouts overflow (see the kernel test). Before
+    # the fix the process segfaulted (NaN field index) or a diverged sample won the average.
+    ctl = controller(MPPIConfig(samples=256, horizon=50), observer=False)
+    ctl.disturbance = np.array([0.0, 0.0, 6.0, 0.0, 0.0])  # 6 N wind, world +x
+    x = dock_state(-5.0, 0.0, 0.0, 0.3)
+    ctl.U[:] = [6.0, -6.0, 6.0, -6.0]  # the null sample (sample 0) is this nominal
+    a = ctl.command(x, DOCK.pose)
+    last = ctl.last
+    assert last.costs[0] == 1e300  # non-finite -> the "diverged" cost
+    assert last.weights[0] == 0.0
+    assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 6.0)
+    assert np.all(np.isfinite(last.weights)) and last.weights.sum() == pytest.approx(1.0)
+    assert np.all(np.isfinite(last.terms)) and np.all(last.terms >= 0.0)
+    assert last.ess >= 1.0
