@@ -229,21 +229,19 @@ def _clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.n
         dmin = min(dmin, val + extra)
     dw = Q[Q_DWARN]
     dc = Q[Q_DCRIT]
-    if Q[Q_PAPER] > 0.5:
-        level = 10.0 if dmin < dc else (5.0 if dmin < dw else 0.0)
-    elif dmin >= dw:
-        level = 0.0
-    elif dmin >= dc:
-        # Continuous through the paper's levels: 0 at d_warn, 5 at d_crit, 10 at contact.
-        level = 5.0 * (dw - dmin) / (dw - dc)
-    else:
-        level = 5.0 + 5.0 * min(1.0, (dc - dmin) / dc)
+    # Branch-free, so the loop over near-wall samples vectorises.
+    paper = Q[Q_PAPER]
+    # The paper's levels: 10 below d_crit, 5 below d_warn, else 0.
+    level_paper = 5.0 * (dmin < dw) + 5.0 * (dmin < dc)
+    # Continuous through the paper's levels: 0 at d_warn, 5 at d_crit, 10 at contact.
+    level_smooth = (5.0 * min(1.0, max(0.0, (dw - dmin) / (dw - dc)))
+                    + 5.0 * min(1.0, max(0.0, (dc - dmin) / dc)))
+    level = paper * level_paper + (1.0 - paper) * level_smooth
     c = W[T_CLEARANCE] * level
     terms[T_CLEARANCE, k] += c
-    if dmin <= 0.0:
-        terms[T_COLLISION, k] += W[T_COLLISION]
-        c += W[T_COLLISION]
-    return c
+    hit = W[T_COLLISION] * (dmin <= 0.0)
+    terms[T_COLLISION, k] += hit
+    return c + hit
 
 
 @numba.njit(**JIT)
@@ -318,6 +316,14 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
     Vv = np.full(K, x0[4])
     R = np.full(K, x0[5])
     CLR = np.empty(K)
+    # Weights and settings as tuples: SSA values the compiler keeps in registers, instead
+    # of memory it must reload after every store into ``terms`` (possible aliasing).
+    W = (W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7], W[8], W[9])
+    Q = (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5], Q[6], Q[7], Q[8], Q[9], Q[10], Q[11], Q[12],
+         Q[13], Q[14], Q[15], Q[16], Q[17], Q[18])
+    dock = (dock[0], dock[1], dock[2], dock[3], dock[4])
+    meta = (meta[0], meta[1], meta[2])
+    NEAR = np.empty(K, dtype=np.int64)
     # A hull point is at most Q_HULL_R from the center, but the bilinear clearance is not
     # exactly 1-Lipschitz: it sits below the distance it samples by up to h / 4 at the kinks
     # (ridges) of that distance. Without the h / 4 margin, centers ~1 mm outside
@@ -406,11 +412,17 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
                                            dock, data, meta, W, Q, terms)
                 costs[k] += cost
                 CLR[k] = clr
-        # Hull-point clearance only where the center is within reach of a wall.
+        # Hull-point clearance only where the center is within reach of a wall: gather
+        # those samples first, then cost them in a branch-free loop.
+        m = 0
         for k in range(K):
             if CLR[k] < near_wall:
-                costs[k] += _clearance_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W,
-                                            Q, hull, terms)
+                NEAR[m] = k
+                m += 1
+        for q in range(m):
+            k = NEAR[q]
+            costs[k] += _clearance_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q,
+                                        hull, terms)
         if store_traj:
             for k in range(K):
                 traj[0, t + 1, k] = X[k]
