@@ -15,9 +15,9 @@ os.environ["OMP_NUM_THREADS"] = "1"
 
 import argparse  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _timing import report, timeit  # noqa: E402
 
 from mppidock.config import LidarConfig, VesselParams  # noqa: E402
 from mppidock.sensors.lidar import Lidar  # noqa: E402
@@ -27,22 +27,6 @@ from mppidock.world.collision import CollisionChecker  # noqa: E402
 from mppidock.world.geometry import World  # noqa: E402
 
 TARGET_CAST_MS = 0.5
-
-
-def timeit(fn: Callable[[], object], repeats: int, warmup: int = 5) -> tuple[float, float]:
-    """Median and p90 of ``fn()`` in milliseconds (after ``warmup`` untimed calls)."""
-    for _ in range(warmup):
-        fn()
-    samples = np.empty(repeats)
-    for i in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples[i] = time.perf_counter() - t0
-    return float(np.median(samples) * 1e3), float(np.percentile(samples, 90) * 1e3)
-
-
-def report(label: str, median_ms: float, p90_ms: float, note: str = "") -> None:
-    print(f"{label:<52s} median {median_ms:8.4f} ms   p90 {p90_ms:8.4f} ms{note}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,6 +27,7 @@ import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _timing import report, timeit  # noqa: E402
 
 from mppidock.config import (  # noqa: E402
     COST_TERM_NAMES,
@@ -40,22 +41,6 @@ from mppidock.control.mppi import MPPIController  # noqa: E402
 
 TARGET_MS = 2.0
 SIZES = [(256, 30), (256, 50), (1024, 30), (1024, 50), (4096, 30), (4096, 50)]
-
-
-def timeit(fn: Callable[[], object], repeats: int, warmup: int = 10) -> tuple[float, float]:
-    """Median and p90 of ``fn()`` in milliseconds (after ``warmup`` untimed calls)."""
-    for _ in range(warmup):
-        fn()
-    samples = np.empty(repeats)
-    for i in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples[i] = time.perf_counter() - t0
-    return float(np.median(samples) * 1e3), float(np.percentile(samples, 90) * 1e3)
-
-
-def report(label: str, median_ms: float, p90_ms: float, note: str = "") -> None:
-    print(f"{label:<52s} median {median_ms:8.4f} ms   p90 {p90_ms:8.4f} ms{note}")
 
 
 def dock_state(dock: DockConfig, x: float, y: float, speed: float) -> np.ndarray:
