@@ -103,6 +103,10 @@ class PerceptionConfig:
     score_contra_weight: float = 2.0  # -, a see-through beam costs this many supports
     intrude_margin: float = 0.5  # m, the footprint checked for returns grows by this (chosen)
     intrude_tol: float = 0.35  # m, returns this clear of all walls are intruders (3.5 sigma)
+    # m, intruders this near the open-face line lie across the entrance ("blocked"; 3 sigma)
+    open_face_band: float = 0.3
+    score_block_weight: float = 4.0  # -, a blocked return counts this many contradictions
+    max_blocked: int = 10  # blocked returns that rule a reading out (chosen: 1/2 min_support)
     min_support: int = 20  # beams that must agree with the accepted hypothesis (chosen)
     # -, contradictions / (support + contradictions) allowed. Measured on the benchmark sweep:
     # true detections <= 0.02 (99th percentile 0.003), dock-like clutter >= 0.17
@@ -113,6 +117,13 @@ class PerceptionConfig:
     track_q_theta: float = math.radians(0.2)  # rad / sqrt(s), process noise of the heading
     track_gate_chi2: float = 16.27  # Mahalanobis^2 gate, chi2(3 dof) at 0.999
     track_reinit_after: int = 3  # consecutive gated-out full detections that re-start the track
+    # readings kept alive by the tracker (the primary + alternatives, each re-scored on every
+    # scan; chosen: the four headings of a U whose width equals its depth)
+    track_max_modes: int = 4
+    # consecutive scans contradicting the tracked reading (see ufit.contradicted) after which
+    # an uncontradicted alternative takes over / an alternative is dropped (chosen: 0.6 s at
+    # 5 Hz, as track_reinit_after: one or two odd scans do not move the track)
+    track_switch_after: int = 3
     track_stale_after_s: float = 0.5  # s, an estimate older than this is stale (2.5 scans @ 5 Hz)
     track_quality_decay_s: float = 10.0  # s, quality decays as exp(-age / this)
     # --- the paper's chain (method="paper") ---
@@ -139,6 +150,8 @@ class PerceptionConfig:
         if self.min_range >= self.max_range:
             raise ValueError(f"min_range ({self.min_range}) must be below max_range "
                              f"({self.max_range})")
+        if self.score_block_weight < 1.0:
+            raise ValueError(f"score_block_weight must be >= 1, got {self.score_block_weight!r}")
         if self.parallel_tol >= math.pi / 10:
             raise ValueError(f"parallel_tol must be below pi/10 rad (it is widened up to "
                              f"2.5 x), got {self.parallel_tol!r}")

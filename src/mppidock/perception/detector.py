@@ -1,8 +1,13 @@
-"""Single-scan dock detection (no memory): :func:`detect_dock`."""
+"""Single-scan dock detection (no memory): :func:`detect_dock`.
+
+:func:`prepare_scan` and :func:`score_pose` let the tracker re-score the readings it holds on
+each new scan with the detector's own ray-consistency test (``ufit.score_hypothesis``).
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,12 +16,18 @@ from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, wrap_angle
 from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.segmentation import (
+    ScanPoints,
     candidate_groups,
     check_scan,
     cluster_points,
     scan_points,
 )
-from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses, score_hypothesis
+from mppidock.perception.ufit import (
+    STAGES,
+    Hypothesis,
+    enumerate_hypotheses,
+    score_hypothesis,
+)
 
 _DEFAULT = PerceptionConfig()
 # Alternatives closer than this to the primary (or to each other) are the same reading.
@@ -24,7 +35,8 @@ _SAME_CENTER = 0.5  # m
 _SAME_THETA = math.radians(15.0)  # rad
 
 
-def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT) -> DockEstimate:
+def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
+                prefer=None, prepared: ScanContext | None = None) -> DockEstimate:
     """Find the U-shaped berth in one LiDAR scan.
 
     Parameters
@@ -37,6 +49,13 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT) -> 
         never read.
     config : PerceptionConfig
         ``config.method`` picks the robust chain or the paper's.
+    prefer : (cx, cy, theta), optional
+        A pose believed so far (the tracker's): when the scan is ambiguous (alternatives that
+        score within ``hypothesis_keep_ratio`` of the best, with as many walls), the reading
+        that matches it (within 0.5 m and 15 deg) is made the primary one. It never adds or
+        removes a reading (robust chain only).
+    prepared : ScanContext, optional
+        ``prepare_scan(scan, config)``, when the caller has it already.
 
     Returns
     -------
@@ -54,7 +73,7 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT) -> 
         from mppidock.perception.paper import detect_dock_paper
 
         return detect_dock_paper(scan, dock, config)
-    return _detect_robust(scan, dock, config)
+    return _detect_robust(scan, dock, config, prefer, prepared)
 
 
 def _spread(points: np.ndarray) -> float:
@@ -64,7 +83,8 @@ def _spread(points: np.ndarray) -> float:
 
 
 def _accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
-    return h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
+    return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
+            and h.blocked < config.max_blocked)
 
 
 def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
@@ -72,22 +92,61 @@ def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
             or abs(float(wrap_angle(a.theta - b.theta))) > _SAME_THETA)
 
 
-def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig) -> DockEstimate:
-    stamp = float(scan.stamp)
+@dataclass(frozen=True)
+class ScanContext:
+    """One scan's returns and beams as the scoring uses them (see :func:`prepare_scan`)."""
+
+    pts: ScanPoints
+    angles: np.ndarray  # (N / stride,) beam angles [rad], vessel frame
+    ranges: np.ndarray  # (N / stride,) [m], inf = no return, NaN = unknown
+    returns: np.ndarray  # (M / stride, 2) returns, world frame [m]
+    stride: int  # every stride-th beam / return is scored; counts are scaled back by it
+    max_range: float  # [m]
+
+
+def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | None:
+    """The usable returns of ``scan`` and the beams a reading is scored on (``None`` when the
+    pose is not finite). Dense scans (seen from inside the berth) are scored on every k-th
+    beam; counts are scaled back by k so the thresholds keep their meaning."""
+    check_scan(scan)
     pts = scan_points(scan, config)
-    if pts is None or pts.world.shape[0] < config.min_points:
+    if pts is None:
+        return None
+    stride = max(1, -(-pts.world.shape[0] // config.max_score_beams))
+    return ScanContext(
+        pts=pts,
+        angles=np.ascontiguousarray(np.asarray(scan.angles, dtype=np.float64)[::stride]),
+        ranges=np.ascontiguousarray(pts.ranges[::stride]),
+        returns=np.ascontiguousarray(pts.world[::stride]), stride=stride,
+        max_range=min(config.max_range, float(getattr(scan, "max_range", np.inf))))
+
+
+def score_pose(ctx: ScanContext, center, theta: float, dock: DockConfig,
+               config: PerceptionConfig = _DEFAULT) -> Hypothesis:
+    """The nominal U placed at ``(center, theta)`` (world) scored on the prepared scan: its
+    ``support``, ``contra``, ``intruders``, ``blocked`` and ``n_pred`` (beams the model
+    predicts a return for) filled in."""
+    h = Hypothesis(center=np.asarray(center, dtype=float)[:2].copy(), theta=float(theta),
+                   roles=(), kind="pose", covariance=np.zeros((3, 3)))
+    score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
+                     dock, config, ctx.max_range, ctx.stride)
+    return h
+
+
+def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None,
+                   ctx: ScanContext | None = None) -> DockEstimate:
+    stamp = float(scan.stamp)
+    if ctx is None:
+        ctx = prepare_scan(scan, config)
+    if ctx is None or ctx.pts.world.shape[0] < config.min_points:
         return DockEstimate.none(stamp)
+    pts = ctx.pts
     labels = cluster_points(pts.world, config)
     groups = candidate_groups(pts.world, labels, dock, config)
     if not groups:
         return DockEstimate.none(stamp)
-    # dense scans (seen from inside the berth) are scored on every k-th beam; counts are
-    # scaled back by k so the thresholds keep their meaning
-    stride = max(1, -(-pts.world.shape[0] // config.max_score_beams))
-    angles = np.ascontiguousarray(np.asarray(scan.angles, dtype=np.float64)[::stride])
-    ranges = np.ascontiguousarray(pts.ranges[::stride])
-    returns = np.ascontiguousarray(pts.world[::stride])
-    max_range = min(config.max_range, float(getattr(scan, "max_range", np.inf)))
+    stride, angles, ranges, returns = ctx.stride, ctx.angles, ctx.ranges, ctx.returns
+    max_range = ctx.max_range
     rng = np.random.default_rng(config.ransac_seed)
     half_t = dock.wall_thickness / 2
     scored: list[tuple[Hypothesis, list[Line], int]] = []
@@ -120,11 +179,22 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig) -> DockEsti
     # more walls fitted to the U is stronger evidence than more beams: any straight object
     # gives a single-wall reading, so a pair seen far away beats a long wall up close
     scored.sort(key=lambda hl: (-hl[0].n_walls, -hl[0].score))
-    best, best_lines, best_thin = scored[0]
+    top = [hl for hl in scored if hl[0].n_walls == scored[0][0].n_walls
+           and hl[0].score >= config.hypothesis_keep_ratio * scored[0][0].score]
+    pick = 0
+    if prefer is not None and len(top) > 1:
+        # an ambiguous scan: keep the reading the track already holds as the primary one
+        ref = Hypothesis(center=np.asarray(prefer[:2], dtype=float), theta=float(prefer[2]),
+                         roles=(), kind="pose", covariance=np.zeros((3, 3)))
+        near = [(float(np.hypot(*(h.center - ref.center))), i)
+                for i, (h, _, _) in enumerate(top) if not _distinct(h, ref)]
+        if near:
+            pick = min(near)[1]
+    best, best_lines, best_thin = top[pick]
     alts: list[Hypothesis] = []
-    for h, _, _ in scored:
-        if h.n_walls < best.n_walls or h.score < config.hypothesis_keep_ratio * best.score:
-            break
+    for h, _, _ in top:
+        if h is best:
+            continue
         if _distinct(h, best) and all(_distinct(h, a) for a in alts):
             alts.append(h)
     return _estimate_from(best, best_lines, best_thin, alts, dock, stamp)
@@ -154,4 +224,4 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: int, alts: list[Hypot
         hypotheses=tuple((a.center.copy(), float(wrap_angle(a.theta))) for a in alts))
 
 
-__all__ = ["detect_dock"]
+__all__ = ["detect_dock", "prepare_scan", "score_pose", "ScanContext"]

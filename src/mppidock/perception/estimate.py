@@ -82,7 +82,9 @@ class DockEstimate:
         Seconds since the last scan that updated the estimate.
     hypotheses : tuple of (ndarray (2,), float)
         Alternative ``(center, theta)`` explaining the scan about as well (e.g. a wall seen
-        alone), best first; the primary is not repeated.
+        alone), best first; the primary is not repeated. From the tracker: the other readings
+        it keeps alive (none of them contradicted by the recent scans), until an unambiguous
+        reading has been fused.
     frame : str
         ``"world"`` or ``"vessel"`` (after :meth:`in_vessel_frame`).
     """

@@ -3,28 +3,55 @@
 The dock does not move, so the state is the constant pose ``x = (cx, cy, theta)`` with a
 small random-walk process noise (a Kalman filter with ``F = I``, ``H = I``). Each scan's
 detection is a measurement with the detector's covariance; partial readings carry large
-variances along what they do not determine, so they update only what they see. Ambiguous
-readings (a wall seen alone) are associated with the track through whichever hypothesis is
-nearest in Mahalanobis distance. Measurements outside the gate are rejected, except that an
+variances along what they do not determine, so they update only what they see.
+
+A single scan can be ambiguous (a wall seen alone, or with width == depth an outside corner:
+readings 90 or 180 deg apart that explain it equally well). The tracker therefore keeps up to
+``track_max_modes`` readings alive, each its own filter (a *mode*; the first is the primary,
+the one reported), and on every scan (robust chain):
+
+* associates the scan's readings (primary + alternatives) with the modes by Mahalanobis
+  distance (nearest pairs first, inside the gate) and updates those; readings no mode takes
+  become new modes;
+* then re-scores every mode's pose on the scan with the detector's ray-consistency test
+  (``ufit.score_hypothesis``, all returns of the scan): a mode the scan contradicts (returns
+  across its open face, or beams through its walls / returns in its open water, see
+  ``ufit.contradicted``) collects a strike, one it shows without contradiction a consistent
+  scan;
+* when the primary has been contradicted ``track_switch_after`` scans in a row, the
+  uncontradicted mode with the longest consistent history takes over (the readings the track
+  built on ambiguous scans are replaced by what the new scans show); alternatives contradicted
+  that long are dropped;
+* the detector is told the primary's pose, so that of equally good readings of an ambiguous
+  scan it reports the one the track holds as its primary.
+
+Besides, as before: a measurement outside the primary's gate is not fused into it; an
 unambiguous reading that disagrees replaces a track built only on ambiguous ones, an
 unambiguous full reading replaces a track that never saw a full one, and
-``track_reinit_after`` full readings in a row replace any track (the dock really moved).
+``track_reinit_after`` gated-out full readings in a row replace any track (the dock really
+moved). The reported ``hypotheses`` are the other live modes until an unambiguous reading
+has been fused into the primary.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.detector import detect_dock
+from mppidock.perception.detector import detect_dock, prepare_scan, score_pose
 from mppidock.perception.estimate import DockEstimate, entry_point, wrap_angle
+from mppidock.perception.ufit import contradicted
 
 _VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
 _VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
 _DEFAULT = PerceptionConfig()
+# modes closer than this are the same reading (as the detector's alternatives)
+_SAME_CENTER = 0.5  # m
+_SAME_THETA = math.radians(15.0)  # rad
 
 
 def _sanitize(cov: np.ndarray) -> np.ndarray:
@@ -42,6 +69,24 @@ def _sanitize(cov: np.ndarray) -> np.ndarray:
     if w.min() <= 0:
         c = (v * np.maximum(w, 1e-12)) @ v.T
     return c
+
+
+@dataclass(eq=False)
+class _Mode:
+    """One reading of the dock kept alive: its filter and its evidence."""
+
+    x: np.ndarray  # (3,) cx, cy, theta
+    p: np.ndarray  # (3, 3)
+    last: DockEstimate  # last measurement fused into it (walls, labels, quality)
+    t_update: float  # stamp of that measurement
+    full: bool = False  # a full measurement has been fused
+    confirmed: bool = False  # an unambiguous measurement has been fused
+    consistent: int = 0  # scans that showed it without contradicting it
+    strikes: int = 0  # consecutive scans that contradicted it
+
+    def same(self, other: _Mode) -> bool:
+        return (float(np.hypot(*(self.x[:2] - other.x[:2]))) <= _SAME_CENTER
+                and abs(float(wrap_angle(self.x[2] - other.x[2]))) <= _SAME_THETA)
 
 
 class DockPerception:
@@ -62,22 +107,23 @@ class DockPerception:
 
     def reset(self) -> None:
         """Forget the track."""
-        self._x: np.ndarray | None = None  # (3,) cx, cy, theta
-        self._p: np.ndarray | None = None  # (3, 3)
-        self._t_p = 0.0  # time P was propagated to
-        self._t_update = 0.0  # stamp of the last accepted scan
-        self._last: DockEstimate | None = None  # last accepted measurement
-        self._full = False  # a full measurement has been fused
-        self._confirmed = False  # an unambiguous measurement has been fused
+        self._modes: list[_Mode] = []  # [0] is the primary
+        self._t_p = 0.0  # time the covariances were propagated to
         self._rejects = 0  # consecutive gated-out full measurements
-        self._missed = False  # the latest scan did not update the track
-        self._others: tuple = ()  # the last accepted scan's readings the track did not take
+        self._missed = False  # the latest scan did not update the primary
         self.last_measurement: DockEstimate = DockEstimate.none()
 
     # ---------------------------------------------------------------- public
     @property
     def has_track(self) -> bool:
-        return self._x is not None
+        return bool(self._modes)
+
+    @property
+    def modes(self) -> tuple[tuple[np.ndarray, float, int, int], ...]:
+        """The live readings ``(center (2,), theta, consistent scans, strikes)``, the primary
+        first (for inspection and tests)."""
+        return tuple((m.x[:2].copy(), float(m.x[2]), m.consistent, m.strikes)
+                     for m in self._modes)
 
     def update(self, scan) -> DockEstimate:
         """Detect the dock in ``scan`` and fuse it; returns the tracked estimate at
@@ -88,51 +134,29 @@ class DockPerception:
         ValueError
             On a scan with mismatched shapes (see :func:`detect_dock`).
         """
-        meas = detect_dock(scan, self.dock, self.config)
+        cfg = self.config
+        ctx = prepare_scan(scan, cfg) if cfg.method == "robust" else None
+        prefer = self._modes[0].x.copy() if self._modes else None
+        meas = detect_dock(scan, self.dock, cfg, prefer=prefer, prepared=ctx)
         self.last_measurement = meas
         t = float(scan.stamp)
         if not math.isfinite(t):
             t = self._t_p
-        if meas.status == "none":
-            self._missed = True
-            return self._output(t)
-        if self._x is None:
-            self._init(meas, t)
-            return self._output(t)
-        self._propagate(t)
-        r = _sanitize(meas.covariance)
-        s_inv = np.linalg.inv(self._p + r)
-        readings = ((meas.center, meas.theta),) + tuple(meas.hypotheses)
-        best = None
-        for i, (c, th) in enumerate(readings):
-            y = np.array([c[0] - self._x[0], c[1] - self._x[1],
-                          float(wrap_angle(th - self._x[2]))])
-            d2 = float(y @ s_inv @ y)
-            if best is None or d2 < best[0]:
-                best = (d2, y, i)
-        d2, y, chosen = best
-        unambiguous = len(meas.hypotheses) == 0
-        if d2 <= self.config.track_gate_chi2:
-            k = self._p @ s_inv
-            self._x = self._x + k @ y
-            self._x[2] = float(wrap_angle(self._x[2]))
-            p = (np.eye(3) - k) @ self._p
-            self._p = 0.5 * (p + p.T)
-            self._accept(meas, t, unambiguous, readings[:chosen] + readings[chosen + 1:])
-            return self._output(t)
-        # outside the gate
-        full = meas.status == "full"
-        if unambiguous and (not self._confirmed or (full and not self._full)):
-            # an unambiguous reading beats a track built on ambiguous ones, and a full view
-            # beats a track built on partial views
-            self._init(meas, t)
-            return self._output(t)
-        if full:
-            self._rejects += 1
-            if self._rejects >= self.config.track_reinit_after:
-                self._init(meas, t)
+        if not self._modes:
+            if meas.status == "none":
+                self._missed = True
                 return self._output(t)
-        self._missed = True
+            self._init(meas, t)
+        else:
+            self._propagate(t)
+            if meas.status == "none":
+                self._missed = True
+            else:
+                self._fuse(meas, t)
+        if ctx is not None and self._modes:
+            # after the update: a pose the scan has just refined is judged as refined
+            self._rescore(ctx)
+            self._switch_and_prune()
         return self._output(t)
 
     def predict(self, t: float) -> DockEstimate:
@@ -146,45 +170,141 @@ class DockPerception:
         return np.diag([c.track_q_pos ** 2, c.track_q_pos ** 2, c.track_q_theta ** 2]) * dt
 
     def _propagate(self, t: float) -> None:
-        dt = max(0.0, t - self._t_p)
-        self._p = self._p + self._q(dt)
+        q = self._q(max(0.0, t - self._t_p))
+        for m in self._modes:
+            m.p = m.p + q
         self._t_p = max(self._t_p, t)
 
-    def _init(self, meas: DockEstimate, t: float) -> None:
-        self._x = np.array([meas.center[0], meas.center[1], meas.theta], dtype=float)
-        self._p = _sanitize(meas.covariance)
-        self._t_p = t
-        self._full = False
-        self._confirmed = False
-        self._accept(meas, t, len(meas.hypotheses) == 0, tuple(meas.hypotheses))
+    def _new_mode(self, center, theta: float, meas: DockEstimate, t: float,
+                  unambiguous: bool) -> _Mode:
+        return _Mode(x=np.array([center[0], center[1], theta], dtype=float),
+                     p=_sanitize(meas.covariance), last=meas, t_update=t,
+                     full=meas.status == "full", confirmed=unambiguous)
 
-    def _accept(self, meas: DockEstimate, t: float, unambiguous: bool, others: tuple) -> None:
-        self._last = meas
-        self._others = tuple((np.array(c, dtype=float), float(th)) for c, th in others)
-        self._t_update = t
+    def _init(self, meas: DockEstimate, t: float) -> None:
+        """Start over from ``meas``: its primary reading is the primary mode, its
+        alternatives the other modes."""
+        unambiguous = len(meas.hypotheses) == 0
+        self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous)]
+        for c, th in meas.hypotheses[:max(0, self.config.track_max_modes - 1)]:
+            self._modes.append(self._new_mode(c, float(th), meas, t, False))
+        self._t_p = t
         self._rejects = 0
         self._missed = False
-        self._full = self._full or meas.status == "full"
-        self._confirmed = self._confirmed or unambiguous
+
+    def _rescore(self, ctx) -> None:
+        """Score every mode's pose on this scan: strikes for contradicted ones, a consistent
+        scan for those it shows (enough predicted returns) without contradicting."""
+        cfg = self.config
+        for m in self._modes:
+            h = score_pose(ctx, m.x[:2], float(m.x[2]), self.dock, cfg)
+            if contradicted(h, cfg):
+                m.strikes += 1
+            elif h.support >= cfg.min_support:
+                m.strikes = 0
+                m.consistent += 1
+
+    def _fuse(self, meas: DockEstimate, t: float) -> None:
+        """Associate the readings with the modes and update them (or re-start the track
+        from ``meas``)."""
+        cfg = self.config
+        r = _sanitize(meas.covariance)
+        readings = ((np.asarray(meas.center, float), float(meas.theta)),) + tuple(
+            (np.asarray(c, float), float(th)) for c, th in meas.hypotheses)
+        pairs = []
+        s_inv = [np.linalg.inv(m.p + r) for m in self._modes]
+        for i, (c, th) in enumerate(readings):
+            for j, m in enumerate(self._modes):
+                y = np.array([c[0] - m.x[0], c[1] - m.x[1], float(wrap_angle(th - m.x[2]))])
+                d2 = float(y @ s_inv[j] @ y)
+                if d2 <= cfg.track_gate_chi2:
+                    pairs.append((d2, i, j, y))
+        pairs.sort(key=lambda q: (q[0], q[1], q[2]))
+        taken_r: dict[int, int] = {}
+        taken_m: set[int] = set()
+        for _d2, i, j, y in pairs:
+            if i in taken_r or j in taken_m:
+                continue
+            taken_r[i] = j
+            taken_m.add(j)
+            m = self._modes[j]
+            k = m.p @ s_inv[j]
+            m.x = m.x + k @ y
+            m.x[2] = float(wrap_angle(m.x[2]))
+            p = (np.eye(3) - k) @ m.p
+            m.p = 0.5 * (p + p.T)
+            m.last, m.t_update = meas, t
+            m.full = m.full or meas.status == "full"
+            # the primary reading of a scan without alternatives is unambiguous
+            m.confirmed = m.confirmed or (i == 0 and len(readings) == 1)
+        unambiguous = len(readings) == 1
+        if 0 in taken_m:
+            self._rejects = 0
+            self._missed = False
+        else:
+            # outside the primary's gate
+            prim = self._modes[0]
+            full = meas.status == "full"
+            if unambiguous and (not prim.confirmed or (full and not prim.full)):
+                # an unambiguous reading beats a track built on ambiguous ones, and a full
+                # view beats a track built on partial views
+                self._init(meas, t)
+                return
+            if full:
+                self._rejects += 1
+                if self._rejects >= cfg.track_reinit_after:
+                    self._init(meas, t)
+                    return
+            self._missed = True
+        # readings no mode took become modes (robust chain: they can be re-scored)
+        if cfg.method == "robust":
+            for i, (c, th) in enumerate(readings):
+                if i not in taken_r:
+                    self._modes.append(self._new_mode(c, th, meas, t, i == 0 and unambiguous))
+
+    def _switch_and_prune(self) -> None:
+        cfg = self.config
+        prim = self._modes[0]
+        if prim.strikes >= cfg.track_switch_after:
+            # the scans keep contradicting the primary: the uncontradicted alternative with
+            # the longest consistent history takes over (ties: the freshest update)
+            cands = [m for m in self._modes[1:] if m.strikes == 0]
+            if cands:
+                new = max(cands, key=lambda m: (m.consistent, m.t_update))
+                self._modes.remove(new)
+                self._modes.insert(0, new)
+                self._rejects = 0
+                self._missed = new.t_update < self._t_p
+        # drop alternatives contradicted as long, and duplicates of better modes
+        keep = [self._modes[0]]
+        for m in self._modes[1:]:
+            if m.strikes >= cfg.track_switch_after or any(m.same(k) for k in keep):
+                continue
+            keep.append(m)
+        rest = sorted(keep[1:], key=lambda m: (-m.consistent, m.strikes))
+        self._modes = [keep[0]] + rest[:max(0, cfg.track_max_modes - 1)]
 
     def _output(self, t: float) -> DockEstimate:
-        if self._x is None:
+        if not self._modes:
             nan2 = np.full(2, np.nan)
             return DockEstimate(status="none", center=nan2, theta=float("nan"),
                                 entry=nan2.copy(), stamp=t, stale=self._missed)
-        last = self._last
-        age = max(0.0, t - self._t_update)
-        p = self._p + self._q(max(0.0, t - self._t_p))
-        center = self._x[:2].copy()
-        theta = float(self._x[2])
+        m = self._modes[0]
+        last = m.last
+        age = max(0.0, t - m.t_update)
+        p = m.p + self._q(max(0.0, t - self._t_p))
+        center = m.x[:2].copy()
+        theta = float(m.x[2])
         stale = self._missed or age > self.config.track_stale_after_s
         quality = float(last.quality * math.exp(-age / self.config.track_quality_decay_s))
+        others = () if m.confirmed else tuple(
+            (a.x[:2].copy(), float(a.x[2])) for a in self._modes[1:])
         return DockEstimate(
-            status="full" if self._full else "partial", center=center, theta=theta,
+            status="full" if m.full else "partial", center=center, theta=theta,
             entry=entry_point(center, theta, self.dock.entry_offset), walls=last.walls,
             wall_normals=last.wall_normals, wall_labels=last.wall_labels,
-            inliers=last.inliers, covariance=p, quality=quality, stamp=self._t_update,
-            stale=stale, age_s=age, hypotheses=() if self._confirmed else self._others)
+            inliers=last.inliers, covariance=p, quality=quality, stamp=m.t_update,
+            stale=stale, age_s=age, hypotheses=others)
 
 
 __all__ = ["DockPerception"]

@@ -19,7 +19,9 @@ wall lines of a candidate group:
   or absent) contradicts it, and so does a return inside the berth's open water (clear of
   every wall); a shorter return is occlusion and neutral. This tells the open face from the
   back wall, rejects clutter that is not dock-sized, and ranks ambiguous readings (a wall
-  seen alone).
+  seen alone). Returns across the open face (between the side walls' ends) are the
+  strongest contradiction: they count ``score_block_weight`` times, and ``max_blocked`` of
+  them rule a reading out.
 """
 
 from __future__ import annotations
@@ -121,11 +123,18 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
 
 
 @numba.njit(cache=True)
-def _intruders(points, cx, cy, theta, hd, hw, ht, margin, tol):
+def _intruders(points, cx, cy, theta, hd, hw, ht, margin, tol, face_band):
     """Points inside the U's footprint (grown by ``margin``) but ``tol`` clear of every wall
-    box: things where the dock's open water should be."""
+    box: things where the dock's open water should be.
+
+    Returns ``(intruders, blocked)``; ``blocked`` counts the intruders within ``face_band`` of
+    the open-face line ``x = -hd`` (dock frame): returns lying across the hypothesised
+    entrance, between the side walls' ends (a wall seen there means the berth does not open
+    that way). Every return of the scan is tested, not only the candidate group's.
+    """
     c, s = math.cos(theta), math.sin(theta)
     n = 0
+    nb = 0
     for i in range(points.shape[0]):
         dx, dy = points[i, 0] - cx, points[i, 1] - cy
         x = c * dx + s * dy
@@ -140,7 +149,9 @@ def _intruders(points, cx, cy, theta, hd, hw, ht, margin, tol):
         d = min(d, math.sqrt(bx * bx + max(abs(y) - hw - ht, 0.0) ** 2))
         if d > tol:
             n += 1
-    return n
+            if abs(x + hd) <= face_band:
+                nb += 1
+    return n, nb
 
 
 @dataclass
@@ -154,8 +165,11 @@ class Hypothesis:
     covariance: np.ndarray  # (3, 3)
     n_pred: int = 0
     support: int = 0
-    contra: int = 0  # beams through a model wall + returns inside the open water
-    intruders: int = 0  # of which: returns inside the footprint, clear of the walls
+    # beams through a model wall + returns inside the open water (+ the open-face returns
+    # again, weighted: score_block_weight in all)
+    contra: int = 0
+    intruders: int = 0  # returns inside the footprint, clear of the walls
+    blocked: int = 0  # of which: returns across the open face (between the side walls' ends)
     wall_support: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
     score: float = -math.inf  # support - score_contra_weight * contra
 
@@ -188,14 +202,27 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
         config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
         config.score_end_margin, ws)
     t = dock.wall_thickness
-    intr = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
-                      dock.depth / 2, dock.width / 2, t / 2, config.intrude_margin,
-                      config.intrude_tol)
+    intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
+                           dock.depth / 2, dock.width / 2, t / 2, config.intrude_margin,
+                           config.intrude_tol, config.open_face_band)
     h.n_pred, h.support = int(n_pred) * stride, int(sup) * stride
     h.intruders = int(intr) * stride
-    h.contra = int(con) * stride + h.intruders
+    h.blocked = int(blk) * stride
+    # a return across the open face is the strongest evidence against a reading (the berth
+    # cannot open through a wall): it counts score_block_weight contradictions in all
+    extra = int(round((config.score_block_weight - 1.0) * h.blocked))
+    h.contra = int(con) * stride + h.intruders + extra
     h.wall_support = ws * stride
     h.score = float(h.support) - config.score_contra_weight * float(h.contra)
+
+
+def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
+    """The scan rules ``h`` out: its open face is blocked (``max_blocked`` returns or more
+    across it), or ``min_support`` or more contradictions make up more than
+    ``max_contra_ratio`` of its evidence."""
+    if h.blocked >= config.max_blocked:
+        return True
+    return h.contra >= config.min_support and h.contra_ratio > config.max_contra_ratio
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -459,4 +486,5 @@ def _anchors(lo: float, hi: float, nominal: float) -> list[float]:
 
 
 __all__ = ["Hypothesis", "model_segments_local", "place_segments", "score_hypothesis",
+           "contradicted",
            "enumerate_hypotheses", "axis_angle", "solve_center", "STAGES"]
