@@ -138,9 +138,12 @@ def test_wrong_single_wall_start_is_replaced_by_an_unambiguous_view():
     # heading is ambiguous; the first unambiguous (pair / L / full) reading takes over
     dock = DockConfig(x=0.0, y=0.0, yaw=0.0)
     tr = DockPerception(nominal(dock))
-    est = tr.update(view(dock, (0.0, 8.0), seed=1, stamp=0.0))
+    scan = view(dock, (0.0, 8.0), seed=1, stamp=0.0)
+    # the track starts on "back wall seen from behind", 90 deg off (a tie on this scan)
+    meas = detect_dock(scan, nominal(dock), PerceptionConfig(), prefer=(0.0, 0.0, math.pi / 2))
+    tr._init(meas, 0.0)  # noqa: SLF001 -- the wrong-primary state under test
+    est = tr.predict(0.0)
     assert est.status == "partial" and len(est.hypotheses) >= 1
-    # here the primary reading is "back wall seen from behind", 90 deg off (a near tie)
     assert angle_error(est.theta, dock.yaw) > math.radians(45.0)
     # 60 deg off the axis, 10 m out: both side walls, no back wall (a partial "pair")
     est = tr.update(view(dock, (-5.0, 8.66), seed=2, stamp=0.2))

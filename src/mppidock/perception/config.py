@@ -124,6 +124,22 @@ class PerceptionConfig:
     # an uncontradicted alternative takes over / an alternative is dropped (chosen: 0.6 s at
     # 5 Hz, as track_reinit_after: one or two odd scans do not move the track)
     track_switch_after: int = 3
+    # Of readings the scans cannot tell apart, the primary is the one whose berth the vessel
+    # reaches by the shortest path (see tracker.approach_length): its approach shows the
+    # truth soonest and costs least if wrong. m, the U's outline grows by this for that path
+    # (the hull's half diagonal, 0.56 m, rounded up)
+    track_approach_margin: float = 0.6
+    # m, another reading takes over only when its path is this much shorter (hysteresis:
+    # the choice does not flip back and forth as the vessel moves). Measured on 25 side + 25
+    # behind starts (eval seed 0): 1.0 m and 2.0 m gave the same side times, 2.0 m docked
+    # behind starts 4 s sooner on average (less switching between the two side readings)
+    track_nearest_hysteresis: float = 2.0
+    # The tracker remembers scans taken this far apart (m, sensor travel) ...
+    track_keyframe_spacing: float = 1.0
+    # ... up to this many (the last ~15 m of the path; chosen): a reading that first appears
+    # later (a wall seen edge-on leaves it uncontradicted) is checked against them and not
+    # kept if earlier views contradict it
+    track_keyframes: int = 15
     track_stale_after_s: float = 0.5  # s, an estimate older than this is stale (2.5 scans @ 5 Hz)
     track_quality_decay_s: float = 10.0  # s, quality decays as exp(-age / this)
     # --- the paper's chain (method="paper") ---

@@ -22,6 +22,13 @@ the one reported), and on every scan (robust chain):
   uncontradicted mode with the longest consistent history takes over (the readings the track
   built on ambiguous scans are replaced by what the new scans show); alternatives contradicted
   that long are dropped;
+* a reading first seen later than the others (a wall seen edge-on contradicts nothing) is
+  checked against remembered earlier scans (*keyframes*, ``track_keyframe_spacing`` apart)
+  and not kept when they contradict it; nor is a pose once refuted: the dock does not move;
+* of the uncontradicted readings the scans cannot tell apart, the primary is the one whose
+  berth is reached by the shortest path from the sensor (:func:`approach_length`, with
+  ``track_nearest_hysteresis`` against flip-flopping): heading for it shows the truth
+  soonest and costs least when it turns out wrong;
 * the detector is told the primary's pose, so that of equally good readings of an ambiguous
   scan it reports the one the track holds as its primary.
 
@@ -52,6 +59,59 @@ _DEFAULT = PerceptionConfig()
 # modes closer than this are the same reading (as the detector's alternatives)
 _SAME_CENTER = 0.5  # m
 _SAME_THETA = math.radians(15.0)  # rad
+_MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
+
+
+def _segment_clear(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether the segment ``a -> b`` misses the open box ``lo < p < hi`` (slab clipping;
+    a segment along an edge or through a corner is clear)."""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for k in range(2):
+        if abs(d[k]) < 1e-12:
+            if not (lo[k] < a[k] < hi[k]):
+                return True
+            continue
+        ta, tb = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
+        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        if t1 - t0 <= 1e-9:
+            return True
+    return False
+
+
+def approach_length(origin, center, theta: float, dock: DockConfig, margin: float) -> float:
+    """Length [m] of the shortest path from ``origin`` (world, m) to the approach point of
+    the U at ``(center, theta)`` around its outline.
+
+    The outline is the U's outer rectangle grown by ``margin`` [m]; the approach point lies
+    on the dock axis 0.5 m out from that rectangle's open-face side (the path from there into
+    the berth is the same for every reading). The shortest path around a convex obstacle runs
+    through its corners, so it is found on the visibility graph of origin, goal and the four
+    corners. An origin inside the outline (in or at the berth) gets the straight distance.
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = float(origin[0]) - float(center[0]), float(origin[1]) - float(center[1])
+    a = np.array([c * dx + s * dy, -s * dx + c * dy])  # origin in the dock frame
+    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
+    lo = np.array([-hd - margin, -hw - ht - margin])
+    hi = np.array([hd + ht + margin, hw + ht + margin])
+    goal = np.array([lo[0] - 0.5, 0.0])
+    if np.all(a > lo) and np.all(a < hi):
+        return float(np.hypot(*(goal - a)))
+    nodes = [a, goal, lo, np.array([lo[0], hi[1]]), hi, np.array([hi[0], lo[1]])]
+    n = len(nodes)
+    dist = [math.inf] * n
+    dist[0] = 0.0
+    done = [False] * n
+    for _ in range(n):  # Dijkstra on six nodes
+        i = min((k for k in range(n) if not done[k]), key=lambda k: dist[k])
+        if i == 1 or not math.isfinite(dist[i]):
+            break
+        done[i] = True
+        for j in range(n):
+            if not done[j] and _segment_clear(nodes[i], nodes[j], lo, hi):
+                dist[j] = min(dist[j], dist[i] + float(np.hypot(*(nodes[j] - nodes[i]))))
+    return float(dist[1])
 
 
 def _sanitize(cov: np.ndarray) -> np.ndarray:
@@ -85,8 +145,11 @@ class _Mode:
     strikes: int = 0  # consecutive scans that contradicted it
 
     def same(self, other: _Mode) -> bool:
-        return (float(np.hypot(*(self.x[:2] - other.x[:2]))) <= _SAME_CENTER
-                and abs(float(wrap_angle(self.x[2] - other.x[2]))) <= _SAME_THETA)
+        return self.same_pose(other.x)
+
+    def same_pose(self, x: np.ndarray) -> bool:
+        return (float(np.hypot(*(self.x[:2] - x[:2]))) <= _SAME_CENTER
+                and abs(float(wrap_angle(self.x[2] - x[2]))) <= _SAME_THETA)
 
 
 class DockPerception:
@@ -108,6 +171,11 @@ class DockPerception:
     def reset(self) -> None:
         """Forget the track."""
         self._modes: list[_Mode] = []  # [0] is the primary
+        # poses of readings the scans refuted (dropped after track_switch_after contradicting
+        # scans): the dock does not move, so an ambiguous scan does not bring them back once
+        # the view that refuted them is lost (that made the track flip between two readings)
+        self._refuted: list[np.ndarray] = []
+        self._keyframes: list = []  # ScanContexts of earlier scans, oldest first
         self._t_p = 0.0  # time the covariances were propagated to
         self._rejects = 0  # consecutive gated-out full measurements
         self._missed = False  # the latest scan did not update the primary
@@ -156,7 +224,11 @@ class DockPerception:
         if ctx is not None and self._modes:
             # after the update: a pose the scan has just refined is judged as refined
             self._rescore(ctx)
-            self._switch_and_prune()
+            origin = np.asarray(scan.pose, dtype=float)[:2]
+            self._switch_and_prune(origin)
+            self._prefer_nearest(origin)
+        if ctx is not None:
+            self._remember(ctx)
         return self._output(t)
 
     def predict(self, t: float) -> DockEstimate:
@@ -186,8 +258,16 @@ class DockPerception:
         alternatives the other modes."""
         unambiguous = len(meas.hypotheses) == 0
         self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous)]
-        for c, th in meas.hypotheses[:max(0, self.config.track_max_modes - 1)]:
-            self._modes.append(self._new_mode(c, float(th), meas, t, False))
+        if unambiguous:  # an unambiguous reading overrules what was refuted before
+            self._refuted = [x for x in self._refuted if not self._modes[0].same_pose(x)]
+        for c, th in meas.hypotheses:
+            if len(self._modes) >= self.config.track_max_modes:
+                break
+            m = self._new_mode(c, float(th), meas, t, False)
+            if not self._is_refuted(m):
+                self._modes.append(m)
+        if not unambiguous and len(self._modes) > 1 and self._is_refuted(self._modes[0]):
+            del self._modes[0]  # an ambiguous primary earlier views rule out
         self._t_p = t
         self._rejects = 0
         self._missed = False
@@ -260,16 +340,24 @@ class DockPerception:
         if cfg.method == "robust":
             for i, (c, th) in enumerate(readings):
                 if i not in taken_r:
-                    self._modes.append(self._new_mode(c, th, meas, t, i == 0 and unambiguous))
+                    m = self._new_mode(c, th, meas, t, i == 0 and unambiguous)
+                    if m.confirmed or not self._is_refuted(m):
+                        self._modes.append(m)
 
-    def _switch_and_prune(self) -> None:
+    def _switch_and_prune(self, origin: np.ndarray) -> None:
         cfg = self.config
         prim = self._modes[0]
         if prim.strikes >= cfg.track_switch_after:
-            # the scans keep contradicting the primary: the uncontradicted alternative with
-            # the longest consistent history takes over (ties: the freshest update)
+            # the scans keep contradicting the primary: of the uncontradicted alternatives
+            # the one whose berth is nearest takes over (as in _prefer_nearest; ties, or no
+            # sensor position: the longest consistent history, then the freshest update)
             cands = [m for m in self._modes[1:] if m.strikes == 0]
             if cands:
+                seen = [m for m in cands if m.consistent > 0]
+                if seen and np.all(np.isfinite(origin)):
+                    cands = seen
+                    near = min(self._approach(m, origin) for m in cands)
+                    cands = [m for m in cands if self._approach(m, origin) <= near + 1e-6]
                 new = max(cands, key=lambda m: (m.consistent, m.t_update))
                 self._modes.remove(new)
                 self._modes.insert(0, new)
@@ -278,11 +366,63 @@ class DockPerception:
         # drop alternatives contradicted as long, and duplicates of better modes
         keep = [self._modes[0]]
         for m in self._modes[1:]:
-            if m.strikes >= cfg.track_switch_after or any(m.same(k) for k in keep):
+            if m.strikes >= cfg.track_switch_after:
+                if not self._is_refuted(m):
+                    self._refuted.append(m.x.copy())
+                    del self._refuted[:-_MAX_REFUTED]
+                continue
+            if any(m.same(k) for k in keep):
                 continue
             keep.append(m)
         rest = sorted(keep[1:], key=lambda m: (-m.consistent, m.strikes))
         self._modes = [keep[0]] + rest[:max(0, cfg.track_max_modes - 1)]
+
+    def _approach(self, m: _Mode, origin: np.ndarray) -> float:
+        return approach_length(origin, m.x[:2], float(m.x[2]), self.dock,
+                               self.config.track_approach_margin)
+
+    def _is_refuted(self, m: _Mode) -> bool:
+        """Whether ``m``'s pose was refuted before, or earlier views contradict it (then it
+        is remembered as refuted)."""
+        if any(m.same_pose(x) for x in self._refuted):
+            return True
+        cfg = self.config
+        for kf in self._keyframes:
+            if contradicted(score_pose(kf, m.x[:2], float(m.x[2]), self.dock, cfg), cfg):
+                self._refuted.append(m.x.copy())
+                del self._refuted[:-_MAX_REFUTED]
+                return True
+        return False
+
+    def _remember(self, ctx) -> None:
+        """Keep ``ctx`` as a keyframe when the sensor has moved far enough since the last."""
+        cfg = self.config
+        if self._keyframes and float(np.hypot(*(ctx.pts.origin - self._keyframes[-1].pts.origin))
+                                     ) < cfg.track_keyframe_spacing:
+            return
+        self._keyframes.append(ctx)
+        del self._keyframes[:-cfg.track_keyframes]
+
+    def _prefer_nearest(self, origin: np.ndarray) -> None:
+        """Of the uncontradicted readings of an ambiguous track, make the one with the
+        shortest approach from ``origin`` the primary (by a margin: hysteresis)."""
+        prim = self._modes[0]
+        if prim.confirmed or prim.strikes or len(self._modes) < 2 \
+                or not np.all(np.isfinite(origin)):
+            return
+        cfg = self.config
+
+        def length(m: _Mode) -> float:
+            return self._approach(m, origin)
+
+        cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
+        if not cands:
+            return
+        best = min(cands, key=length)
+        if length(best) < length(prim) - cfg.track_nearest_hysteresis:
+            self._modes.remove(best)
+            self._modes.insert(0, best)
+            self._missed = best.t_update < self._t_p
 
     def _output(self, t: float) -> DockEstimate:
         if not self._modes:
@@ -307,4 +447,4 @@ class DockPerception:
             stale=stale, age_s=age, hypotheses=others)
 
 
-__all__ = ["DockPerception"]
+__all__ = ["DockPerception", "approach_length"]
