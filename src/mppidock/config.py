@@ -211,7 +211,11 @@ class MPPIConfig:
     adaptive_temperature: bool = True  # adapt lambda so the effective sample size is near target
     target_ess: float = 0.05  # fraction of K
     integrator: str = "euler"  # rollout integrator (ref code: forward Euler)
-    goal_noise_radius: float = 3.0  # m: exploration noise scaled by min(1, d/radius) near goal
+    # m: exploration noise scaled by min(1, d/radius) near the goal (chosen by campaign: 15
+    # starts per family, eval seed 0, with and without 0.1 m/s current + 2 N wind: 7 m
+    # docked front/side/behind in a median 28/44/73 s against 33/56/95 s with 3 m, same
+    # success, zone speed <= 0.317 m/s; 10 m was no faster)
+    goal_noise_radius: float = 7.0
     goal_noise_min: float = 0.1  # floor of that scale
     smoothing: float = 0.0  # 0..1, exponential smoothing of the applied command
 
