@@ -76,3 +76,26 @@ def test_config_prints_valid_toml_that_round_trips(tmp_path, capsys):
     again = tomllib.loads(capsys.readouterr().out)
     again.pop("name"), data.pop("name")
     assert again == data
+
+
+def test_environment_failure_exits_1_with_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    code = main(["run", "--backend", "pybullet", "--gui", "--duration", "1",
+                 "--out", str(tmp_path / "r")])
+    ours = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("mppidock: ")]
+    assert code == 1
+    assert len(ours) == 1 and "DISPLAY" in ours[0], ours
+    assert not (tmp_path / "r" / "metrics.json").exists()
+
+
+def test_unexpected_failure_exits_1_with_traceback(monkeypatch, capsys):
+    import mppidock.commands.scan as scan_cmd
+
+    def boom(args):
+        raise ZeroDivisionError("deliberate")
+
+    monkeypatch.setattr(scan_cmd, "main", boom)
+    code = main(["scan", "--pose", "0", "0", "0", "--out", "x.png"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "Traceback" in err and "unexpected failure: ZeroDivisionError: deliberate" in err

@@ -1,7 +1,9 @@
 """Command-line interface: ``mppidock <command> ...``.
 
 Exit codes: 0 success (``run`` returns 0 whether or not the vessel docked), 2 bad input
-(one line on stderr, nothing written), 1 an unexpected failure.
+(one line on stderr, nothing written), 1 a failure of the environment (no X display for
+``--gui``, a missing optional package: one line) or an unexpected failure (the traceback,
+then one line), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import argparse
 import importlib
 import math
 import sys
+import traceback
 
 # Each command lives in its own module exposing ``register(subparsers)``; the parser built
 # there sets ``func(args) -> int``.
@@ -72,6 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mppidock: interrupted", file=sys.stderr)
         return 130
+    except RuntimeError as exc:  # the environment cannot do what was asked
+        print(f"mppidock: error: {exc}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug: keep the traceback for the report
+        traceback.print_exc()
+        print(f"mppidock: unexpected failure: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -3,7 +3,6 @@ reference, so spawned worker processes can import them)."""
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 import zlib
@@ -11,13 +10,6 @@ import zlib
 import numpy as np
 
 from mppidock.sim.episode import METRIC_KEYS
-
-
-@dataclasses.dataclass(frozen=True)
-class StubPerceptionConfig:
-    """Stands in for mppidock.perception.PerceptionConfig until that module lands."""
-
-    placeholder: float = 0.0
 
 
 def fake_metrics(spec) -> dict:

@@ -29,8 +29,7 @@ OUTPUTS = ("campaign.json", "episodes.jsonl", "episodes.csv", "summary.json", "s
 
 
 def _entries(*names):
-    return [ConfigEntry.of(Config(name=n, perception=_evalfakes.StubPerceptionConfig()))
-            for n in names]
+    return [ConfigEntry.of(Config(name=n)) for n in names]
 
 
 def _timeless(summary):
@@ -235,8 +234,7 @@ def test_resume_refuses_other_parameters(tmp_path):
         with pytest.raises(ValueError, match=word):
             run_campaign(other, entries, d, resume=True, episode_fn=_evalfakes.fake_episode,
                          quiet=True)
-    changed = [ConfigEntry.of(Config(name="a", perception=_evalfakes.StubPerceptionConfig(),
-                                     sim=SimConfig(duration=99.0)))]
+    changed = [ConfigEntry.of(Config(name="a", sim=SimConfig(duration=99.0)))]
     with pytest.raises(ValueError, match="config 'a' differs"):
         run_campaign(params, changed, d, resume=True, episode_fn=_evalfakes.fake_episode,
                      quiet=True)

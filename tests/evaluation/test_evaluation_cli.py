@@ -17,7 +17,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 import _evalfakes  # noqa: E402
 
 import mppidock.commands.eval as eval_cmd  # noqa: E402
-import mppidock.perception  # noqa: E402
 from mppidock.cli import main  # noqa: E402
 
 HERE = Path(__file__).parent
@@ -29,10 +28,6 @@ FLAGS = ("--scenarios", "--episodes", "--seed", "--workers", "--config", "--dock
 
 @pytest.fixture(autouse=True)
 def _fake(monkeypatch, tmp_path):
-    # Until mppidock.perception provides PerceptionConfig, configs need a stand-in.
-    if not hasattr(mppidock.perception, "PerceptionConfig"):
-        monkeypatch.setattr(mppidock.perception, "PerceptionConfig",
-                            _evalfakes.StubPerceptionConfig, raising=False)
     monkeypatch.setattr(eval_cmd, "EPISODE_FN", _evalfakes.fake_episode)
     monkeypatch.chdir(tmp_path)  # the default --out lands here if a test forgets it
 
@@ -130,9 +125,7 @@ def _run_cli_subprocess(argv, env_extra):
     code = (
         "import sys\n"
         f"sys.path.insert(0, {str(HERE)!r})\n"
-        "import _evalfakes, mppidock.perception as p\n"
-        "if not hasattr(p, 'PerceptionConfig'):\n"
-        "    p.PerceptionConfig = _evalfakes.StubPerceptionConfig\n"
+        "import _evalfakes\n"
         "import mppidock.commands.eval as e\n"
         "e.EPISODE_FN = _evalfakes.sleepy_episode\n"
         "from mppidock.cli import main\n"

@@ -34,7 +34,7 @@ SAMPLER = StartSampler()
 
 
 def _cfg(name="default", **kw):
-    return Config(name=name, perception=_evalfakes.StubPerceptionConfig(), **kw)
+    return Config(name=name, **kw)
 
 
 def test_episode_seeds_are_pinned():
