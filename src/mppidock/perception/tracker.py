@@ -355,21 +355,16 @@ class DockPerception:
             if cands:
                 seen = [m for m in cands if m.consistent > 0]
                 if seen and np.all(np.isfinite(origin)):
-                    cands = seen
-                    near = min(self._approach(m, origin) for m in cands)
-                    cands = [m for m in cands if self._approach(m, origin) <= near + 1e-6]
-                new = max(cands, key=lambda m: (m.consistent, m.t_update))
-                self._modes.remove(new)
-                self._modes.insert(0, new)
+                    length = {id(m): self._approach(m, origin) for m in seen}
+                    near = min(length.values())
+                    cands = [m for m in seen if length[id(m)] <= near + 1e-6]
+                self._promote(max(cands, key=lambda m: (m.consistent, m.t_update)))
                 self._rejects = 0
-                self._missed = new.t_update < self._t_p
         # drop alternatives contradicted as long, and duplicates of better modes
         keep = [self._modes[0]]
         for m in self._modes[1:]:
             if m.strikes >= cfg.track_switch_after:
-                if not self._is_refuted(m):
-                    self._refuted.append(m.x.copy())
-                    del self._refuted[:-_MAX_REFUTED]
+                self._refute(m)
                 continue
             if any(m.same(k) for k in keep):
                 continue
@@ -389,10 +384,21 @@ class DockPerception:
         cfg = self.config
         for kf in self._keyframes:
             if contradicted(score_pose(kf, m.x[:2], float(m.x[2]), self.dock, cfg), cfg):
-                self._refuted.append(m.x.copy())
-                del self._refuted[:-_MAX_REFUTED]
+                self._refute(m)
                 return True
         return False
+
+    def _refute(self, m: _Mode) -> None:
+        """Remember ``m``'s pose as refuted (the newest ``_MAX_REFUTED`` are kept)."""
+        if not any(m.same_pose(x) for x in self._refuted):
+            self._refuted.append(m.x.copy())
+            del self._refuted[:-_MAX_REFUTED]
+
+    def _promote(self, m: _Mode) -> None:
+        """Make the live mode ``m`` the primary."""
+        self._modes.remove(m)
+        self._modes.insert(0, m)
+        self._missed = m.t_update < self._t_p
 
     def _remember(self, ctx) -> None:
         """Keep ``ctx`` as a keyframe when the sensor has moved far enough since the last."""
@@ -410,19 +416,12 @@ class DockPerception:
         if prim.confirmed or prim.strikes or len(self._modes) < 2 \
                 or not np.all(np.isfinite(origin)):
             return
-        cfg = self.config
-
-        def length(m: _Mode) -> float:
-            return self._approach(m, origin)
-
         cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
         if not cands:
             return
-        best = min(cands, key=length)
-        if length(best) < length(prim) - cfg.track_nearest_hysteresis:
-            self._modes.remove(best)
-            self._modes.insert(0, best)
-            self._missed = best.t_update < self._t_p
+        length, best = min((self._approach(m, origin), i) for i, m in enumerate(cands))
+        if length < self._approach(prim, origin) - self.config.track_nearest_hysteresis:
+            self._promote(cands[best])
 
     def _output(self, t: float) -> DockEstimate:
         if not self._modes:
