@@ -3,28 +3,23 @@
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _evalfakes  # noqa: E402
-
-from mppidock.config import Config, DockConfig, VesselParams  # noqa: E402
-from mppidock.evaluation.campaign import CampaignParams, ConfigEntry, plan_campaign  # noqa: E402
-from mppidock.evaluation.families import (  # noqa: E402
+from mppidock.config import Config, DockConfig, VesselParams
+from mppidock.evaluation.campaign import CampaignParams, ConfigEntry, plan_campaign
+from mppidock.evaluation.families import (
     FAMILIES,
     MIN_START_CLEARANCE,
     StartSampler,
     sample_dock_pose,
 )
-from mppidock.evaluation.seeds import episode_seed  # noqa: E402
-from mppidock.world.geometry import relative  # noqa: E402
+from mppidock.evaluation.seeds import episode_seed
+from mppidock.world.geometry import relative
 
 # The families as the issue states them (independent of the implementation's constants):
 # (r_min, r_max, sector axes [deg], half width [deg])

@@ -15,11 +15,11 @@ import numpy as np
 from _perception_helpers import angle_error, nominal, view
 
 from mppidock.config import DockConfig
-from mppidock.world.geometry import compose
 from mppidock.perception import DockPerception, PerceptionConfig, detect_dock
 from mppidock.perception.detector import prepare_scan, score_pose
 from mppidock.perception.tracker import approach_length
 from mppidock.perception.ufit import contradicted
+from mppidock.world.geometry import compose
 
 DOCK = DockConfig(x=10.0, y=-5.0, yaw=0.0)  # width == depth == 4 m (REFERENCE.md s.2)
 CFG = PerceptionConfig()

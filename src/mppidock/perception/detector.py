@@ -6,14 +6,13 @@ each new scan with the detector's own ray-consistency test (``ufit.score_hypothe
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.estimate import DockEstimate, entry_point, wrap_angle
+from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
 from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.segmentation import (
     ScanPoints,
@@ -30,9 +29,6 @@ from mppidock.perception.ufit import (
 )
 
 _DEFAULT = PerceptionConfig()
-# Alternatives closer than this to the primary (or to each other) are the same reading.
-_SAME_CENTER = 0.5  # m
-_SAME_THETA = math.radians(15.0)  # rad
 
 
 def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
@@ -88,8 +84,7 @@ def _accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
 
 
 def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
-    return (float(np.hypot(*(a.center - b.center))) > _SAME_CENTER
-            or abs(float(wrap_angle(a.theta - b.theta))) > _SAME_THETA)
+    return not same_reading(a.center, a.theta, b.center, b.theta)
 
 
 @dataclass(frozen=True)

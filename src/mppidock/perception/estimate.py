@@ -313,5 +313,19 @@ def clearance_to_segments(corners: np.ndarray, walls: np.ndarray):
     return float(out[0]) if single else out
 
 
+# Two dock readings closer than this are the same reading (detector alternatives, tracker
+# modes, refuted poses).
+SAME_CENTER = 0.5  # m
+SAME_THETA = math.radians(15.0)  # rad
+
+
+def same_reading(center_a, theta_a: float, center_b, theta_b: float) -> bool:
+    """Whether two dock poses (world frame) are the same reading: centers within
+    ``SAME_CENTER`` and headings within ``SAME_THETA``."""
+    return (float(math.hypot(center_a[0] - center_b[0], center_a[1] - center_b[1]))
+            <= SAME_CENTER and abs(float(wrap_angle(theta_a - theta_b))) <= SAME_THETA)
+
+
 __all__ = ["DockEstimate", "clearance_to_segments", "entry_point", "normal_form",
+           "same_reading",
            "wrap_angle", "STATUSES", "WALL_LABELS"]

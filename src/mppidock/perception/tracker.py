@@ -50,15 +50,12 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.detector import detect_dock, prepare_scan, score_pose
-from mppidock.perception.estimate import DockEstimate, entry_point, wrap_angle
+from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
 from mppidock.perception.ufit import contradicted
 
 _VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
 _VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
 _DEFAULT = PerceptionConfig()
-# modes closer than this are the same reading (as the detector's alternatives)
-_SAME_CENTER = 0.5  # m
-_SAME_THETA = math.radians(15.0)  # rad
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
 
 
@@ -148,8 +145,7 @@ class _Mode:
         return self.same_pose(other.x)
 
     def same_pose(self, x: np.ndarray) -> bool:
-        return (float(np.hypot(*(self.x[:2] - x[:2]))) <= _SAME_CENTER
-                and abs(float(wrap_angle(self.x[2] - x[2]))) <= _SAME_THETA)
+        return same_reading(self.x, float(self.x[2]), x, float(x[2]))
 
 
 class DockPerception:
