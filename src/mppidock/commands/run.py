@@ -117,6 +117,8 @@ def _check_outputs(args, spec) -> Path:
 
 def write_outputs(result, spec, out: Path, argv, animate: bool) -> None:
     """metrics.json (with provenance), trajectory.csv, trajectory.png[, run.gif]."""
+    import dataclasses
+
     import numpy as np
 
     from mppidock.config import to_dict
@@ -125,8 +127,6 @@ def write_outputs(result, spec, out: Path, argv, animate: bool) -> None:
     from mppidock.provenance import provenance
     from mppidock.sim.episode import LOG_COLUMNS
     from mppidock.world.geometry import World
-
-    import dataclasses
 
     out.mkdir(parents=True, exist_ok=True)
     cfg = spec.config

@@ -4,11 +4,11 @@ Two numba functions do a controller call's heavy work: :func:`perturb` (noise ->
 thrust) and :func:`rollout_costs` (rollouts and costs). Arrays are planar, sample index
 last (``(4, T, K)`` thrust, ``(N_TERMS, K)`` terms) and time is the outer loop, so the inner
 loop over independent samples vectorises (AVX) under ``fastmath``; headings are carried as
-``(cos, sin)`` by exact incremental rotation, without trigonometric calls. Its structure stays visible in
-its arguments: the cost-term weights are one vector ``W`` indexed by the named ``T_*`` term
-constants (:mod:`mppidock.control.costs`), scalar settings one vector ``Q`` indexed by
-``Q_*``; the dynamics are :data:`mppidock.vessel.model.fossen_rhs_jit`, the same function the
-simulator's plant runs.
+``(cos, sin)`` by exact incremental rotation, without trigonometric calls. Its structure
+stays visible in its arguments: the cost-term weights are one vector ``W`` indexed by the
+named ``T_*`` term constants (:mod:`mppidock.control.costs`), scalar settings one vector
+``Q`` indexed by ``Q_*``; the dynamics are :data:`mppidock.vessel.model.fossen_rhs_jit`,
+the same function the simulator's plant runs.
 """
 
 from __future__ import annotations
