@@ -37,7 +37,9 @@ from mppidock.config import (  # noqa: E402
     VesselParams,
 )
 from mppidock.control import kernel as K  # noqa: E402
+from mppidock.control import mppi as mppi_module  # noqa: E402
 from mppidock.control.mppi import MPPIController  # noqa: E402
+from mppidock.control.noise import standard_normal_f32  # noqa: E402
 
 TARGET_MS = 2.0
 SIZES = [(256, 30), (256, 50), (1024, 30), (1024, 50), (4096, 30), (4096, 50)]
@@ -69,33 +71,23 @@ def command_fn(ctl: MPPIController, x: np.ndarray, pose: np.ndarray) -> Callable
     return call
 
 
-class _StubRng:
-    """Stands in for the Generator: returns a fixed noise array (no draw)."""
-
-    def __init__(self, eps: np.ndarray) -> None:
-        self.eps = eps
-
-    def standard_normal(self, shape, dtype=None):
-        return self.eps
-
-
 def python_overhead(ctl: MPPIController, x: np.ndarray, pose: np.ndarray, n: int) -> float:
     """Median ms of ``command`` with noise, perturb and rollout_costs stubbed out: what is
     left is mppi.py's own work (checks, observer, path_weights, weighted_sequence, copies)."""
-    eps = ctl.rng.standard_normal((4, ctl.mppi.noise_knots, ctl.mppi.samples),
-                                  dtype=np.float32)
+    eps = standard_normal_f32(ctl.rng, (4, ctl.mppi.noise_knots, ctl.mppi.samples))
     costs, terms = ctl._costs.copy(), ctl._terms.copy()
 
     def rollout_stub(*args):
         ctl._costs[:] = costs  # as the kernel leaves them: a realistic weighting follows
         ctl._terms[:] = terms
 
-    saved = K.perturb, K.rollout_costs, ctl.rng
-    K.perturb, K.rollout_costs, ctl.rng = (lambda *a: None), rollout_stub, _StubRng(eps)
+    saved = K.perturb, K.rollout_costs, mppi_module.standard_normal_f32
+    K.perturb, K.rollout_costs = (lambda *a: None), rollout_stub
+    mppi_module.standard_normal_f32 = lambda rng, shape: eps
     try:
         med, _ = timeit(command_fn(ctl, x, pose), n)
     finally:
-        K.perturb, K.rollout_costs, ctl.rng = saved
+        K.perturb, K.rollout_costs, mppi_module.standard_normal_f32 = saved
     return med
 
 
@@ -127,8 +119,10 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
     full, full90 = timeit(call, n)
     rng = np.random.default_rng(3)
     shape = (4, cfg.noise_knots, cfg.samples)
-    noise, noise90 = timeit(lambda: rng.standard_normal(shape, dtype=np.float32), n)
-    eps = rng.standard_normal(shape, dtype=np.float32)
+    numpy_noise, numpy_noise90 = timeit(
+        lambda: rng.standard_normal(shape, dtype=np.float32), n)
+    noise, noise90 = timeit(lambda: standard_normal_f32(rng, shape), n)
+    eps = standard_normal_f32(rng, shape)
     sigma = last.sigma
     pert, pert90 = timeit(lambda: K.perturb(ctl.U, eps, sigma, vessel.thrust_min,
                                             vessel.thrust_max, cfg.null_sample,
@@ -165,7 +159,8 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
     over = python_overhead(ctl, x, dock.pose, n)
     print("breakdown at K=1024 T=50:")
     report("  full command", full, full90)
-    report("  noise draw (numpy float32, 4 x knots x K)", noise, noise90)
+    report("  noise draw (noise.standard_normal_f32)", noise, noise90)
+    report("    same numbers through numpy (not used)", numpy_noise, numpy_noise90)
     report("  perturb", pert, pert90)
     report("  rollout_costs", roll, roll90)
     print(f"  {'weights / average / overhead (kernels, noise stubbed)':<50s} "

@@ -24,6 +24,7 @@ from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams
 from mppidock.control import kernel as K
 from mppidock.control.costs import hull_points, settings_vector, weight_vector
 from mppidock.control.field import CostField, build_field
+from mppidock.control.noise import standard_normal_f32
 from mppidock.vessel.model import (
     N_DIST,
     W_FX,
@@ -173,7 +174,8 @@ class MPPIController:
         Q = self._q_on if entrance_active else self._q_off
         scale = min(1.0, max(cfg.goal_noise_min, d_goal / cfg.goal_noise_radius))
         sigma = math.sqrt(cfg.noise_variance) * scale
-        eps = self.rng.standard_normal((4, cfg.noise_knots, cfg.samples), dtype=np.float32)
+        # rng.standard_normal(..., dtype=float32), the same numbers, drawn faster.
+        eps = standard_normal_f32(self.rng, (4, cfg.noise_knots, cfg.samples))
         integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4
         store = self.n_rollouts_kept > 0
         K.perturb(self.U, eps, sigma, self.vessel.thrust_min, self.vessel.thrust_max,

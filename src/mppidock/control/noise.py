@@ -1,0 +1,161 @@
+"""MPPI sampling noise: ``Generator.standard_normal(shape, dtype=float32)``, bit for bit,
+in 40% of the time.
+
+NumPy draws float32 normals one at a time through the bit generator's ``next_uint32``
+function pointer and its float32 ziggurat (Marsaglia and Tsang). :func:`standard_normal_f32`
+draws the same 32-bit words in bulk (``bit_generator.random_raw``: each 64-bit output is the
+low, then the high half) and runs the same ziggurat, with NumPy's own tables, in a numba
+loop. The numbers are identical, and the generator is left exactly where NumPy would leave
+it (no word drawn beyond those NumPy would draw; a pending half word is handed back through
+the ``has_uint32`` / ``uinteger`` state NumPy keeps for it), so any later draw from the same
+generator is unchanged too.
+
+This holds for the bit generators whose ``next_uint32`` splits ``next_uint64`` that way and
+keeps the half word in their state (PCG64, the default, PCG64DXSM, Philox, SFC64). Any other
+(MT19937), a big-endian machine and a missing table module fall back to NumPy's own call,
+which gives the same numbers at NumPy's speed. The tests check the equality and the generator state.
+
+Measured on this project's 2-core machine, 4 x 10 x 1024 float32 values: 0.37 ms through NumPy,
+0.15 ms here (``benchmarks/mppi_step.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numba
+import numpy as np
+
+try:  # NumPy's float32 ziggurat tables (ziggurat_constants.h), as numba ships them.
+    from numba.np.random._constants import (
+        fi_float as _FI,
+    )
+    from numba.np.random._constants import (
+        ki_float as _KI,
+    )
+    from numba.np.random._constants import (
+        wi_float as _WI,
+    )
+    from numba.np.random._constants import (
+        ziggurat_nor_inv_r_f as _INV_R,
+    )
+    from numba.np.random._constants import (
+        ziggurat_nor_r_f as _R,
+    )
+except ImportError:  # pragma: no cover - depends on the numba build
+    _TABLES = None
+else:
+    _TABLES = (np.ascontiguousarray(_KI, dtype=np.uint32),
+               np.ascontiguousarray(_WI, dtype=np.float32),
+               np.ascontiguousarray(_FI, dtype=np.float32), np.float32(_R),
+               np.float32(_INV_R))
+
+# Bit generators whose next_uint32 is the low half of next_uint64, then the buffered high.
+_SPLIT_64 = frozenset({"PCG64", "PCG64DXSM", "Philox", "SFC64"})
+
+_F24 = np.float32(1.0 / 16777216.0)
+
+
+@numba.njit(cache=True, inline="always")
+def _next_float(words: np.ndarray, p: int) -> np.float32:
+    """NumPy's ``next_float``: the top 24 bits of word ``p``, in [0, 1)."""
+    return np.float32(words[p] >> np.uint32(8)) * _F24
+
+
+@numba.njit(cache=True)
+def _slow_value(words: np.ndarray, p: int, r: np.uint32, x: np.float32, fi: np.ndarray,
+                r_f: np.float32, inv_r_f: np.float32):
+    """The ziggurat's rare branches for word ``r`` (strip ``r & 0xff``, value ``x`` outside
+    the strip's rectangle), words from ``p`` on: ``(value, next word, accepted)``;
+    ``next word == -1`` when ``words`` runs out first."""
+    n_words = words.shape[0]
+    idx = r & np.uint32(0xFF)
+    rabs = (r >> np.uint32(9)) & np.uint32(0x007FFFFF)
+    if idx == 0:  # the tail beyond r_f
+        while p + 1 < n_words:
+            xx = -inv_r_f * np.log1p(-_next_float(words, p))
+            yy = -np.log1p(-_next_float(words, p + 1))
+            p += 2
+            if yy + yy > xx * xx:
+                x = -(r_f + xx) if (rabs >> np.uint32(8)) & np.uint32(1) else r_f + xx
+                return x, p, True
+        return x, -1, False
+    if p >= n_words:
+        return x, -1, False
+    u = _next_float(words, p)
+    ok = np.float64((fi[idx - 1] - fi[idx]) * u + fi[idx]) < math.exp(
+        -0.5 * np.float64(x) * np.float64(x))
+    return x, p + 1, ok
+
+
+@numba.njit(cache=True)
+def _ziggurat(words: np.ndarray, pos: int, out: np.ndarray, start: int, ki: np.ndarray,
+              wi: np.ndarray, fi: np.ndarray, r_f: np.float32, inv_r_f: np.float32):
+    """Fill ``out[start:]`` from the 32-bit ``words`` ``pos`` onward (NumPy's
+    ``random_standard_normal_f``, with the same float32 / float64 arithmetic); stop early
+    when a value would need a word past the end. Returns ``(next out index, next word)``:
+    the words of an unfinished value are not consumed."""
+    n_words = words.shape[0]
+    i = start
+    p = pos
+    while i < out.shape[0]:
+        if p >= n_words:
+            return i, p
+        first = p
+        r = words[p]
+        p += 1
+        idx = r & np.uint32(0xFF)
+        rabs = (r >> np.uint32(9)) & np.uint32(0x007FFFFF)
+        x = np.float32(rabs) * wi[idx]
+        if (r >> np.uint32(8)) & np.uint32(1):
+            x = -x
+        if rabs >= ki[idx]:  # 1.5% of words: the wedges and the tail
+            x, p, ok = _slow_value(words, p, r, x, fi, r_f, inv_r_f)
+            if p < 0:
+                return i, first
+            if not ok:  # rejected: this value starts again at the next word
+                continue
+        out[i] = x
+        i += 1
+    return i, p
+
+
+def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
+    """``rng.standard_normal(shape, dtype=np.float32)``: the same values and the same
+    generator state afterwards, drawn faster where the bit generator allows (module doc)."""
+    bitgen = rng.bit_generator
+    state = bitgen.state
+    if (_TABLES is None or state.get("bit_generator") not in _SPLIT_64
+            or sys.byteorder != "little"):
+        return rng.standard_normal(shape, dtype=np.float32)
+    out = np.empty(shape, dtype=np.float32)
+    flat = out.reshape(-1)
+    n = flat.shape[0]
+    ki, wi, fi, r_f, inv_r_f = _TABLES
+    # A word NumPy has buffered comes first; then whole 64-bit outputs, as few as can be
+    # needed (every value takes at least one word), topped up until all values are done.
+    if state["has_uint32"]:
+        raw = np.array([np.uint64(state["uinteger"]) << np.uint64(32)], dtype=np.uint64)
+        pos = 1
+    else:
+        raw = np.empty(0, dtype=np.uint64)
+        pos = 0
+    done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f, inv_r_f)
+    while done < n:
+        # Words not yet used (the buffered half) come along into the next batch.
+        keep = raw[pos >> 1:]
+        pos &= 1
+        need = (n - done) - (2 * keep.shape[0] - pos)
+        fresh = bitgen.random_raw(max(1, (need + 1) // 2))
+        raw = np.concatenate([keep, fresh]) if keep.shape[0] else fresh
+        done, pos = _ziggurat(raw.view(np.uint32), pos, flat, done, ki, wi, fi, r_f,
+                              inv_r_f)
+    # NumPy buffers the high half of every output drawn for its next_uint32 (uinteger keeps
+    # the last one even once used) and flags it pending while it is unused.
+    new = bitgen.state
+    new["has_uint32"] = int(pos < 2 * raw.shape[0])
+    if raw.shape[0]:
+        new["uinteger"] = int(raw[-1] >> np.uint64(32))
+    bitgen.state = new
+    return out
