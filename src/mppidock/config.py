@@ -218,6 +218,10 @@ class MPPIConfig:
     goal_noise_radius: float = 7.0
     goal_noise_min: float = 0.1  # floor of that scale
     smoothing: float = 0.0  # 0..1, exponential smoothing of the applied command
+    # Threads of the rollout kernel's parallel loops. Results depend on it at the rounding
+    # level (each thread's share of the samples is vectorised on its own), so a seed's run
+    # is only reproducible at the same count; 1 also keeps campaign workers off each other.
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
@@ -243,6 +247,8 @@ class MPPIConfig:
         _check_positive("smoothing", self.smoothing, allow_zero=True)
         if self.smoothing >= 1:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 1:
+            raise ValueError(f"threads must be an integer >= 1, got {self.threads!r}")
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mppidock.config import COST_TERM_NAMES, CostConfig, DockConfig, VesselParams
-from mppidock.control.field import C_CLEAR, C_CTG, C_DIRX, C_DIRY, CostField
+from mppidock.control.field import C_CLEAR, C_CTG, C_DIRX, C_DIRY, CostField, wall_clearance
 from mppidock.vessel.model import integrate
 
 TERM = {name: i for i, name in enumerate(COST_TERM_NAMES)}
@@ -163,12 +163,13 @@ def stage_terms(S: Setup, X: np.ndarray, dock_pose) -> np.ndarray:
 
 
 def hull_clearance(S: Setup, X: np.ndarray, dock_pose) -> np.ndarray:
-    """``(K,)`` least clearance channel value over the hull points."""
+    """``(K,)`` least exact clearance [m] of the hull points to the nominal wall boxes."""
     px, py, hd = to_dock_frame(X[:, 0], X[:, 1], X[:, 2], dock_pose)
     c, s = np.cos(hd), np.sin(hd)
     dmin = np.full(X.shape[0], np.inf)
     for hx, hy in S.hull():
-        dmin = np.minimum(dmin, clearance(S.field, px + c * hx - s * hy, py + s * hx + c * hy))
+        pts = np.column_stack([px + c * hx - s * hy, py + s * hx + c * hy])
+        dmin = np.minimum(dmin, wall_clearance(pts, S.dock_cfg))
     return dmin
 
 

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference as ref  # noqa: E402
@@ -22,7 +24,7 @@ import reference as ref  # noqa: E402
 from mppidock.config import CostConfig, DockConfig, VesselParams  # noqa: E402
 from mppidock.control import kernel as K  # noqa: E402
 from mppidock.control.costs import hull_points, settings_vector, weight_vector  # noqa: E402
-from mppidock.control.field import build_field  # noqa: E402
+from mppidock.control.field import C_CLEAR, build_field, wall_clearance  # noqa: E402
 from mppidock.vessel.model import param_vector  # noqa: E402
 
 ATOL = 1e-9
@@ -80,7 +82,7 @@ def run_kernel(x0, applied, p, w, integrator, pose, field, cost, vessel, entranc
                     K.INTEG_EULER if integrator == "euler" else K.INTEG_RK4, dock,
                     field.data, field.meta(), weight_vector(cost),
                     settings_vector(cost, DOCK, vessel, entrance), hull_points(vessel),
-                    costs, terms, traj, store_traj)
+                    field.walls, costs, terms, traj, store_traj)
     return costs, terms, traj
 
 
@@ -330,3 +332,44 @@ def test_non_finite_start_reads_no_memory_outside_the_field():
         assert not np.any(np.isfinite(costs))
         s = field.lookup(np.array([[bad, 0.0]]))[0]
         assert not np.isfinite(s[0]) and not np.isfinite(s[3])  # cost-to-go, clearance
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=st.floats(-6.0, 6.0), y=st.floats(-6.0, 6.0))
+def test_kernel_wall_clearance_equals_the_field_one(x, y):
+    """The kernel's closed-form hull-point clearance (one square root of the least d |d|)
+    equals field.wall_clearance (a hypot per box), inside the walls too."""
+    walls = build_field(DOCK, CostConfig()).walls
+    want = wall_clearance(np.array([[x, y]]), DOCK)[0]
+    assert K.walls_clearance(x, y, tuple(walls.ravel())) == pytest.approx(want, abs=1e-12)
+
+
+def test_near_wall_samples_costed_one_by_one_or_all_together_agree():
+    """A step with a few samples within reach of a wall costs their hull clearance one by one,
+    a step with many costs every sample in loops over all of them: each sample gets what it
+    gets when rolled out alone (K = 1, where any near-wall step takes the second way)."""
+    cost = CostConfig()
+    field = build_field(DOCK, cost)
+    vessel = VesselParams()
+    p = param_vector(vessel)
+    x0 = world_state(DOCK.pose, (-3.3, 2.0, 0.0, 0.2, 0.1, 0.0))  # 1.2 m off the port wall end
+    applied = np.clip(np.random.default_rng(0).normal(0.0, 6.0, (4, TS, KS)), -6.0, 6.0)
+    costs, terms, traj = run_kernel(x0, applied, p, np.zeros(5), "euler", DOCK.pose, field,
+                                    cost, vessel, False)
+    # How many centers are within reach at each step (the kernel's own test, recomputed).
+    q = settings_vector(cost, DOCK, vessel, False)
+    reach = q[K.Q_HULL_R] + q[K.Q_DWARN] + 0.25 * field.h
+    c, s = math.cos(DOCK.yaw), math.sin(DOCK.yaw)
+    near = []
+    for t in range(1, TS + 1):
+        dx, dy = traj[0, t] - DOCK.x, traj[1, t] - DOCK.y
+        local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+        near.append(int((field.lookup(local)[:, C_CLEAR] < reach).sum()))
+    assert any(0 < m and 8 * m < KS for m in near), near  # one by one
+    assert any(8 * m >= KS for m in near), near  # all together
+    assert terms[K.T_CLEARANCE].max() > 0  # and the clearance term does cost something
+    for k in range(KS):
+        one_c, one_t, _ = run_kernel(x0, applied[:, :, k:k + 1].copy(), p, np.zeros(5),
+                                     "euler", DOCK.pose, field, cost, vessel, False)
+        assert one_c[0] == pytest.approx(costs[k], abs=ATOL)
+        np.testing.assert_allclose(one_t[:, 0], terms[:, k], atol=ATOL)

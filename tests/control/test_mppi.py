@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from types import SimpleNamespace
 
+import numba
 import numpy as np
 import pytest
 
@@ -283,10 +284,31 @@ def test_rng_must_be_a_generator(rng):
     ({"noise_variance": -6.0}, "noise_variance"),
     ({"noise_knots": 0}, "noise_knots"),
     ({"integrator": "midpoint"}, "integrator"),
+    ({"threads": 0}, "threads"),
+    ({"threads": 1.5}, "threads"),
 ])
 def test_mppi_config_validation_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         MPPIConfig(**kwargs)
+
+
+def test_more_threads_than_numba_may_use_is_refused():
+    too_many = numba.config.NUMBA_NUM_THREADS + 1
+    with pytest.raises(ValueError, match=f"threads = {too_many} exceeds"):
+        controller(MPPIConfig(samples=64, horizon=10, threads=too_many))
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_two_threads_agree_with_one_to_rounding():
+    """Each thread vectorises its own share of the samples, so the sums can differ in the
+    last bits, and no more."""
+    x = np.array([DOCK.x - 3.0, DOCK.y + 0.4, 0.0, 0.3, 0.0, 0.0])
+    one = controller(MPPIConfig(samples=512, horizon=30, threads=1), seed=4)
+    two = controller(MPPIConfig(samples=512, horizon=30, threads=2), seed=4)
+    for _ in range(3):
+        np.testing.assert_allclose(two.command(x, DOCK.pose), one.command(x, DOCK.pose),
+                                   atol=1e-9)
+        np.testing.assert_allclose(two.last.costs, one.last.costs, rtol=1e-12, atol=1e-9)
 
 
 def test_non_positive_noise_variance_mentions_positive_definite():

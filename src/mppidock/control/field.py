@@ -30,12 +30,15 @@ N_CHANNELS = 4
 
 @dataclass(frozen=True)
 class CostField:
-    """Sampled fields: ``data`` ``(nx, ny, 4)``, origin ``(x0, y0)`` [m], cell ``h`` [m]."""
+    """Sampled fields: ``data`` ``(nx, ny, 4)``, origin ``(x0, y0)`` [m], cell ``h`` [m];
+    ``walls`` ``(3, 4)``: the wall boxes themselves (:func:`wall_boxes`), for the exact hull
+    clearance."""
 
     data: np.ndarray
     x0: float
     y0: float
     h: float
+    walls: np.ndarray
 
     def meta(self) -> np.ndarray:
         """``(3,)`` ``[x0, y0, h]`` for the kernel."""
@@ -50,24 +53,38 @@ class CostField:
         return out
 
 
-def wall_clearance(points: np.ndarray, dock: DockConfig) -> np.ndarray:
-    """Signed distance ``(N,)`` [m] from dock-frame ``points`` ``(N, 2)`` to the wall boxes."""
-    segs = dock_wall_segments_local(dock)
-    p = np.asarray(points, dtype=float).reshape(-1, 2)
+def wall_boxes(dock: DockConfig) -> np.ndarray:
+    """``(3, 4)`` the wall boxes ``[center x, center y, half length x, half length y]`` [m]
+    in the dock frame (each wall is axis-aligned there): starboard, port, back.
+
+    A wall is the rectangle of its center line (no end caps) and the wall thickness.
+    """
     ht = dock.wall_thickness / 2
+    boxes = []
+    for x0, y0, x1, y1 in dock_wall_segments_local(dock):
+        if y0 == y1:  # along x
+            half = (abs(x1 - x0) / 2, ht)
+        elif x0 == x1:  # along y
+            half = (ht, abs(y1 - y0) / 2)
+        else:
+            raise ValueError(f"dock wall ({x0}, {y0}) -> ({x1}, {y1}) is not axis-aligned in "
+                             "the dock frame")
+        boxes.append(((x0 + x1) / 2, (y0 + y1) / 2, *half))
+    return np.array(boxes)
+
+
+def wall_clearance(points: np.ndarray, dock: DockConfig) -> np.ndarray:
+    """Signed distance ``(N,)`` [m] from dock-frame ``points`` ``(N, 2)`` to the wall boxes
+    (negative inside a wall): the exact distance to an axis-aligned box of half sizes ``h``
+    about ``m``, ``|max(q, 0)| + min(max(q_x, q_y), 0)`` with ``q = |p - m| - h``; the
+    kernel's :func:`mppidock.control.kernel.walls_clearance` computes the same."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
     best = np.full(p.shape[0], np.inf)
-    for x0, y0, x1, y1 in segs:
-        # Each wall is the rectangle of its center line (no end caps) and the thickness:
-        # in the wall's own axes, the exact signed distance to a box of half sizes (L/2, ht).
-        mid = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
-        e = np.array([x1 - x0, y1 - y0])
-        length = float(np.hypot(e[0], e[1]))
-        along = e / length
-        across = np.array([-along[1], along[0]])
-        q = np.column_stack([np.abs((p - mid) @ along) - length / 2,
-                             np.abs((p - mid) @ across) - ht])
-        d = np.hypot(np.maximum(q[:, 0], 0.0), np.maximum(q[:, 1], 0.0)) + np.minimum(
-            q.max(axis=1), 0.0)
+    for mx, my, hx, hy in wall_boxes(dock):
+        qx = np.abs(p[:, 0] - mx) - hx
+        qy = np.abs(p[:, 1] - my) - hy
+        d = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)) + np.minimum(
+            np.maximum(qx, qy), 0.0)
         best = np.minimum(best, d)
     return best
 
@@ -107,7 +124,8 @@ def _build_field_cached(width: float, depth: float, thickness: float, h: float,
         dirx = np.where(norm > 1e-9, -dx / norm, 0.0)
         diry = np.where(norm > 1e-9, -dy / norm, 0.0)
     data = np.ascontiguousarray(np.stack([ctg, dirx, diry, clear], axis=-1))
-    return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h))
+    return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h),
+                     walls=wall_boxes(dock))
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")

@@ -2,13 +2,17 @@
 
 Two numba functions do a controller call's heavy work: :func:`perturb` (noise -> applied
 thrust) and :func:`rollout_costs` (rollouts and costs). Arrays are planar, sample index
-last (``(4, T, K)`` thrust, ``(N_TERMS, K)`` terms) and time is the outer loop, so the inner
-loop over independent samples vectorises (AVX) under ``fastmath``; headings are carried as
-``(cos, sin)`` by exact incremental rotation, without trigonometric calls. Its structure
-stays visible in its arguments: the cost-term weights are one vector ``W`` indexed by the
-named ``T_*`` term constants (:mod:`mppidock.control.costs`), scalar settings one vector
-``Q`` indexed by ``Q_*``; the dynamics are :data:`mppidock.vessel.model.fossen_rhs_jit`,
-the same function the simulator's plant runs.
+last (``(4, T, K)`` thrust, ``(N_TERMS, K)`` terms) and time is the outer loop, with the
+loops over independent samples inside. The dynamics and stage-cost loops are ``prange``
+loops: numba outlines them into functions whose array arguments do not alias, which is what
+lets LLVM vectorise the field's bilinear gathers (a plain loop storing next to a gather is
+never vectorised); they run on ``numba.set_num_threads`` threads (the controller: 1 by
+default). Headings are carried as ``(cos, sin)`` by exact incremental rotation, without
+trigonometric calls. Its structure stays visible in its arguments: the cost-term weights are
+one vector ``W`` indexed by the named ``T_*`` term constants
+(:mod:`mppidock.control.costs`), scalar settings one vector ``Q`` indexed by ``Q_*``; the
+dynamics are :data:`mppidock.vessel.model.fossen_rhs_jit`, the same function the
+simulator's plant runs.
 """
 
 from __future__ import annotations
@@ -145,7 +149,7 @@ def stage_geodesic(k: int, x: float, y: float, cp: float, sp: float, u: float, v
 
     ``cp, sp`` are ``cos(psi), sin(psi)``; ``dock = [cx, cy, theta, cos theta, sin theta]``
     (estimated, world frame). Returns ``(cost, clearance of the hull center)``; the
-    hull-point clearance terms come from :func:`_clearance_cost`.
+    hull-point clearance terms are costed in :func:`rollout_costs`.
     """
     px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
     g, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CTG)
@@ -215,18 +219,57 @@ def terminal_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.nda
 
 
 @numba.njit(inline="always", **JIT)
-def _clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.ndarray,
-                    data: np.ndarray, meta: np.ndarray, W: np.ndarray, Q: np.ndarray,
-                    hull: np.ndarray, terms: np.ndarray) -> float:
-    """Clearance (paper's piecewise levels or their continuous version) and collision cost
-    from the hull sample points ``hull`` ``(H, 2)`` (body frame) to the perceived walls."""
-    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
-    dmin = 1e9
-    for h in range(hull.shape[0]):
-        hx = px + cph * hull[h, 0] - sph * hull[h, 1]
-        hy = py + sph * hull[h, 0] + cph * hull[h, 1]
-        val, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], hx, hy, C_CLEAR)
-        dmin = min(dmin, val + extra)
+def _box_g(px: float, py: float, mx: float, my: float, hx: float, hy: float) -> float:
+    """``d |d|`` for the signed distance ``d`` [m] from ``(px, py)`` to the axis-aligned box
+    of half sizes ``(hx, hy)`` about ``(mx, my)`` (negative inside). ``d |d|`` rises with
+    ``d``, so a least distance is one square root of the least of these (no root per box);
+    branch-free."""
+    qx = abs(px - mx) - hx
+    qy = abs(py - my) - hy
+    ox = max(qx, 0.0)
+    oy = max(qy, 0.0)
+    inside = min(max(qx, qy), 0.0)  # 0 outside, where ox or oy > 0
+    return ox * ox + oy * oy - inside * inside
+
+
+@numba.njit(inline="always", **JIT)
+def _walls_g(px: float, py: float, B) -> float:
+    """:func:`_box_g` to the nearest of the three wall boxes ``B`` (12 numbers:
+    :func:`mppidock.control.field.wall_boxes` row by row)."""
+    g = min(_box_g(px, py, B[0], B[1], B[2], B[3]), _box_g(px, py, B[4], B[5], B[6], B[7]))
+    return min(g, _box_g(px, py, B[8], B[9], B[10], B[11]))
+
+
+@numba.njit(inline="always", **JIT)
+def _signed_sqrt(g: float) -> float:
+    """The distance ``d`` back from ``g = d |d|``."""
+    return math.copysign(math.sqrt(abs(g)), g)
+
+
+@numba.njit(inline="always", **JIT)
+def walls_clearance(px: float, py: float, B) -> float:
+    """Signed distance [m] from dock-frame ``(px, py)`` to the nearest wall box ``B``, as
+    :func:`mppidock.control.field.wall_clearance` computes it."""
+    return _signed_sqrt(_walls_g(px, py, B))
+
+
+@numba.njit(inline="always", **JIT)
+def _hull_clearance(px: float, py: float, cph: float, sph: float, hull: np.ndarray,
+                    B) -> float:
+    """Least signed distance [m] from the hull points ``hull`` ``(H, 2)`` (body frame) of a
+    vessel at dock-frame ``(px, py)``, heading ``(cph, sph)``, to the wall boxes ``B``."""
+    g = 1e18
+    for hp in range(hull.shape[0]):
+        hx = px + cph * hull[hp, 0] - sph * hull[hp, 1]
+        hy = py + sph * hull[hp, 0] + cph * hull[hp, 1]
+        g = min(g, _walls_g(hx, hy, B))
+    return _signed_sqrt(g)
+
+
+@numba.njit(inline="always", **JIT)
+def _clearance_level(dmin: float, Q) -> float:
+    """The clearance term's level for the hull's least clearance ``dmin`` [m] to the
+    perceived walls: the paper's piecewise levels or their continuous version."""
     dw = Q[Q_DWARN]
     dc = Q[Q_DCRIT]
     # Branch-free, so the loop over near-wall samples vectorises.
@@ -236,12 +279,32 @@ def _clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.n
     # Continuous through the paper's levels: 0 at d_warn, 5 at d_crit, 10 at contact.
     level_smooth = (5.0 * min(1.0, max(0.0, (dw - dmin) / (dw - dc)))
                     + 5.0 * min(1.0, max(0.0, (dc - dmin) / dc)))
-    level = paper * level_paper + (1.0 - paper) * level_smooth
-    c = W[T_CLEARANCE] * level
+    return paper * level_paper + (1.0 - paper) * level_smooth
+
+
+@numba.njit(inline="always", **JIT)
+def _add_clearance_terms(k: int, dmin: float, W, Q, terms: np.ndarray) -> float:
+    """Clearance and collision terms of sample ``k`` from its hull's least clearance
+    ``dmin`` [m]; adds them into ``terms[:, k]`` and returns their sum."""
+    c = W[T_CLEARANCE] * _clearance_level(dmin, Q)
     terms[T_CLEARANCE, k] += c
     hit = W[T_COLLISION] * (dmin <= 0.0)
     terms[T_COLLISION, k] += hit
     return c + hit
+
+
+@numba.njit(**JIT)
+def clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.ndarray,
+                   walls: np.ndarray, W: np.ndarray, Q: np.ndarray, hull: np.ndarray,
+                   terms: np.ndarray) -> float:
+    """One state's clearance and collision terms, as :func:`rollout_costs` costs them at a
+    near-wall step: hull points ``hull`` ``(H, 2)`` (body frame) against the wall boxes
+    ``walls`` ``(3, 4)`` (dock frame); adds into ``terms[:, k]``, returns the sum."""
+    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
+    B = (walls[0, 0], walls[0, 1], walls[0, 2], walls[0, 3], walls[1, 0], walls[1, 1],
+         walls[1, 2], walls[1, 3], walls[2, 0], walls[2, 1], walls[2, 2], walls[2, 3])
+    dmin = _hull_clearance(px, py, cph, sph, hull, B)
+    return _add_clearance_terms(k, dmin, W, Q, terms)
 
 
 @numba.njit(**JIT)
@@ -290,11 +353,11 @@ def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: flo
                 out[1] = val
 
 
-@numba.njit(**JIT)
+@numba.njit(parallel=True, **JIT)
 def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndarray,
                   dt: float, integrator: int, dock: np.ndarray, data: np.ndarray,
                   meta: np.ndarray, W: np.ndarray, Q: np.ndarray, hull: np.ndarray,
-                  costs: np.ndarray, terms: np.ndarray, traj: np.ndarray,
+                  walls: np.ndarray, costs: np.ndarray, terms: np.ndarray, traj: np.ndarray,
                   store_traj: bool) -> None:
     """Roll out the ``K`` applied thrust sequences from ``x0`` and cost them.
 
@@ -302,8 +365,12 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
     ----------
     x0 : (6,) start state.  applied : (4, T, K) thrust [N] (from :func:`perturb`).
     p, w : model parameter and disturbance vectors (:mod:`mppidock.vessel.model`).
+    hull : (H, 2) body-frame hull points.  walls : (3, 4) the perceived wall boxes in the
+    dock frame (:func:`mppidock.control.field.wall_boxes`).
     costs : (K,) out, state costs (stage + terminal).  terms : (N_TERMS, K) out.
     traj : (3, T + 1, K) out, rollout poses when ``store_traj``.
+    The ``prange`` loops run on as many threads as ``numba.set_num_threads`` last set in
+    the calling thread (the controller sets ``MPPIConfig.threads``).
     """
     T = applied.shape[1]
     K = applied.shape[2]
@@ -323,11 +390,23 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
          Q[13], Q[14], Q[15], Q[16], Q[17], Q[18])
     dock = (dock[0], dock[1], dock[2], dock[3], dock[4])
     meta = (meta[0], meta[1], meta[2])
+    B = (walls[0, 0], walls[0, 1], walls[0, 2], walls[0, 3], walls[1, 0], walls[1, 1],
+         walls[1, 2], walls[1, 3], walls[2, 0], walls[2, 1], walls[2, 2], walls[2, 3])
+    # Near-wall samples; dock-frame poses and least hull clearance (as d |d|) of all samples.
     NEAR = np.empty(K, dtype=np.int64)
-    # A hull point is at most Q_HULL_R from the center, but the bilinear clearance is not
-    # exactly 1-Lipschitz: it sits below the distance it samples by up to h / 4 at the kinks
-    # (ridges) of that distance. Without the h / 4 margin, centers ~1 mm outside
-    # Q_HULL_R + d_warn skipped hull points inside d_warn (2 mm is the worst excess measured).
+    NPX = np.empty(K)
+    NPY = np.empty(K)
+    NC = np.empty(K)
+    NS = np.empty(K)
+    G = np.empty(K)
+    H = hull.shape[0]
+    # A step skips the hull clearance when every center's clearance (bilinear, from the
+    # grid) is at least Q_HULL_R + d_warn + h / 4: a hull point is at most Q_HULL_R from its
+    # center and the true distance is 1-Lipschitz, so each point's exact clearance is then
+    # >= d_warn + h / 4 minus the grid's error at the center. That error is an overestimate
+    # of at most h^2 / (8 rho) (the distance is convex there, rho the distance to the
+    # nearest wall corner, > h here) and an underestimate at the ridges, where it is
+    # harmless: the h / 4 margin covers it, and level 0 at >= d_warn is then exact.
     near_wall = Q[Q_HULL_R] + Q[Q_DWARN] + 0.25 * meta[2]
     paper = Q[Q_PAPER] > 0.5
     costs[:] = 0.0
@@ -344,7 +423,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
         A1 = applied[1, t]
         A2 = applied[2, t]
         A3 = applied[3, t]
-        for k in range(K):
+        for k in numba.prange(K):
             c = C[k]
             sn = S[k]
             u = Uu[k]
@@ -407,22 +486,37 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
                 costs[k] += cost
                 CLR[k] = clr
         else:
-            for k in range(K):
+            for k in numba.prange(K):
                 cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
                                            dock, data, meta, W, Q, terms)
                 costs[k] += cost
                 CLR[k] = clr
-        # Hull-point clearance only where the center is within reach of a wall: gather
-        # those samples first, then cost them in a branch-free loop.
+        # Hull-point clearance (exact, to the perceived wall boxes) of the samples whose
+        # center is within reach of a wall; every other sample's is >= d_warn, level 0.
         m = 0
         for k in range(K):
             if CLR[k] < near_wall:
                 NEAR[m] = k
                 m += 1
-        for q in range(m):
-            k = NEAR[q]
-            costs[k] += _clearance_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q,
-                                        hull, terms)
+        if 0 < m and 8 * m < K:  # a few: one by one
+            for q in range(m):
+                k = NEAR[q]
+                px, py, cph, sph = _dock_frame(X[k], Y[k], C[k], S[k], dock)
+                costs[k] += _add_clearance_terms(
+                    k, _hull_clearance(px, py, cph, sph, hull, B), W, Q, terms)
+        elif m > 0:  # many: all samples, one loop per hull point, so that they vectorise
+            for k in range(K):
+                NPX[k], NPY[k], NC[k], NS[k] = _dock_frame(X[k], Y[k], C[k], S[k], dock)
+                G[k] = 1e18
+            for hp in range(H):
+                bx = hull[hp, 0]
+                by = hull[hp, 1]
+                for k in range(K):
+                    hx = NPX[k] + NC[k] * bx - NS[k] * by
+                    hy = NPY[k] + NS[k] * bx + NC[k] * by
+                    G[k] = min(G[k], _walls_g(hx, hy, B))
+            for k in range(K):
+                costs[k] += _add_clearance_terms(k, _signed_sqrt(G[k]), W, Q, terms)
         if store_traj:
             for k in range(K):
                 traj[0, t + 1, k] = X[k]

@@ -16,8 +16,10 @@ online disturbance estimate from the model's one-step prediction error, fed into
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams
@@ -33,6 +35,11 @@ from mppidock.vessel.model import (
     param_vector,
     rk4_single,
 )
+
+# The kernel's parallel loops run on numba's default "workqueue" threading layer, which
+# aborts the process when two threads launch parallel work at once: controllers used from
+# several threads take turns.
+_KERNEL_LOCK = threading.Lock()
 
 _DIVERGED_COST = 1e300  # cost given to a non-finite rollout: exp(-(S - S_min) / lambda) = 0
 
@@ -94,6 +101,10 @@ class MPPIController:
                  n_rollouts_kept: int = 0) -> None:
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        if mppi.threads > numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"MPPIConfig.threads = {mppi.threads} exceeds the "
+                             f"{numba.config.NUMBA_NUM_THREADS} threads numba may use "
+                             "(NUMBA_NUM_THREADS)")
         self.vessel = vessel
         self.mppi = mppi
         self.cost = cost
@@ -180,9 +191,11 @@ class MPPIController:
         store = self.n_rollouts_kept > 0
         K.perturb(self.U, eps, sigma, self.vessel.thrust_min, self.vessel.thrust_max,
                   cfg.null_sample, cfg.zero_sample, self._applied, self._ctrl)
-        K.rollout_costs(x0, self._applied, self._p, self.disturbance, cfg.dt, integ, dock_vec,
-                        self.field.data, self._meta, self._W, Q, self._hull, self._costs,
-                        self._terms, self._traj, store)
+        with _KERNEL_LOCK:
+            numba.set_num_threads(cfg.threads)  # per calling thread
+            K.rollout_costs(x0, self._applied, self._p, self.disturbance, cfg.dt, integ,
+                            dock_vec, self.field.data, self._meta, self._W, Q, self._hull,
+                            self.field.walls, self._costs, self._terms, self._traj, store)
         # Importance-sampling control cost, lambda gamma u^T Sigma^-1 eps (base lambda: the
         # adapted temperature only reweights).
         self._costs += (cfg.temperature * cfg.control_cost / (sigma * sigma)) * self._ctrl
