@@ -3,6 +3,7 @@
 import json
 import tomllib
 
+import numba
 import pytest
 
 from mppidock.cli import main
@@ -61,6 +62,14 @@ def test_invalid_toml_and_unknown_key_exit_2(tmp_path, capsys):
     lam.write_text("[mppi]\ntemperature = 0.0\n")
     assert main(["config", "--config", str(lam)]) == 2
     assert "lambda" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_more_mppi_threads_than_numba_has_exits_2_and_writes_nothing(tmp_path, capsys):
+    many = tmp_path / "threads.toml"
+    many.write_text(f"[mppi]\nthreads = {numba.config.NUMBA_NUM_THREADS + 1}\n")
+    assert main(["run", "--config", str(many), "--out", str(tmp_path / "o")]) == 2
+    assert "NUMBA_NUM_THREADS" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 

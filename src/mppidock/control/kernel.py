@@ -403,10 +403,10 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
     # A step skips the hull clearance when every center's clearance (bilinear, from the
     # grid) is at least Q_HULL_R + d_warn + h / 4: a hull point is at most Q_HULL_R from its
     # center and the true distance is 1-Lipschitz, so each point's exact clearance is then
-    # >= d_warn + h / 4 minus the grid's error at the center. That error is an overestimate
-    # of at most h^2 / (8 rho) (the distance is convex there, rho the distance to the
-    # nearest wall corner, > h here) and an underestimate at the ridges, where it is
-    # harmless: the h / 4 margin covers it, and level 0 at >= d_warn is then exact.
+    # >= d_warn + h / 4 minus the grid's overestimate at the center, which is at most
+    # h^2 / (4 rho) where the distance is convex (rho >= 1 m from the nearest wall corner
+    # at such a center: 2.5 mm) and none at its ridges (an underestimate there). So every
+    # skipped point is beyond d_warn, where its level is 0.
     near_wall = Q[Q_HULL_R] + Q[Q_DWARN] + 0.25 * meta[2]
     paper = Q[Q_PAPER] > 0.5
     costs[:] = 0.0
