@@ -254,6 +254,14 @@ def walls_clearance(px: float, py: float, B) -> float:
 
 
 @numba.njit(inline="always", **JIT)
+def _wall_tuple(walls: np.ndarray):
+    """The wall boxes ``(3, 4)`` as the 12 numbers the clearance functions take (a tuple: SSA
+    values kept in registers)."""
+    return (walls[0, 0], walls[0, 1], walls[0, 2], walls[0, 3], walls[1, 0], walls[1, 1],
+            walls[1, 2], walls[1, 3], walls[2, 0], walls[2, 1], walls[2, 2], walls[2, 3])
+
+
+@numba.njit(inline="always", **JIT)
 def _hull_clearance(px: float, py: float, cph: float, sph: float, hull: np.ndarray,
                     B) -> float:
     """Least signed distance [m] from the hull points ``hull`` ``(H, 2)`` (body frame) of a
@@ -293,6 +301,15 @@ def _add_clearance_terms(k: int, dmin: float, W, Q, terms: np.ndarray) -> float:
     return c + hit
 
 
+@numba.njit(inline="always", **JIT)
+def _state_clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock,
+                          hull: np.ndarray, B, W, Q, terms: np.ndarray) -> float:
+    """Clearance and collision terms of sample ``k`` at world ``(x, y)``, heading
+    ``(cp, sp)``: its hull points against the wall boxes ``B``."""
+    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
+    return _add_clearance_terms(k, _hull_clearance(px, py, cph, sph, hull, B), W, Q, terms)
+
+
 @numba.njit(**JIT)
 def clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.ndarray,
                    walls: np.ndarray, W: np.ndarray, Q: np.ndarray, hull: np.ndarray,
@@ -300,11 +317,8 @@ def clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.nd
     """One state's clearance and collision terms, as :func:`rollout_costs` costs them at a
     near-wall step: hull points ``hull`` ``(H, 2)`` (body frame) against the wall boxes
     ``walls`` ``(3, 4)`` (dock frame); adds into ``terms[:, k]``, returns the sum."""
-    px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
-    B = (walls[0, 0], walls[0, 1], walls[0, 2], walls[0, 3], walls[1, 0], walls[1, 1],
-         walls[1, 2], walls[1, 3], walls[2, 0], walls[2, 1], walls[2, 2], walls[2, 3])
-    dmin = _hull_clearance(px, py, cph, sph, hull, B)
-    return _add_clearance_terms(k, dmin, W, Q, terms)
+    return _state_clearance_cost(k, x, y, cp, sp, dock, hull, _wall_tuple(walls), W, Q,
+                                 terms)
 
 
 @numba.njit(**JIT)
@@ -390,8 +404,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
          Q[13], Q[14], Q[15], Q[16], Q[17], Q[18])
     dock = (dock[0], dock[1], dock[2], dock[3], dock[4])
     meta = (meta[0], meta[1], meta[2])
-    B = (walls[0, 0], walls[0, 1], walls[0, 2], walls[0, 3], walls[1, 0], walls[1, 1],
-         walls[1, 2], walls[1, 3], walls[2, 0], walls[2, 1], walls[2, 2], walls[2, 3])
+    B = _wall_tuple(walls)
     # Near-wall samples; dock-frame poses and least hull clearance (as d |d|) of all samples.
     NEAR = np.empty(K, dtype=np.int64)
     NPX = np.empty(K)
@@ -501,9 +514,8 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
         if 0 < m and 8 * m < K:  # a few: one by one
             for q in range(m):
                 k = NEAR[q]
-                px, py, cph, sph = _dock_frame(X[k], Y[k], C[k], S[k], dock)
-                costs[k] += _add_clearance_terms(
-                    k, _hull_clearance(px, py, cph, sph, hull, B), W, Q, terms)
+                costs[k] += _state_clearance_cost(k, X[k], Y[k], C[k], S[k], dock, hull, B,
+                                                  W, Q, terms)
         elif m > 0:  # many: all samples, one loop per hull point, so that they vectorise
             for k in range(K):
                 NPX[k], NPY[k], NC[k], NS[k] = _dock_frame(X[k], Y[k], C[k], S[k], dock)

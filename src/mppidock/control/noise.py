@@ -28,28 +28,14 @@ import numba
 import numpy as np
 
 try:  # NumPy's float32 ziggurat tables (ziggurat_constants.h), as numba ships them.
-    from numba.np.random._constants import (
-        fi_float as _FI,
-    )
-    from numba.np.random._constants import (
-        ki_float as _KI,
-    )
-    from numba.np.random._constants import (
-        wi_float as _WI,
-    )
-    from numba.np.random._constants import (
-        ziggurat_nor_inv_r_f as _INV_R,
-    )
-    from numba.np.random._constants import (
-        ziggurat_nor_r_f as _R,
-    )
+    from numba.np.random import _constants as _zig
 except ImportError:  # pragma: no cover - depends on the numba build
     _TABLES = None
 else:
-    _TABLES = (np.ascontiguousarray(_KI, dtype=np.uint32),
-               np.ascontiguousarray(_WI, dtype=np.float32),
-               np.ascontiguousarray(_FI, dtype=np.float32), np.float32(_R),
-               np.float32(_INV_R))
+    _TABLES = (np.ascontiguousarray(_zig.ki_float, dtype=np.uint32),
+               np.ascontiguousarray(_zig.wi_float, dtype=np.float32),
+               np.ascontiguousarray(_zig.fi_float, dtype=np.float32),
+               np.float32(_zig.ziggurat_nor_r_f), np.float32(_zig.ziggurat_nor_inv_r_f))
 
 # Bit generators whose next_uint32 is the low half of next_uint64, then the buffered high.
 _SPLIT_64 = frozenset({"PCG64", "PCG64DXSM", "Philox", "SFC64"})
