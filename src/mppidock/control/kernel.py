@@ -40,7 +40,15 @@ INTEG_EULER = 0
 INTEG_RK4 = 1
 
 
-JIT = {"cache": True, "error_model": "numpy", "fastmath": True}
+# The rollouts' flags: fastmath without "reassoc". With reassociation allowed, the prange
+# loops compiled in the running process and the same loops loaded from numba's cache gave
+# results that differ in the last bits (measured: one seed's rollouts, a fresh process
+# against a cached one), so a seeded run depended on whether the cache was warm. (``x ** 2``
+# did the same in the stage costs: the kernel spells squares as products.) The serial
+# functions below keep every fastmath flag: they agree fresh or cached.
+JIT = {"cache": True, "error_model": "numpy",
+       "fastmath": {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}}
+JIT_SERIAL = {"cache": True, "error_model": "numpy", "fastmath": True}
 
 
 @numba.njit(inline="always", **JIT)
@@ -79,7 +87,9 @@ def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: f
     fy = (py - y0) / h
     cx = min(max(fx, 0.0), nx - 1.000001)
     cy = min(max(fy, 0.0), ny - 1.000001)
-    extra = math.sqrt(((fx - cx) * h) ** 2 + ((fy - cy) * h) ** 2)
+    ox = (fx - cx) * h
+    oy = (fy - cy) * h
+    extra = math.sqrt(ox * ox + oy * oy)
     # Integer clamp too: a diverged rollout (NaN / inf position) must not read outside the
     # grid (the float clamp above does not catch NaN); its cost comes out non-finite.
     i = min(max(int(cx), 0), nx - 2)
@@ -105,7 +115,9 @@ def _common_terms(k: int, de: float, px: float, py: float, cph: float, u: float,
     speed = math.sqrt(u * u + v * v)
     # "paper": w (|v| - v_max)^2 (also rewards speed below v_max); "excess": w relu^2.
     fp = Q[Q_PAPER_SPEED]
-    spd = fp * (speed - Q[Q_VMAX]) ** 2 + (1.0 - fp) * max(0.0, speed - vlim) ** 2
+    dv = speed - Q[Q_VMAX]
+    over = max(0.0, speed - vlim)
+    spd = fp * dv * dv + (1.0 - fp) * over * over
     c = W[T_VELOCITY] * (Q[Q_WBACK] * max(0.0, -u) + Q[Q_WLAT] * v * v + Q[Q_WROT] * r * r
                          + Q[Q_WMAXSPD] * spd)
     terms[T_VELOCITY, k] += c
@@ -125,7 +137,8 @@ def _common_terms(k: int, de: float, px: float, py: float, cph: float, u: float,
     # forms a barrier; the heading part fades in with the same proximity.
     rh = Q[Q_HOLD_R]
     nh = smoothstep(1.0 - de / rh)
-    c = W[T_HOLD] * (min(de, rh) ** 2 + nh * 2.0 * (1.0 - cph))
+    dh = min(de, rh)
+    c = W[T_HOLD] * (dh * dh + nh * 2.0 * (1.0 - cph))
     terms[T_HOLD, k] += c
     total += c
     return total
@@ -321,7 +334,7 @@ def clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.nd
                                  terms)
 
 
-@numba.njit(**JIT)
+@numba.njit(**JIT_SERIAL)
 def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: float,
             null_sample: bool, zero_sample: bool, applied: np.ndarray,
             ctrl: np.ndarray) -> None:
@@ -538,7 +551,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, p: np.ndarray, w: np.ndar
         costs[k] += terminal_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q, terms)
 
 
-@numba.njit(**JIT)
+@numba.njit(**JIT_SERIAL)
 def path_weights(costs: np.ndarray, lam: float, weights: np.ndarray) -> float:
     """``w_k = exp(-(S_k - S_min) / lam) / sum``; returns the effective sample size."""
     smin = costs.min()
@@ -553,7 +566,7 @@ def path_weights(costs: np.ndarray, lam: float, weights: np.ndarray) -> float:
     return 1.0 / sq
 
 
-@numba.njit(**JIT)
+@numba.njit(**JIT_SERIAL)
 def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray) -> None:
     """``out[t, i] = sum_k w_k applied[i, t, k]`` ``(T, 4)``."""
     m, T, K = applied.shape
