@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "mppidock.commands.run",
     "mppidock.commands.eval",
     "mppidock.commands.replay",
+    "mppidock.commands.report",
     "mppidock.commands.config",
 )
 

@@ -20,12 +20,10 @@ from mppidock.evaluation.params import FORMAT, CampaignParams, ConfigEntry, Task
 from mppidock.evaluation.stats import OBSTACLE_CLEARANCE_TARGET, ZONE_SPEED_LIMIT, summarize_group
 from mppidock.io import save_figure, write_json, write_text
 from mppidock.provenance import provenance
-from mppidock.sim.metrics import DOCK_HEADING_DEG, DOCK_POS_M, METRIC_KEYS, OUTCOMES
+from mppidock.sim.metrics import METRIC_KEYS
 
 CSV_LEAD = ("config", "scenario", "index", "seed", "start_x", "start_y", "start_yaw",
             "dock_x", "dock_y", "dock_yaw", "start_dock_x", "start_dock_y", "start_dock_yaw")
-OUTCOME_COLORS = {"docked": "tab:green", "collided": "tab:red", "timeout": "tab:orange",
-                  "error": "tab:purple"}
 
 
 # --------------------------------------------------------------------------- summary
@@ -275,74 +273,6 @@ def episodes_csv(records: Sequence[dict]) -> str:
     return buf.getvalue()
 
 
-def summary_figure(summary: dict, records: Sequence[dict], configs: Sequence[ConfigEntry]):
-    """One row per configuration: starts on the dock map (dock frame) coloured by outcome;
-    position-error histogram; heading-error histogram (one curve per scenario)."""
-    import dataclasses
-
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from mppidock.plots import draw_world
-    from mppidock.world.geometry import World
-
-    rows = len(configs)
-    fig, axes = plt.subplots(rows, 3, figsize=(16, 4.8 * rows), squeeze=False)
-    scenarios = summary["campaign"]["scenarios"]
-    for row, entry in zip(axes, configs, strict=True):
-        mine = [r for r in records if r["config"] == entry.name]
-        ax = row[0]
-        draw_world(World(dock=dataclasses.replace(entry.config.dock, x=0.0, y=0.0, yaw=0.0)),
-                   ax)
-        for outcome in OUTCOMES:
-            pts = np.array([r["start_dock"] for r in mine
-                            if r["metrics"].get("outcome") == outcome]).reshape(-1, 3)
-            if not len(pts):
-                continue
-            ax.quiver(pts[:, 0], pts[:, 1], np.cos(pts[:, 2]), np.sin(pts[:, 2]),
-                      color=OUTCOME_COLORS[outcome], angles="xy", scale_units="xy",
-                      scale=0.6, width=0.004, zorder=5)  # 1.7 m arrows
-            ax.scatter(pts[:, 0], pts[:, 1], s=14, color=OUTCOME_COLORS[outcome], zorder=6,
-                       label=f"{outcome} ({len(pts)})")
-        ax.set_aspect("equal")
-        ax.set_xlim(-17, 17)
-        ax.set_ylim(-14, 14)
-        ax.set_xlabel("dock frame x [m] (+x into the berth)")
-        ax.set_ylabel("dock frame y [m]")
-        ax.set_title(f"{entry.name}: starts by outcome")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize=7)
-        for ax, key, limit, label in ((row[1], "position_error_m", DOCK_POS_M,
-                                       "position error [m]"),
-                                      (row[2], "heading_error_deg", DOCK_HEADING_DEG,
-                                       "heading error [deg]")):
-            vals = {s: np.array([r["metrics"][key] for r in mine if r["scenario"] == s
-                                 and r["metrics"].get(key) is not None], dtype=float)
-                    for s in scenarios}
-            every = np.concatenate([v for v in vals.values()]) if vals else np.zeros(0)
-            if every.size:
-                if key == "position_error_m":
-                    lo = max(float(every.min()), 1e-3)
-                    hi = max(float(every.max()), lo * 10)
-                    bins = np.geomspace(lo, hi, 25)
-                    ax.set_xscale("log")
-                else:
-                    bins = np.linspace(0.0, max(180.0, float(every.max())), 37)
-                for s, v in vals.items():
-                    if v.size:
-                        ax.hist(np.clip(v, bins[0], bins[-1]), bins=bins, histtype="step",
-                                lw=1.5, label=f"{s} ({v.size})")
-                ax.legend(fontsize=7)
-            ax.axvline(limit, color="k", ls="--", lw=0.8)
-            ax.set_xlabel(label + " (dashed: success limit)")
-            ax.set_ylabel("episodes")
-            ax.yaxis.get_major_locator().set_params(integer=True)
-            ax.set_title(f"{entry.name}: {label}")
-            ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
-
-
 def write_reports(out_dir: str | os.PathLike, summary: dict, records: Sequence[dict],
                   configs: Sequence[ConfigEntry],
                   failures: Sequence[tuple[dict, str]]) -> list[Path]:
@@ -357,6 +287,8 @@ def write_reports(out_dir: str | os.PathLike, summary: dict, records: Sequence[d
     write_json(paths[1], summary)
     write_text(paths[2], summary_markdown(summary, failures))
     write_text(paths[3], failures_text(failures))
+    from mppidock.evaluation.figures import summary_figure
+
     fig = summary_figure(summary, records, configs)
     try:
         save_figure(fig, paths[4], dpi=100)

@@ -39,14 +39,16 @@ class EpisodeStore:
         self.path = Path(path)
         self._fd: int | None = None
 
-    def load(self) -> list[dict]:
-        """Records in file order. A trailing partial line (a write cut short) is dropped and
-        truncated away; a corrupt complete line raises ``ParameterError`` (``out_dir``)."""
+    def load(self, *, repair: bool = True) -> list[dict]:
+        """Records in file order. A trailing partial line (a write cut short) is dropped and,
+        with ``repair``, truncated away (a reader that must not write, such as
+        ``mppidock report``, passes ``repair=False``); a corrupt complete line raises
+        ``ParameterError`` (``out_dir``)."""
         if not self.path.exists():
             return []
         data = self.path.read_bytes()
         end = data.rfind(b"\n") + 1
-        if end < len(data):
+        if repair and end < len(data):
             with open(self.path, "r+b") as fh:
                 fh.truncate(end)
         records = []
