@@ -366,7 +366,7 @@ class DockingEnv(gym.Env):
         from mppidock.sim.scenarios import scenario_start
         from mppidock.sim.seeding import episode_streams
         from mppidock.sim.spec import EpisodeSpec
-        from mppidock.world.geometry import compose
+        from mppidock.world.frames import compose
 
         cfg = self.config
         if opts.get("lidar"):
@@ -526,7 +526,7 @@ class DockingEnv(gym.Env):
     # ----------------------------------------------------------------- observation, info
     def _dock_part(self, obs) -> dict:
         from mppidock.sim.metrics import STATUS_CODE
-        from mppidock.world.geometry import relative
+        from mppidock.world.frames import relative
 
         est = self.loop.estimate
         status = STATUS_CODE[est.status]
@@ -655,7 +655,7 @@ class DockingStateEnv(DockingEnv):
         return spaces.Dict({k: full[k] for k in ("velocity", "dock_pose", "last_command")})
 
     def _observation(self, obs) -> dict:
-        from mppidock.world.geometry import relative
+        from mppidock.world.frames import relative
 
         rel = np.clip(relative(obs.state[:3], self.loop.dock_pose), -POSE_BOUND, POSE_BOUND)
         rel[2] = min(max(rel[2], -math.pi), math.pi)

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mppidock.config import DockConfig, VesselParams
-from mppidock.world.geometry import Box, Circle, World, compose
+from mppidock.world.frames import compose
+from mppidock.world.geometry import Box, Circle, World
 
 HARBOUR = "harbour"  # the family's name (eval --scenarios, run --scenario)
 QUAY_GAP = (0.0, 1.0)  # m, back wall outer face -> quay face

@@ -33,7 +33,7 @@ from mppidock.io import plain
 from mppidock.sim.backends import BACKENDS
 from mppidock.sim.episode import EpisodeSpec
 from mppidock.sim.seeding import check_seed, episode_streams
-from mppidock.world.geometry import compose
+from mppidock.world.frames import compose
 
 FORMAT = "mppidock-eval/1"
 DEFAULT_EPISODES = 20  # per configuration and scenario

@@ -14,17 +14,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mppidock.config import DockConfig
-from mppidock.world.frames import wrap_angle  # noqa: F401  (perception imports it from here)
+from mppidock.world.frames import (
+    rotation,
+    transform_segments,
+    wrap_angle,  # noqa: F401  (perception imports it from here)
+)
 from mppidock.world.geometry import dock_wall_segments_local
 
 STATUSES = ("none", "partial", "full")
 WALL_LABELS = ("back", "side", "side_port", "side_starboard", "unknown")
 FRAMES = ("world", "vessel")
-
-
-def _rot(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
 
 
 def entry_point(center: np.ndarray, theta: float, entry_offset: float) -> np.ndarray:
@@ -158,7 +157,7 @@ class DockEstimate:
         local = dock_wall_segments_local(dock)
         if not self.detected:
             return np.full((3, 4), np.nan)
-        return _transform_segments(local, self.center, self.theta)
+        return transform_segments(local, self.center, self.theta)
 
     # ------------------------------------------------------------------ frames
     def in_vessel_frame(self, pose) -> DockEstimate:
@@ -173,7 +172,7 @@ class DockEstimate:
             raise ValueError("in_vessel_frame needs a world-frame estimate")
         p = _check_pose(pose)
         # frame at pose -> parent: p_w = R p_v + t, so p_v = R^T (p_w - t)
-        rt = _rot(-p[2])
+        rt = rotation(-p[2])
         t = -rt @ p[:2]
         return self._mapped(rt, t, -p[2], "vessel")
 
@@ -182,7 +181,7 @@ class DockEstimate:
         if self.frame != "vessel":
             raise ValueError("in_world_frame needs a vessel-frame estimate")
         p = _check_pose(pose)
-        return self._mapped(_rot(p[2]), p[:2].copy(), p[2], "world")
+        return self._mapped(rotation(p[2]), p[:2].copy(), p[2], "world")
 
     def _mapped(self, r: np.ndarray, t: np.ndarray, dyaw: float, frame: str) -> DockEstimate:
         """Apply ``p -> r p + t``, ``theta -> theta + dyaw`` to every field."""
@@ -214,13 +213,6 @@ def _check_pose(pose) -> np.ndarray:
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise ValueError(f"pose must be a finite (3,) (x, y, psi), got {pose!r}")
     return p
-
-
-def _transform_segments(seg: np.ndarray, center, theta: float) -> np.ndarray:
-    """``(W, 4)`` segments from the frame at ``(center, theta)`` into its parent."""
-    r = _rot(theta)
-    pts = np.asarray(seg, float).reshape(-1, 2, 2) @ r.T + np.asarray(center, float)
-    return pts.reshape(-1, 4)
 
 
 def normal_form(segments: np.ndarray) -> np.ndarray:

@@ -25,6 +25,7 @@ from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, wrap_angle
 from mppidock.perception.segmentation import scan_points
+from mppidock.world.frames import rotation
 
 
 def _fit_line(pts: np.ndarray, seed: int):
@@ -88,8 +89,7 @@ def detect_dock_paper(scan, dock: DockConfig, config: PerceptionConfig) -> DockE
     theta_l = 0.5 * (ang[i] + ang[j])
     # vessel -> world (paper "Transformation to World Frame")
     psi = pts.psi
-    c, s = math.cos(psi), math.sin(psi)
-    rot = np.array([[c, -s], [s, c]])
+    rot = rotation(psi)
     center = rot @ center_l + pts.origin
     theta = float(wrap_angle(theta_l + psi))
     walls, normals, wl, inl = [], [], [], []

@@ -36,7 +36,7 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.lines import Line
-from mppidock.world.frames import wrap_angle
+from mppidock.world.frames import transform_segments, wrap_angle
 from mppidock.world.geometry import dock_walls
 from mppidock.world.rays import ray_segment
 
@@ -64,9 +64,7 @@ def model_segments_local(dock: DockConfig) -> tuple[np.ndarray, np.ndarray]:
 
 def place_segments(segs: np.ndarray, center: np.ndarray, theta: float) -> np.ndarray:
     """``(S, 4)`` segments from the dock frame at ``(center, theta)`` into the world."""
-    c, s = math.cos(theta), math.sin(theta)
-    r = np.array([[c, -s], [s, c]])
-    return (segs.reshape(-1, 2, 2) @ r.T + center).reshape(-1, 4)
+    return transform_segments(segs, center, theta)
 
 
 @numba.njit(cache=True)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from mppidock.world.geometry import compose
+from mppidock.world.frames import compose
 
 # name -> dock-frame start pose (x [m], y [m], heading [rad])
 SCENARIOS = {

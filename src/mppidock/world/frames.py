@@ -1,4 +1,6 @@
-"""Angles and frames: the one home of ``wrap_angle`` (numpy and compiled).
+"""Angles and frames: the one home of ``wrap_angle`` (numpy and compiled), the 2D rotation
+and the pose compositions every module uses (points, segments, poses between a frame and its
+parent).
 
 Conventions (docs/model.md): the world frame is x east, y north, angles counter-clockwise
 from +x in radians; a pose is ``(x, y, yaw)``.
@@ -26,3 +28,46 @@ def wrap_angle_jit(a: float) -> float:
     if w >= math.pi:
         w -= 2.0 * math.pi
     return w
+
+
+def rotation(yaw: float) -> np.ndarray:
+    """``(2, 2)`` rotation matrix for ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def transform_points(points: np.ndarray, pose) -> np.ndarray:
+    """Map ``(N, 2)`` points from a frame at ``pose = (x, y, yaw)`` into its parent frame."""
+    pose = np.asarray(pose, dtype=float)
+    return np.asarray(points, dtype=float) @ rotation(pose[2]).T + pose[:2]
+
+
+def inverse_transform_points(points: np.ndarray, pose) -> np.ndarray:
+    """Map ``(N, 2)`` parent-frame points into the frame at ``pose = (x, y, yaw)``."""
+    pose = np.asarray(pose, dtype=float)
+    return (np.asarray(points, dtype=float) - pose[:2]) @ rotation(pose[2])
+
+
+def transform_segments(segments: np.ndarray, center, theta: float) -> np.ndarray:
+    """``(S, 4)`` segments ``[x0, y0, x1, y1]`` from the frame at ``(center, theta)`` into its
+    parent (both end points mapped as by :func:`transform_points`)."""
+    pts = np.asarray(segments, float).reshape(-1, 2, 2) @ rotation(theta).T
+    return (pts + np.asarray(center, float)).reshape(-1, 4)
+
+
+def compose(parent_pose, local_pose) -> np.ndarray:
+    """Pose ``local_pose`` given in the frame ``parent_pose``, expressed in the parent's frame."""
+    parent_pose = np.asarray(parent_pose, dtype=float)
+    local_pose = np.asarray(local_pose, dtype=float)
+    xy = transform_points(local_pose[None, :2], parent_pose)[0]
+    yaw = float(wrap_angle(parent_pose[2] + local_pose[2]))
+    return np.array([xy[0], xy[1], yaw])
+
+
+def relative(parent_pose, world_pose) -> np.ndarray:
+    """Inverse of :func:`compose`: ``world_pose`` expressed in the frame ``parent_pose``."""
+    parent_pose = np.asarray(parent_pose, dtype=float)
+    world_pose = np.asarray(world_pose, dtype=float)
+    xy = inverse_transform_points(world_pose[None, :2], parent_pose)[0]
+    yaw = float(wrap_angle(world_pose[2] - parent_pose[2]))
+    return np.array([xy[0], xy[1], yaw])

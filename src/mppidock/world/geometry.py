@@ -16,43 +16,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mppidock.config import DockConfig
-from mppidock.world.frames import wrap_angle
-
-
-def rotation(yaw: float) -> np.ndarray:
-    """``(2, 2)`` rotation matrix for ``yaw`` [rad]."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
-
-
-def transform_points(points: np.ndarray, pose) -> np.ndarray:
-    """Map ``(N, 2)`` points from a frame at ``pose = (x, y, yaw)`` into its parent frame."""
-    pose = np.asarray(pose, dtype=float)
-    return np.asarray(points, dtype=float) @ rotation(pose[2]).T + pose[:2]
-
-
-def inverse_transform_points(points: np.ndarray, pose) -> np.ndarray:
-    """Map ``(N, 2)`` parent-frame points into the frame at ``pose = (x, y, yaw)``."""
-    pose = np.asarray(pose, dtype=float)
-    return (np.asarray(points, dtype=float) - pose[:2]) @ rotation(pose[2])
-
-
-def compose(parent_pose, local_pose) -> np.ndarray:
-    """Pose ``local_pose`` given in the frame ``parent_pose``, expressed in the parent's frame."""
-    parent_pose = np.asarray(parent_pose, dtype=float)
-    local_pose = np.asarray(local_pose, dtype=float)
-    xy = transform_points(local_pose[None, :2], parent_pose)[0]
-    yaw = float(wrap_angle(parent_pose[2] + local_pose[2]))
-    return np.array([xy[0], xy[1], yaw])
-
-
-def relative(parent_pose, world_pose) -> np.ndarray:
-    """Inverse of :func:`compose`: ``world_pose`` expressed in the frame ``parent_pose``."""
-    parent_pose = np.asarray(parent_pose, dtype=float)
-    world_pose = np.asarray(world_pose, dtype=float)
-    xy = inverse_transform_points(world_pose[None, :2], parent_pose)[0]
-    yaw = float(wrap_angle(world_pose[2] - parent_pose[2]))
-    return np.array([xy[0], xy[1], yaw])
+from mppidock.world.frames import (  # noqa: F401  (re-exported: geometry's public names)
+    compose,
+    inverse_transform_points,
+    relative,
+    rotation,
+    transform_points,
+    transform_segments,
+    wrap_angle,
+)
 
 
 def _finite(name: str, *values: float) -> None:
@@ -170,16 +142,14 @@ def dock_wall_segments_local(dock: DockConfig) -> np.ndarray:
 
 def dock_walls(dock: DockConfig) -> tuple[Box, Box, Box]:
     """The berth's three wall boxes in the world frame (starboard, port, back)."""
-    hd, hw, t = dock.depth / 2, dock.width / 2, dock.wall_thickness
-    local = [
-        (0.0, -hw, 0.0, dock.depth, t, "starboard wall"),
-        (0.0, hw, 0.0, dock.depth, t, "port wall"),
-        (hd, 0.0, math.pi / 2, dock.width + t, t, "back wall"),
-    ]
     boxes = []
-    for x, y, yaw, length, width, name in local:
-        p = compose(dock.pose, (x, y, yaw))
-        boxes.append(Box(float(p[0]), float(p[1]), float(p[2]), length, width, name))
+    names = ("starboard wall", "port wall", "back wall")
+    for (x0, y0, x1, y1), name in zip(dock_wall_segments_local(dock), names, strict=True):
+        # the wall is its center line (dock_wall_segments_local) thickened by wall_thickness
+        local = ((x0 + x1) / 2, (y0 + y1) / 2, math.atan2(y1 - y0, x1 - x0))
+        p = compose(dock.pose, local)
+        boxes.append(Box(float(p[0]), float(p[1]), float(p[2]), math.hypot(x1 - x0, y1 - y0),
+                         dock.wall_thickness, name))
     return tuple(boxes)
 
 

@@ -27,7 +27,8 @@ import numpy as np
 
 from mppidock.config import DockConfig, VesselParams
 from mppidock.errors import ParameterError
-from mppidock.world.geometry import Box, Circle, Obstacle, Polygon, transform_points
+from mppidock.world.frames import transform_points
+from mppidock.world.geometry import Box, Circle, Obstacle, Polygon
 
 SHAPES = ("box", "circle", "polygon")
 #: m, the apron in front of the berth's open face that must stay free of obstacles.
