@@ -59,7 +59,8 @@ def run(env_id: str, scenario: str, episodes: int, seed: int, random_start: bool
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="Docking-v0", choices=["Docking-v0", "DockingState-v0"])
-    ap.add_argument("--scenario", default="front", choices=["front", "side", "behind"])
+    ap.add_argument("--scenario", default="front",
+                    choices=["front", "side", "behind", "harbour"])
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     ap.add_argument("--random-start", action="store_true",

@@ -364,3 +364,60 @@ def test_lidar_dropout_condition_reaches_the_observation():
     obs, _ = env.reset(seed=0, options={"lidar": {"dropout": 1.0}})
     env.close()
     assert np.all(obs["lidar"] == 50.0)  # every beam dropped: no return anywhere
+
+
+# --- obstacles and the harbour --------------------------------------------------------------
+
+def test_obstacles_option_takes_objects_tables_and_strings():
+    from mppidock.world.geometry import Circle
+
+    env = gym.make("mppidock/Docking-v0", obstacles=["circle:2,-12,0.5"])
+    env.reset(seed=0, options={"obstacles": [Circle(2.0, -12.0, 0.5),
+                                             {"shape": "box", "x": 0.0, "y": 5.0, "yaw": 0.0,
+                                              "length": 3.0, "width": 1.0}]})
+    obs = env.unwrapped.loop.spec.obstacles
+    assert [type(o).__name__ for o in obs] == ["Circle", "Box"]
+    assert env.unwrapped.loop.world.obstacles == obs  # in the simulated world
+    env.reset(seed=0)
+    assert len(env.unwrapped.loop.world.obstacles) == 1  # the make-time one again
+    with pytest.raises(ParameterError) as exc:
+        env.reset(seed=0, options={"obstacles": ["circle:1,2"]})
+    assert exc.value.field == "obstacles"
+    with pytest.raises(ParameterError, match="opening") as exc:  # inside the berth
+        env.reset(seed=0, options={"obstacles": ["circle:10,-5,0.3"]})
+    env.close()
+
+
+@pytest.mark.slow
+def test_mppi_policy_in_the_harbour_reproduces_mppidock_run():
+    """``mppidock run --scenario harbour --seed 3``'s first 8 s, tick by tick: the same
+    harbour and start, and the policy maps the obstacles from the same sweeps."""
+    from mppidock.cli import build_parser
+    from mppidock.commands.run import build_spec
+    from mppidock.sim.episode import run_episode
+
+    args = build_parser().parse_args(["run", "--scenario", "harbour", "--seed", "3",
+                                      "--duration", "8"])
+    spec = build_spec(args)
+    assert spec.obstacles  # the harbour's quay, boats and pilings
+    res = run_episode(spec)
+    cols = ("x", "y", "psi", "u", "v", "r", "f0", "f1", "f2", "f3", "obstacle_cells")
+    ref = np.column_stack([res.log[c] for c in cols])
+    env = gym.make("mppidock/Docking-v0", scenario="harbour", duration=8.0,
+                   action_scale="newton")
+    policy = MPPIPolicy(env)
+    obs, info = env.reset(seed=3)
+    assert env.unwrapped.loop.spec.obstacles == spec.obstacles
+    done = False
+    cells = []
+    while not done:
+        action = policy(obs, info)
+        cells.append(len(policy.controller.map.cells))
+        obs, _, term, trunc, info = env.step(action)
+        done = term or trunc
+    log = env.unwrapped.loop.log()
+    env.close()
+    got = np.column_stack([log[c] for c in cols[:-1]])
+    assert np.array_equal(ref[:, :-1], got)
+    assert max(cells) > 0  # the policy did map obstacles
+    assert cells == ref[:len(cells), -1].astype(int).tolist()

@@ -32,10 +32,10 @@ DEFAULT_SECTORS = 36  # LiDAR sectors of 10 deg
 SUCCESS_BONUS = 100.0  # reward when the episode docks
 COLLISION_PENALTY = 100.0  # subtracted when the hull touches a wall
 
-SCENARIOS = ("front", "side", "behind")
+SCENARIOS = ("front", "side", "behind", "harbour")
 # Options accepted both by gymnasium.make(..., **kwargs) and reset(options=...).
 EPISODE_OPTIONS = ("scenario", "random_start", "start", "dock", "current", "wind", "lidar",
-                   "duration")
+                   "duration", "obstacles")
 # Options fixed at make time (they shape the spaces, the reward or the configuration).
 MAKE_OPTIONS = ("config", "lidar_sectors", "reward_weights", "success_bonus",
                 "collision_penalty", "action_scale", "perception")
@@ -83,6 +83,32 @@ def _disturbance(name: str, value, unit: str) -> tuple[float, float | None]:
     return pair
 
 
+def _obstacles(value) -> tuple:
+    """The ``obstacles`` option: a sequence of ``Box`` / ``Circle`` / ``Polygon`` objects,
+    obstacle tables (``{"shape": "box", ...}``, as ``[[world.obstacles]]``) or ``--obstacle``
+    strings (``"circle:X,Y,R"``), in any mix."""
+    from mppidock.world.geometry import Box, Circle, Polygon
+    from mppidock.world.obstacles import obstacle_from_table, parse_obstacle
+
+    if isinstance(value, (str, dict)) or not hasattr(value, "__iter__"):
+        raise ParameterError("obstacles", "{obstacles} must be a list of obstacles (Box, "
+                             "Circle, Polygon, tables or 'SHAPE:NUMBERS' strings), got "
+                             "{got!r}", got=value)
+    out = []
+    for i, ob in enumerate(value):
+        if isinstance(ob, (Box, Circle, Polygon)):
+            out.append(ob)
+        elif isinstance(ob, str):
+            out.append(parse_obstacle(ob, "obstacles"))
+        elif isinstance(ob, dict):
+            out.append(obstacle_from_table(ob, f"obstacles[{i}]", "obstacles"))
+        else:
+            raise ParameterError("obstacles", "{obstacles}[{i}] must be a Box, Circle, "
+                                 "Polygon, a table or a 'SHAPE:NUMBERS' string, got {got!r}",
+                                 i=i, got=ob)
+    return tuple(out)
+
+
 def check_options(options: dict, allowed: tuple[str, ...], where: str) -> dict:
     """``options`` validated (unknown names and bad values raise ``ParameterError``)."""
     if options is None:
@@ -120,6 +146,8 @@ def check_options(options: dict, allowed: tuple[str, ...], where: str) -> dict:
                 raise ParameterError(key, "{lidar} must be a dict of LidarConfig fields, got "
                                      "{got!r}", got=value)
             out[key] = dict(value)
+        elif key == "obstacles":
+            out[key] = _obstacles(value)
         elif key == "duration":
             d = float(value) if isinstance(value, (int, float)) and not isinstance(
                 value, bool) else math.nan
@@ -386,8 +414,15 @@ class DockingEnv(gym.Env):
         dock = opts.get("dock") or tuple(float(v) for v in cfg.dock.pose)
         streams = episode_streams(seed)
         scenario = opts.get("scenario") or "front"
+        harbour: tuple = ()
         if opts.get("start") is not None:
             start, scenario = opts["start"], "custom"
+        elif scenario == "harbour":  # as mppidock run --scenario harbour --seed
+            from mppidock.evaluation.harbour import draw_harbour
+
+            dock_cfg = dataclasses.replace(cfg.dock, x=dock[0], y=dock[1], yaw=dock[2])
+            h = draw_harbour(streams.start, dock_cfg, cfg.vessel)
+            start, harbour = h.start, h.obstacles
         elif opts.get("random_start"):
             local = StartSampler(cfg.dock, cfg.vessel).sample(scenario, streams.start)
             start = tuple(float(v) for v in compose(dock, local))
@@ -397,8 +432,14 @@ class DockingEnv(gym.Env):
         cur = opts.get("current") or (0.0, 0.0)
         wind = opts.get("wind") or (0.0, 0.0)
         dist = draw_disturbance(streams.disturbance, cur[0], wind[0], cur[1], wind[1])
-        return EpisodeSpec(config=cfg, start=start, dock=dock, seed=seed, scenario=scenario,
-                           duration=opts.get("duration"), disturbance=dist)
+        spec = EpisodeSpec(config=cfg, start=start, dock=dock, seed=seed, scenario=scenario,
+                           duration=opts.get("duration"), disturbance=dist,
+                           obstacles=tuple(opts.get("obstacles") or ()) + harbour)
+        if spec.obstacles:
+            from mppidock.sim.spec import validate_spec
+
+            validate_spec(spec)  # an obstacle over the berth's opening or the start
+        return spec
 
     def _build_loop(self, spec):
         from mppidock.sim.loop import DockingLoop
@@ -428,7 +469,7 @@ class DockingEnv(gym.Env):
             except ValueError as exc:
                 raise ParameterError("seed", "{seed}: {why}", why=str(exc)) from exc
         spec = self._episode_spec(seed, opts)
-        key = (spec.config, spec.dock, spec.disturbance)
+        key = (spec.config, spec.dock, spec.disturbance, spec.obstacles)
         if self.loop is None or key != self._loop_key:
             if self.loop is not None:
                 self.loop.close()
