@@ -24,6 +24,7 @@ FLAG_NAMES = {
     "video": "--video FILE", "obstacles": "--obstacle",
     # the command's own (not EpisodeSpec fields)
     "out": "--out", "record": "--record",
+    "docks": "--docks", "dock_id": "--dock-id",  # a docking request (docs/procedure.md)
 }
 
 
@@ -163,6 +164,13 @@ def register(sub) -> None:
                         "pybullet")
     p.add_argument("--quiet", action="store_true",
                    help="print only the metrics table (no progress, no compile notice)")
+    p.add_argument("--docks", type=nonempty, default=None, metavar="FILE",
+                   help="dock database TOML ([[docks]] id, pose, width, depth): run a docking "
+                        "request (stage, detect, approach, retry) to --dock-id; --dock is then "
+                        "where that berth really is; also writes events.jsonl "
+                        "(docs/procedure.md)")
+    p.add_argument("--dock-id", type=nonempty, default=None, metavar="ID",
+                   help="the berth of --docks to dock in (an id not in it: error_code 901)")
     p.set_defaults(func=main, flag_names=FLAG_NAMES)
 
 
@@ -371,6 +379,10 @@ TABLE_KEYS = ("outcome", "success", "strict_success", "docked_at_s", "time_ratio
 def main(args: argparse.Namespace) -> int:
     from mppidock.sim.episode import run_episode
 
+    if args.docks is not None or args.dock_id is not None:
+        from mppidock.procedure import cli as procedure_cli
+
+        return procedure_cli.main(args)
     spec = build_spec(args)
     out = _check_outputs(args, spec)
     start_work(args)  # everything is checked: from here on a ValueError is a failure
