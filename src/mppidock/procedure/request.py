@@ -61,7 +61,7 @@ def _unsimulated(config, database, dock_id, start, seed, code, reason) -> Reques
 
 def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
                      true_pose=None, disturbance=None, duration: float = 600.0,
-                     obstacles: tuple = (), params: DockingParams = DockingParams(),
+                     obstacles: tuple = (), params: DockingParams | None = None,
                      perturbation=None, keep_scene: bool = False, notice=None,
                      progress=None) -> RequestResult:
     """Run one docking request (see the module docstring). ``true_pose``: where the berth
@@ -71,6 +71,7 @@ def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
 
     from mppidock.procedure.driver import ProcedureRun, procedure_spec
 
+    params = params or DockingParams()
     berth = database.get(dock_id)
     if berth is None:
         return _unsimulated(config, database, dock_id, start, seed, codes.DOCK_NOT_IN_DB,

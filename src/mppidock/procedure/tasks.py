@@ -24,7 +24,7 @@ scored with the VRX station-keeping formula. :class:`HoldTask`: stay in the bert
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -177,12 +177,12 @@ class DockingTask(Task):
     name = "dock"
     terminal = ("docked", "failed")
 
-    def __init__(self, berth, params: DockingParams = DockingParams(), *,
+    def __init__(self, berth, params: DockingParams | None = None, *,
                  vessel_length: float = 1.0, vessel_beam: float = 0.5,
                  wall_thickness: float = 0.1) -> None:
         super().__init__("stage")
         self.berth = berth
-        self.p = params
+        self.p = params or DockingParams()
         self.length, self.beam, self.thickness = vessel_length, vessel_beam, wall_thickness
         self.db_pose = berth.pose
         self.staging = berth.staging_pose()
@@ -331,10 +331,10 @@ class UndockingTask(Task):
     name = "undock"
     terminal = ("undocked", "failed")
 
-    def __init__(self, berth, params: UndockingParams = UndockingParams()) -> None:
+    def __init__(self, berth, params: UndockingParams | None = None) -> None:
         super().__init__("undock")
         self.berth = berth
-        self.p = params
+        self.p = params or UndockingParams()
         self.staging = berth.staging_pose()
         self.max_lateral_m = 0.0  # largest offset from the berth axis while close in
 
