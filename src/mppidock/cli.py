@@ -37,6 +37,7 @@ COMMAND_MODULES = (
     "mppidock.commands.replay",
     "mppidock.commands.report",
     "mppidock.commands.config",
+    "mppidock.commands.mission",
 )
 
 
