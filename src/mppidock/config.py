@@ -462,6 +462,18 @@ def _default_perception():
     return PerceptionConfig()
 
 
+def _default_navigation():
+    from mppidock.navigation.config import NavigationConfig
+
+    return NavigationConfig()
+
+
+def _default_faults():
+    from mppidock.faults.config import FaultsConfig
+
+    return FaultsConfig()
+
+
 @dataclass(frozen=True)
 class AvoidConfig:
     """Obstacle avoidance and search from the LiDAR (mppidock, docs/costs.md "Obstacles").
@@ -556,8 +568,16 @@ class Config:
     cost: CostConfig = dataclasses.field(default_factory=CostConfig)
     world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
     avoid: AvoidConfig = dataclasses.field(default_factory=AvoidConfig)
+    # own-ship navigation from sensors (docs/navigation.md; off: the true state is read)
+    navigation: Any = dataclasses.field(default_factory=_default_navigation)
+    # injected faults and their handling (docs/faults.md; none by default)
+    faults: Any = dataclasses.field(default_factory=_default_faults)
 
     def __post_init__(self) -> None:
+        need = self.faults.needs_navigation
+        if need and not self.navigation.enabled:
+            raise ValueError(f"faults.names: {need[0]} acts on the navigation sensors; "
+                             "expected navigation.enabled = true (e.g. --config realistic)")
         # The fields' relations (each field checked itself): the controller and the LiDAR
         # run on whole control periods of sim.dt.
         dt = self.sim.dt
@@ -583,7 +603,16 @@ def paper_config() -> Config:
     return Config(name="paper", cost=cost, mppi=mppi)
 
 
-PRESETS = {"default": Config, "paper": paper_config}
+def realistic_config() -> Config:
+    """The default controller with navigation from sensors (docs/navigation.md): GNSS
+    (1 m noise, 1 m Gauss-Markov bias), compass (1 deg), gyro and speed log, fused by the
+    EKF; the dock-relative final approach."""
+    from mppidock.navigation.config import NavigationConfig
+
+    return Config(name="realistic", navigation=NavigationConfig(enabled=True))
+
+
+PRESETS = {"default": Config, "paper": paper_config, "realistic": realistic_config}
 
 
 def load_config(spec: str | None = None) -> Config:
@@ -747,6 +776,7 @@ __all__ = [
     "load_config",
     "load_config_and_preset",
     "paper_config",
+    "realistic_config",
     "PRESETS",
     "VesselParams",
     "PlantOptions",

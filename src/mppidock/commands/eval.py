@@ -96,6 +96,11 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true",
                    help="no progress line on stderr (the summary table still goes to "
                         "stdout)")
+    p.add_argument("--faults", default=None, metavar="NAME[,NAME...]",
+                   help="one campaign condition per named fault: every configuration runs "
+                        "again as CONFIG+NAME with that fault, drawn per episode from its "
+                        "seed (start time, thruster); the summary gets one row per fault "
+                        "and family (docs/faults.md); give it again with --resume")
     p.set_defaults(func=main, flag_names=FLAG_NAMES)
 
 
@@ -153,6 +158,10 @@ def main(args: argparse.Namespace) -> int:
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     check_workers(workers)
     entries = [ConfigEntry.load(s) for s in specs]
+    if args.faults:
+        from mppidock.faults.config import fault_entries
+
+        entries = fault_entries(entries, args.faults)
     out = args.out or os.path.join("runs", time.strftime("eval-%Y%m%d-%H%M%S"))
 
     from mppidock.bounds import check_out_dir

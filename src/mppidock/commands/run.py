@@ -163,6 +163,11 @@ def register(sub) -> None:
                         "pybullet")
     p.add_argument("--quiet", action="store_true",
                    help="print only the metrics table (no progress, no compile notice)")
+    p.add_argument("--fault", action="append", default=None, metavar="NAME[@T]",
+                   help="inject a named fault (repeatable), at T seconds or at a time drawn "
+                        "from the episode seed: thruster-loss, thruster-stuck, "
+                        "two-thruster-loss, lidar-blackout, gnss-outage, gnss-jump, ... "
+                        "(docs/faults.md); added to the configuration's [faults] names")
     p.set_defaults(func=main, flag_names=FLAG_NAMES)
 
 
@@ -180,6 +185,10 @@ def build_spec(args: argparse.Namespace):
 
     check_seed(args.seed)
     cfg, args.config_preset = load_config_and_preset(args.config)
+    if getattr(args, "fault", None):
+        from mppidock.faults.config import with_faults
+
+        cfg = with_faults(cfg, args.fault, "--fault")
     if args.dock is not None:
         bounds.check_pose("dock", args.dock, "dock")
         cfg = dataclasses.replace(cfg, dock=dataclasses.replace(

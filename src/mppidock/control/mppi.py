@@ -185,6 +185,9 @@ class MPPIController:
                                                                vessel.beam / 2))
         hull_r = math.hypot(vessel.length / 2, vessel.beam / 2)
         self._obs_gate = math.sqrt(2.0) * hull_r + cost.d_warn + 1e-9
+        # Per-thruster limits ((4,) low, (4,) high) [N] within the vessel's, set when a
+        # thruster has failed (docs/faults.md); None: the vessel's limits for all four.
+        self.thrust_limits: tuple[np.ndarray, np.ndarray] | None = None
         self._no_obs = np.zeros((2, 2))
         self._no_obs_meta = np.zeros(5)
         self.reset()
@@ -298,6 +301,16 @@ class MPPIController:
         if len(self._history):
             self._history = np.vstack([self._history[1:], action])
 
+    def applied(self, x0, action) -> None:
+        """The command really applied at ``x0`` after :meth:`command` (a caller that
+        overrode it, e.g. a brake law: docs/faults.md): the observer, the thrust-rate term
+        and the smoothing filter then remember it instead of the controller's."""
+        action = np.asarray(action, dtype=float).copy()
+        self._prev = (np.asarray(x0, dtype=float).copy(), action)
+        self._last_action = action
+        if len(self._history):
+            self._history[-1] = action
+
     def _filtered(self, U_star: np.ndarray) -> np.ndarray:
         """``U*`` through the Savitzky-Golay filter (``MPPIConfig.sg_window``, ``sg_order``):
         each step is the filter's value at the center of its window over the applied history,
@@ -358,6 +371,9 @@ class MPPIController:
         store = self.n_rollouts_kept > 0
         K.perturb(self.U, eps, sigma, self.vessel.thrust_min, self.vessel.thrust_max,
                   cfg.null_sample, cfg.zero_sample, self._applied, self._ctrl)
+        if self.thrust_limits is not None:
+            lo, hi = self.thrust_limits
+            np.clip(self._applied, lo[:, None, None], hi[:, None, None], out=self._applied)
         if searching:
             field, meta, obs, obs_meta, has_obs = self._search_fields(pose)
         else:
@@ -399,6 +415,8 @@ class MPPIController:
         if cfg.smoothing > 0:
             action = cfg.smoothing * self._last_action + (1 - cfg.smoothing) * action
         action = np.clip(action, self.vessel.thrust_min, self.vessel.thrust_max)
+        if self.thrust_limits is not None:
+            action = np.clip(action, *self.thrust_limits)
         self.U = np.vstack([U_star[1:], U_star[-1:]])
         self._applied_now(x0, action)
         rollouts = None

@@ -140,7 +140,8 @@ class TickResult:
     done : bool
         The episode is over.
     outcome : str or None
-        ``docked``, ``collided``, ``timeout`` or ``error`` once done (``interrupted`` after
+        ``docked``, ``collided``, ``timeout``, ``aborted`` (fault handling stopped the
+        approach: docs/faults.md) or ``error`` once done (``interrupted`` after
         :meth:`DockingLoop.interrupt`), else ``None``.
     """
 
@@ -216,7 +217,13 @@ class DockingLoop:
 
             self._obstacle_checker = CollisionChecker(self.world, cfg.vessel,
                                                       obstacles_only=True)
-        self.sim = Simulator(self.world, cfg.vessel, cfg.lidar, streams.lidar,
+        from mppidock.sim.onboard import build_onboard
+
+        # navigation from sensors, injected faults and their handling (None when all off:
+        # docs/navigation.md, docs/faults.md)
+        self.onboard = build_onboard(spec, streams)
+        plant_vessel = cfg.vessel if self.onboard is None else self.onboard.plant_vessel()
+        self.sim = Simulator(self.world, plant_vessel, cfg.lidar, streams.lidar,
                              plant=cfg.plant, disturbance=spec.disturbance, dt=cfg.sim.dt,
                              backend=spec.backend, backend_options=backend_options,
                              scans=scans)
@@ -333,6 +340,8 @@ class DockingLoop:
             self.sim.rng = streams.lidar
             if self._built_controller is not None:
                 self._built_controller.rng = streams.mppi
+            if self.onboard is not None:
+                self.onboard.respawn(streams)
         self._clear()
         obs = self.sim.reset(self.spec.start)  # raises ValueError on a start in a wall
         self._resets += 1
@@ -341,6 +350,8 @@ class DockingLoop:
         self.perception.reset()
         self.controller.reset()
         self.monitor.reset()
+        if self.onboard is not None:
+            self.onboard.reset(obs, self.controller)
         if self.warm_up is not None:
             self.warm_up(self.config, obs)
         return obs
@@ -365,15 +376,19 @@ class DockingLoop:
             self._t0 = clock()
         ta = clock()
         obs = self.observation
-        if obs.scan is not None:
-            self.last_scan = obs.scan
-            estimate = self.perception.update(obs.scan)
+        onboard = self.onboard
+        scan = obs.scan if onboard is None else onboard.scan(obs)
+        if scan is not None:
+            self.last_scan = scan
+            estimate = self.perception.update(scan)
             self._n_scans += 1
+            if onboard is not None:
+                onboard.perceived(scan, estimate, self.perception)
             # The controller's obstacle map sees the scan and what perception made of it
             # (never the world's obstacle list).
             observe = getattr(self.controller, "observe", None)
             if observe is not None:
-                observe(obs.scan, estimate)
+                observe(scan, estimate)
         else:
             estimate = self.perception.predict(obs.t)
         self._t_perc += clock() - ta
@@ -441,12 +456,16 @@ class DockingLoop:
         try:
             estimate = self._perceive()
             obs = self.observation
+            onboard = self.onboard
+            seen = obs.state if onboard is None else onboard.state(obs)
             mppi = None
             if cmd is None:
                 tb = time.perf_counter()
                 if target is None:
                     target = self.dock_pose if self.spec.oracle_dock else estimate
-                cmd = self.controller.command(obs.state, target)
+                cmd = self.controller.command(seen, target)
+                if onboard is not None:
+                    cmd = onboard.command(obs.t, seen, cmd, self.controller)
                 self._t_ctrl += time.perf_counter() - tb
                 mppi = getattr(self.controller, "last", None)
             e = dock_errors(obs.state, self.dock_pose)
@@ -460,9 +479,11 @@ class DockingLoop:
             if self._index >= self.max_ticks and not self.monitor.docked:
                 return self._finish("timeout", tick=tick)
             tc = time.perf_counter()
-            new = self.sim.step(cmd)
+            new = self.sim.step(cmd if onboard is None else onboard.plant_command(cmd, obs.t))
             self._t_sim += time.perf_counter() - tc
             self._index += 1
+            aborted = onboard is not None and onboard.stepped(self._index, new.t, seen, cmd,
+                                                               new, self.controller)
             self._track_obstacles(new.state)
             self.observation, self._perceived = new, False
             if new.collided:
@@ -472,6 +493,8 @@ class DockingLoop:
                 self.monitor.collided()
                 return self._finish("docked" if self.monitor.docked else "collided",
                                     tick=tick, observation=new)
+            if aborted:
+                return self._finish("aborted", tick=tick, observation=new)
             return TickResult(tick, new, False, None)
         except Exception as exc:  # noqa: BLE001 - recorded as the episode's outcome
             return self._finish("error", exc, tick=tick)
@@ -516,10 +539,16 @@ class DockingLoop:
                             plant_lidar_per_step=1000 * self._t_sim / steps)
         min_obstacle = (self._min_obstacle if self._obstacle_checker is not None
                         and np.isfinite(self._min_obstacle) else None)
-        return EpisodeMetrics.from_log(table, self.spec, self.monitor, outcome=self._outcome,
-                                       collided=self._collided, error=self._error,
-                                       wall_time_s=self._wall, timing_ms=timing,
-                                       min_obstacle_clearance_m=min_obstacle)
+        m = EpisodeMetrics.from_log(table, self.spec, self.monitor, outcome=self._outcome,
+                                    collided=self._collided, error=self._error,
+                                    wall_time_s=self._wall, timing_ms=timing,
+                                    min_obstacle_clearance_m=min_obstacle)
+        if self.onboard is not None:
+            import dataclasses
+
+            m = dataclasses.replace(m, navigation=self.onboard.navigation_summary(),
+                                    faults=self.onboard.faults_summary())
+        return m
 
     def close(self) -> None:
         """Release the simulator's backend (idempotent)."""

@@ -16,7 +16,7 @@ import numpy as np
 from mppidock.config import COST_TERM_NAMES
 from mppidock.vessel.model import W_FX, W_FY, W_N
 
-OUTCOMES = ("docked", "collided", "timeout", "error")
+OUTCOMES = ("docked", "collided", "timeout", "error", "aborted")
 
 # Success: every criterion holds on every logged state for SimConfig.hold_s (10 s, the VRX
 # docking task's time in the bay). Thresholds of the reference implementation's
@@ -330,10 +330,16 @@ class EpisodeMetrics:
     obstacles: list = None
     min_obstacle_clearance_m: float | None = None
     search_s: float | None = None  # time the controller spent in its search phase [s]
+    # Navigation error (docs/navigation.md) and faults (docs/faults.md): tables present only
+    # when navigation / faults are on (absent from metrics.json otherwise)
+    navigation: dict | None = None
+    faults: dict | None = None
 
     def to_dict(self) -> dict:
-        """The ``metrics.json`` dict (without ``provenance``), in field order."""
-        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        """The ``metrics.json`` dict (without ``provenance``), in field order
+        (``navigation`` and ``faults`` only when set)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in _OPTIONAL_TABLES or getattr(self, f.name) is not None}
         out["timing_ms"] = {f.name: getattr(self.timing_ms, f.name)
                             for f in fields(self.timing_ms)}
         return out
@@ -403,6 +409,9 @@ class EpisodeMetrics:
             hold_after_s=spec.hold_after, config_name=cfg.name, error=error,
             timing_ms=timing_ms, obstacles=_obstacle_tables(spec),
             min_obstacle_clearance_m=min_obstacle_clearance_m)
+
+
+_OPTIONAL_TABLES = ("navigation", "faults")
 
 
 def _obstacle_tables(spec) -> list:

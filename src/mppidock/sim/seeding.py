@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-STREAMS = ("start", "lidar", "mppi", "disturbance")
+STREAMS = ("start", "lidar", "mppi", "disturbance", "navigation", "faults")
 
 
 @dataclass(frozen=True)
@@ -22,6 +22,8 @@ class EpisodeStreams:
     lidar: np.random.Generator
     mppi: np.random.Generator
     disturbance: np.random.Generator
+    navigation: np.random.Generator  # the navigation sensors' noise (docs/navigation.md)
+    faults: np.random.Generator  # fault start times and thrusters (docs/faults.md)
 
 
 def check_seed(seed) -> int:

@@ -1,0 +1,209 @@
+"""What sits between the plant and the controller when navigation or faults are on: the
+navigation filter's estimate instead of the truth, the injected faults, and their handling
+(docs/navigation.md, docs/faults.md).
+
+:class:`DockingLoop` builds an :class:`Onboard` only when ``config.navigation.enabled`` or
+``config.faults.names`` is set (:func:`build_onboard`); otherwise nothing here runs and an
+episode is what it always was.
+
+Per tick the loop asks it, in order: the scan to perceive (``None`` in a LiDAR blackout; the
+scan's pose is the filter's), the state the controller sees, the command to apply (the
+controller's, or the brake law while slowing down for a LiDAR blackout or after an abort),
+and what the plant delivers (thruster faults); after the plant step it runs the filter,
+the thruster fault detector and the abort rules.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from mppidock.vessel.model import thrust_matrix
+
+BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
+
+
+def build_onboard(spec, streams):
+    """An :class:`Onboard` for ``spec``, or ``None`` when navigation and faults are off."""
+    cfg = spec.config
+    if not cfg.navigation.enabled and not cfg.faults.names:
+        return None
+    return Onboard(cfg, streams)
+
+
+class Onboard:
+    """Navigation, faults and their handling of one episode."""
+
+    def __init__(self, cfg, streams) -> None:
+        from mppidock.faults.detect import ThrusterFaultDetector
+        from mppidock.faults.schedule import InjectedFaults, draw_faults
+
+        self.cfg = cfg
+        self.fcfg = cfg.faults
+        self.dt = cfg.sim.dt
+        self._streams = streams
+        self.injected = InjectedFaults(draw_faults(cfg.faults, cfg.vessel, streams.faults),
+                                       cfg.vessel)
+        self.nav = None
+        if cfg.navigation.enabled:
+            from mppidock.navigation.navigator import Navigator
+
+            self.nav = Navigator(cfg.navigation, cfg.vessel, cfg.sim.dt, streams.navigation,
+                                 faults=self.injected)
+        self.detector = ThrusterFaultDetector(cfg.vessel, cfg.sim.dt,
+                                              cfg.faults.detect_threshold_n,
+                                              cfg.faults.detect_window_s)
+        self._B = thrust_matrix(cfg.vessel)
+        self._m = np.array([cfg.vessel.m11, cfg.vessel.m22, cfg.vessel.m33])
+        self._clear()
+
+    def plant_vessel(self):
+        """The plant's parameters (the controller keeps ``config.vessel``)."""
+        return self.injected.plant_vessel(self.cfg.vessel)
+
+    def respawn(self, streams) -> None:
+        """New episode streams (a reset with a new seed): faults and sensors drawn again."""
+        from mppidock.faults.schedule import InjectedFaults, draw_faults
+
+        self._streams = streams
+        self.injected = InjectedFaults(draw_faults(self.fcfg, self.cfg.vessel, streams.faults),
+                                       self.cfg.vessel)
+        if self.nav is not None:
+            self.nav.sensors.rng = streams.navigation
+            self.nav.sensors.faults = self.injected
+
+    def _clear(self) -> None:
+        self.est: np.ndarray | None = None  # the filter's (6,) state
+        self._prev: tuple | None = None  # (state the controller saw, command) of last tick
+        self.t_scan = 0.0  # time of the last scan perceived
+        self.abort_at: float | None = None
+        self.abort_reason: str | None = None
+        self.slowed_s = 0.0  # time spent braking for a LiDAR blackout
+        self.braking = False
+
+    # ------------------------------------------------------------------ the loop's calls
+    def reset(self, obs, controller) -> None:
+        self._clear()
+        self.detector.reset()
+        if self.nav is not None:
+            self.est = self.nav.reset(obs.state)
+        if hasattr(controller, "thrust_limits"):
+            controller.thrust_limits = None
+
+    def state(self, obs) -> np.ndarray:
+        """The state the controller and perception see."""
+        return obs.state if self.est is None else self.est
+
+    def scan(self, obs):
+        """The scan to perceive (``None``: none this tick, or a blackout)."""
+        scan = obs.scan
+        if scan is None or not self.injected.lidar_ok(obs.t):
+            return None
+        self.t_scan = obs.t
+        if self.est is not None:
+            scan = dataclasses.replace(scan, pose=self.est[:3].copy())
+        return scan
+
+    def perceived(self, scan, estimate, perception) -> None:
+        """After ``perception.update(scan)``: the dock-relative pose fix."""
+        if self.nav is not None:
+            self.nav.dock_reading(scan.pose, estimate,
+                                  getattr(perception, "last_measurement", None))
+            self.est = self.nav.ekf.state
+
+    def lidar_lost(self, t: float) -> bool:
+        return t - self.t_scan > self.fcfg.lidar_lost_s
+
+    def nav_lost(self) -> bool:
+        return self.nav is not None and self.nav.gnss_lost_s() > self.fcfg.gnss_lost_s
+
+    def command(self, t: float, state: np.ndarray, cmd: np.ndarray, controller) -> np.ndarray:
+        """The command to apply: the controller's, or the brake law (after an abort, or
+        while the LiDAR is lost: slow down and hold until it is back)."""
+        self.braking = False
+        if not self.fcfg.handling:
+            return cmd
+        if self.abort_at is not None or self.lidar_lost(t):
+            out = self._brake(state, controller)
+            if self.abort_at is None:
+                self.slowed_s += self.dt
+            applied = getattr(controller, "applied", None)
+            if applied is not None:
+                applied(state, out)
+            self.braking = True
+            return out
+        return cmd
+
+    def _brake(self, state: np.ndarray, controller) -> np.ndarray:
+        v = self.cfg.vessel
+        lo = np.full(4, v.thrust_min)
+        hi = np.full(4, v.thrust_max)
+        fixed = dict(self.detector.failed)
+        tau = -self._m * state[3:6] / BRAKE_TIME_S
+        f = np.zeros(4)
+        for i, val in fixed.items():
+            f[i] = val
+            tau = tau - self._B[:, i] * val
+        live = [i for i in range(4) if i not in fixed]
+        if live:
+            sol, *_ = np.linalg.lstsq(self._B[:, live], tau, rcond=None)
+            f[live] = np.clip(sol, lo[live], hi[live])
+        return f
+
+    def plant_command(self, cmd: np.ndarray, t: float) -> np.ndarray:
+        """What the plant receives (thruster faults)."""
+        return self.injected.actuate(cmd, t)
+
+    def stepped(self, k: int, t: float, seen: np.ndarray, cmd: np.ndarray, obs,
+                controller) -> bool:
+        """After the plant step to tick ``k`` (time ``t``): filter, detector, abort rules.
+        ``seen`` is the state the controller saw at the previous tick, ``cmd`` the command
+        applied then. Returns True when an abort's hold is over (the episode ends)."""
+        if self.nav is not None:
+            self.est = self.nav.step(k, cmd, obs.state)
+        now = self.state(obs)
+        if not self.fcfg.handling:
+            return False
+        dist = getattr(controller, "disturbance", None)
+        dist = np.zeros(5) if dist is None else dist
+        if self.abort_at is None:
+            new = self.detector.update(t, seen, cmd, now, dist)
+            if new is not None and hasattr(controller, "thrust_limits"):
+                v = self.cfg.vessel
+                lo, hi = np.full(4, v.thrust_min), np.full(4, v.thrust_max)
+                for i, val in self.detector.failed.items():
+                    lo[i] = hi[i] = val
+                controller.thrust_limits = (lo, hi)
+            failed = sorted(self.detector.failed)
+            if len(failed) >= 2:
+                self._abort(t, f"thrusters {failed[0]} and {failed[1]} failed: two thrusters "
+                               "lost leave no safe docking authority")
+            elif self.lidar_lost(t) and self.nav_lost():
+                self._abort(t, "navigation (GNSS) and LiDAR both lost")
+        return self.abort_at is not None and t >= self.abort_at + self.fcfg.abort_hold_s
+
+    def _abort(self, t: float, reason: str) -> None:
+        self.abort_at, self.abort_reason = t, reason
+
+    # ------------------------------------------------------------------ metrics
+    def navigation_summary(self) -> dict | None:
+        return None if self.nav is None else self.nav.summary()
+
+    def faults_summary(self) -> dict | None:
+        if not self.fcfg.names:
+            return None
+        det = self.detector.detected_at
+        first = min(det.values()) if det else None
+        start = self.injected.first_start()
+        return {
+            "injected": [e.to_dict() for e in self.injected.events],
+            "fault_detected_at_s": first,
+            "detection_delay_s": (first - start if first is not None and start is not None
+                                  else None),
+            "thrusters_failed": {str(i): v for i, v in sorted(self.detector.failed.items())},
+            "aborted_at_s": self.abort_at,
+            "abort_reason": self.abort_reason,
+            "slowed_s": self.slowed_s,
+        }
