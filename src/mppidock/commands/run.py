@@ -171,6 +171,11 @@ def register(sub) -> None:
                         "(docs/procedure.md)")
     p.add_argument("--dock-id", type=nonempty, default=None, metavar="ID",
                    help="the berth of --docks to dock in (an id not in it: error_code 901)")
+    p.add_argument("--fault", action="append", default=None, metavar="NAME[@T]",
+                   help="inject a named fault (repeatable), at T seconds or at a time drawn "
+                        "from the episode seed: thruster-loss, thruster-stuck, "
+                        "two-thruster-loss, lidar-blackout, gnss-outage, gnss-jump, ... "
+                        "(docs/faults.md); added to the configuration's [faults] names")
     p.set_defaults(func=main, flag_names=FLAG_NAMES)
 
 
@@ -188,6 +193,10 @@ def build_spec(args: argparse.Namespace):
 
     check_seed(args.seed)
     cfg, args.config_preset = load_config_and_preset(args.config)
+    if getattr(args, "fault", None):
+        from mppidock.faults.config import with_faults
+
+        cfg = with_faults(cfg, args.fault, "--fault")
     if args.dock is not None:
         bounds.check_pose("dock", args.dock, "dock")
         cfg = dataclasses.replace(cfg, dock=dataclasses.replace(
