@@ -36,6 +36,7 @@ COMMAND_MODULES = (
     "mppidock.commands.eval",
     "mppidock.commands.replay",
     "mppidock.commands.config",
+    "mppidock.commands.tune",
 )
 
 

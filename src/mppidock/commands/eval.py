@@ -43,6 +43,7 @@ examples:
   mppidock eval --episodes 50 --out runs/base
   mppidock eval --config default --config paper --scenarios front,behind --episodes 30
   mppidock eval --resume --out runs/base          # continue an interrupted campaign
+  mppidock eval --executor ray --address auto --episodes 500 --out runs/big  # a Ray cluster
 see docs/evaluation.md for the output files and the summary's fields."""
 
 
@@ -96,7 +97,22 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true",
                    help="no progress line on stderr (the summary table still goes to "
                         "stdout)")
+    add_executor_flags(p)
     p.set_defaults(func=main, flag_names=FLAG_NAMES)
+
+
+def add_executor_flags(p) -> None:
+    """``--executor`` and ``--address`` (``eval`` and ``tune``; docs/scaling.md)."""
+    from mppidock.evaluation.executors import EXECUTORS
+
+    p.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="where episodes run: local (this process or --workers local worker "
+                        "processes; default) or ray (each episode a Ray task; the 'ray' "
+                        "extra; docs/scaling.md)")
+    p.add_argument("--address", type=nonempty, default=None, metavar="ADDR",
+                   help="with --executor ray: the Ray cluster to use (ray.init(address=ADDR):"
+                        " auto, HOST:PORT, ray://HOST:10001); default: start a local Ray "
+                        "with --workers CPUs")
 
 
 # CampaignParams field / run_campaign parameter -> flag (mppidock.cli words the library's
@@ -107,7 +123,7 @@ FLAG_NAMES = {
     "backend": "--backend", "current": "--current", "current_dir": "--current DIR",
     "wind": "--wind", "wind_dir": "--wind DIR", "hold_after": "--hold-after",
     "workers": "--workers", "configs": "--config", "out_dir": "--out", "resume": "--resume",
-    "obstacles": "--obstacle",
+    "obstacles": "--obstacle", "executor": "--executor", "address": "--address",
 }
 
 # Flags whose value is the CampaignParams field of the same name.
@@ -163,15 +179,27 @@ def main(args: argparse.Namespace) -> int:
         from mppidock.logs.mcap_log import RecordedEpisode
 
         episode_fn = RecordedEpisode(os.path.join(out, "episodes"))
+    executor = None
+    if args.executor != "local" or args.address is not None:
+        from mppidock.evaluation.executors import build_executor
+
+        # on an existing cluster, no --workers means as many episodes at once as it has CPUs
+        executor = build_executor(args.executor, args.workers if args.address else workers,
+                                  args.address)
     start_work(args)  # run_campaign checks the rest before it writes (ParameterError)
     try:
         outcome = run_campaign(params, entries, out, workers=workers, episode_fn=episode_fn,
                                resume=args.resume, quiet=args.quiet,
-                               argv=getattr(args, "argv", None))
+                               argv=getattr(args, "argv", None), executor=executor)
     except WorkerStartupError as exc:
         print(f"mppidock: error: {worded(exc, FLAG_NAMES)} (finished episodes kept; "
               f"continue with: mppidock eval --resume --out {out})", file=sys.stderr)
         return 1
+    finally:
+        if executor is not None:
+            from mppidock.evaluation.executors import close_executor
+
+            close_executor(executor)
     camp = outcome.summary["campaign"]
     print(summary_table(outcome.summary), end="")
     if outcome.failures:
