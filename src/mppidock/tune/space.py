@@ -214,8 +214,8 @@ def parse_space(data: Mapping[str, Any], source: str = "<space>",
         for field, spec in fields.items():
             key = f"space.{section}.{field}"
             if field not in known:
-                raise _bad(source, "{key}: {section} has no field {field!r}; expected one "
-                           "of {names}", key=key, section=section, field=field,
+                raise _bad(source, "{key}: {section} has no field {fname!r}; expected one "
+                           "of {names}", key=key, section=section, fname=field,
                            names=", ".join(sorted(known)))
             params.append(_param(source, key, f"{section}.{field}",
                                  getattr(obj, field), spec, base_config))
@@ -236,7 +236,7 @@ def _campaign(table: Any, source: str) -> CampaignParams:
     try:
         return CampaignParams.from_dict(values)
     except ParameterError as exc:
-        raise _bad(source, "campaign.{field}: {why}", field=exc.field,
+        raise _bad(source, "campaign.{fname}: {why}", fname=exc.field,
                    why=exc.worded({f: f"campaign.{f}" for f in names})) from None
     except (TypeError, ValueError) as exc:
         raise _bad(source, "campaign: {why}", why=str(exc)) from None
