@@ -38,6 +38,7 @@ COMMAND_MODULES = (
     "mppidock.commands.report",
     "mppidock.commands.config",
     "mppidock.commands.mission",
+    "mppidock.commands.tune",
 )
 
 
