@@ -18,7 +18,7 @@ from pathlib import Path
 
 from mppidock.errors import ParameterError
 from mppidock.evaluation.params import FORMAT
-from mppidock.evaluation.report import _num, _pair
+from mppidock.evaluation.report import _num, _pair, success_cells
 from mppidock.evaluation.store import CAMPAIGN_FILE, EpisodeStore
 
 SUMMARY_FILE = "summary.json"
@@ -112,13 +112,7 @@ def comparison_markdown(cmp: Comparison) -> str:
                 rows.append([fam, label, "-", "not run", "-", "-", "-", "-", "-", "-"])
                 continue
             n = g["episodes"]
-            if n:
-                lo, hi = g["success_ci95"]
-                docked = (f"{g['successes']}/{n} = {100 * g['success_rate']:.0f}% "
-                          f"[{100 * lo:.0f}, {100 * hi:.0f}]")
-                strict = f"{100 * g['strict_success_rate']:.0f}%"
-            else:
-                docked, strict = "0/0", "-"
+            docked, strict = success_cells(g)
             rate = g.get("thrust_rate_mean_n") or {}
             rows.append([fam, label, str(n), docked, strict, str(g["collisions"]),
                          _pair(g["docked_at_s"], 1), _pair(g["position_error_m"]),

@@ -77,6 +77,16 @@ def _pair(stat: dict, digits: int = 2) -> str:
     return f"{_num(stat.get('median'), digits)} / {_num(stat.get('p95'), digits)}"
 
 
+def success_cells(g: dict) -> tuple[str, str]:
+    """A group's "docked [95% CI]" and "strict" table cells (``0/0`` and ``-`` when empty)."""
+    n = g["episodes"]
+    if not n:
+        return "0/0", "-"
+    lo, hi = g["success_ci95"]
+    return (f"{g['successes']}/{n} = {100 * g['success_rate']:.0f}% "
+            f"[{100 * lo:.0f}, {100 * hi:.0f}]", f"{100 * g['strict_success_rate']:.0f}%")
+
+
 def summary_table(summary: dict) -> str:
     """Markdown table, one row per (scenario, configuration), configurations side by side
     within each scenario (``all`` pools the scenarios)."""
@@ -104,13 +114,7 @@ def summary_table(summary: dict) -> str:
         for name in camp["configs"]:
             g = results[name][scenario]
             n = g["episodes"]
-            if n:
-                lo, hi = g["success_ci95"]
-                docked = (f"{g['successes']}/{n} = {100 * g['success_rate']:.0f}% "
-                          f"[{100 * lo:.0f}, {100 * hi:.0f}]")
-                strict = f"{100 * g['strict_success_rate']:.0f}%"
-            else:
-                docked, strict = "0/0", "-"
+            docked, strict = success_cells(g)
             zone = g["max_speed_in_zone_mps"]
             frac = zone.get(zone_key)
             row = [scenario, name, f"{n}" + (f" of {g['planned']}" if n != g["planned"] else ""),
