@@ -6,8 +6,8 @@ estimate 1 m sideways for 3 s, ``dropout`` cuts the four thrusters for 3 s, both
 time the vessel comes within 3 m of the berth center. Prints one line per episode and the
 share that docked and that retried.
 
-Usage: python benchmarks/procedure_retry.py [--kind jump|dropout] [--episodes 20]
-       [--current SPEED DIR]
+Usage: python benchmarks/procedure_retry.py [--kind jump|dropout|none] [--episodes 20]
+       [--current SPEED DIR] [--no-retry]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from mppidock.config import Disturbance, load_config
 from mppidock.procedure.database import load_docks
 from mppidock.procedure.driver import Perturbation
 from mppidock.procedure.request import run_dock_request
+from mppidock.procedure.tasks import DockingParams
 from mppidock.sim.scenarios import scenario_start
 
 
@@ -28,6 +29,9 @@ def main() -> None:
     ap.add_argument("--magnitude", type=float, default=1.0)
     ap.add_argument("--duration", type=float, default=3.0)
     ap.add_argument("--current", nargs=2, type=float, default=(0.0, 0.0))
+    ap.add_argument("--no-retry", action="store_true",
+                    help="baseline: max_retries 0 and no jump trigger (the task does not "
+                         "react to the fault unless another trigger fires, then fails)")
     args = ap.parse_args()
     cfg = load_config("default")
     db = load_docks("examples/docks.toml", cfg.dock)
@@ -36,12 +40,14 @@ def main() -> None:
     pert = None if args.kind == "none" else Perturbation(args.kind, args.magnitude,
                                                          args.duration, 3.0)
     dist = Disturbance(args.current[0], args.current[1])
+    params = (DockingParams(max_retries=0, jump_tolerance_m=1e3, jump_tolerance_deg=180.0)
+              if args.no_retry else DockingParams())
     docked = retried = 0
     print(f"{'seed':>4} {'success':>7} {'code':>4} {'retries':>7} {'fault_s':>7} "
           f"{'docked_s':>8} {'wall_s':>6}  first retry reason")
     for seed in range(args.episodes):
         r = run_dock_request(cfg, db, "A", start, seed=seed, perturbation=pert,
-                             disturbance=dist, duration=400.0)
+                             disturbance=dist, duration=400.0, params=params)
         m = r.metrics
         docked += bool(m["success"])
         retried += m["num_retries"] >= 1

@@ -81,7 +81,11 @@ def main(args: argparse.Namespace) -> int:
         print(f"mppidock mission: {args.mission}: "
               f"{' -> '.join(p.label() for p in mission.phases)}, seed {mission.seed}",
               file=sys.stderr)
-    result = run_mission(mission, notice=notice, progress=progress)
+    from mppidock.procedure.request import event_line
+
+    result = run_mission(mission, notice=notice, progress=progress,
+                         on_event=None if quiet else
+                         (lambda e: print(event_line(e), file=sys.stderr)))
     written = write_mission(result, out, args.argv, mission)
     m = result.metrics
     for p in m["phases"]:

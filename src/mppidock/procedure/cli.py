@@ -91,7 +91,7 @@ def main(args) -> int:
     from mppidock.commands.run import _fmt, write_outputs
     from mppidock.io import write_json, write_text
     from mppidock.procedure.driver import procedure_spec
-    from mppidock.procedure.request import events_jsonl, run_dock_request
+    from mppidock.procedure.request import event_line, events_jsonl, run_dock_request
     from mppidock.provenance import provenance
 
     cfg, preset, db, start, true_pose, disturbance, obstacles, out = build_request(args)
@@ -114,7 +114,9 @@ def main(args) -> int:
     result = run_dock_request(cfg, db, args.dock_id, start, seed=args.seed,
                               true_pose=true_pose, disturbance=disturbance,
                               duration=duration, obstacles=obstacles,
-                              keep_scene=True, notice=notice, progress=progress)
+                              keep_scene=True, notice=notice, progress=progress,
+                              on_event=None if quiet else
+                              (lambda e: print(event_line(e), file=sys.stderr)))
     out.mkdir(parents=True, exist_ok=True)
     if result.simulated:
         spec = procedure_spec(cfg, db, args.dock_id, start, seed=args.seed,

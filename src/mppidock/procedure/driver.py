@@ -144,13 +144,16 @@ class ProcedureRun:
     rollouts_kept : int
         Rollouts the controller keeps (the figures' snapshots).
     perturbation : Perturbation, optional
+    on_event : callable, optional
+        ``on_event(event)`` for every task transition as it happens (the command's log).
     true_poses : dict, optional
         ``{id: (3,)}`` true berth poses where they differ from the database (metrics only).
     """
 
     def __init__(self, spec, database, first_id: str, *, rollouts_kept: int = 0,
                  perturbation: Perturbation | None = None, true_poses=None,
-                 notice: Callable[[str], None] | None = None, observers=()) -> None:
+                 notice: Callable[[str], None] | None = None, observers=(),
+                 on_event: Callable | None = None) -> None:
         from mppidock.procedure.controller import ProcedureController
         from mppidock.procedure.tasks import DockingParams
         from mppidock.sim.loop import DockingLoop
@@ -174,7 +177,8 @@ class ProcedureRun:
                                 rollouts_kept=rollouts_kept, notice=notice,
                                 observers=observers)
         self.perturbation = perturbation
-        self._perturbed_at: float | None = None
+        self.perturbed_at: float | None = None
+        self.on_event = on_event  # on_event(Event) for every transition, as it happens
         self.phases: list[PhaseRecord] = []
         self.row_phase: list[int] = []  # phase index of each logged row
         self.row_state: list[str] = []  # task state of each logged row
@@ -214,12 +218,12 @@ class ProcedureRun:
         p = self.perturbation
         if p is None:
             return False
-        if self._perturbed_at is None:
+        if self.perturbed_at is None:
             if isinstance(task, DockingTask) and task.state == "approach":
                 true = self.true_poses[task.berth.id]
                 if math.hypot(state[0] - true[0], state[1] - true[1]) <= p.at_m:
-                    self._perturbed_at = t
-        active = self._perturbed_at is not None and t - self._perturbed_at < p.duration
+                    self.perturbed_at = t
+        active = self.perturbed_at is not None and t - self.perturbed_at < p.duration
         if p.kind == "jump":
             if active:
                 pose = self.true_poses[task.berth.id] if isinstance(task, DockingTask) else None
@@ -241,7 +245,17 @@ class ProcedureRun:
         index = len(self.phases)
         self.phases.append(rec)
         t0 = loop.observation.t if loop.observation is not None else 0.0
+        seen = 0
+
+        def said():
+            nonlocal seen
+            if self.on_event is not None:
+                for e in task.events[seen:]:
+                    self.on_event(e)
+            seen = len(task.events)
+
         while not task.done:
+            said()
             if loop.done:
                 t = float(self.row_t_last())
                 if loop.outcome == "collided":
@@ -273,6 +287,7 @@ class ProcedureRun:
                 loop.step(target=goal.pose)
             if task.done:
                 break
+        said()
         self._perception.offset = None
         rec.last_row = len(self.row_phase)
         return rec

@@ -254,7 +254,7 @@ def _time_budget(mission) -> float:
 
 
 def run_mission(mission: Mission, *, notice=None, progress=None, params=None,
-                perturbation=None) -> MissionResult:
+                perturbation=None, on_event=None) -> MissionResult:
     """Run ``mission``'s phases one after the other over one loop; stops at the first
     failed phase. Returns the whole-mission metrics (docs/outputs.md, "Missions")."""
     import time
@@ -286,7 +286,7 @@ def run_mission(mission: Mission, *, notice=None, progress=None, params=None,
         observers.append(lambda tick: progress(tick.t, tick.state)
                          if tick.index % 10 == 0 else None)
     with ProcedureRun(spec, db, first_id, notice=notice, observers=observers,
-                      perturbation=perturbation) as pr:
+                      perturbation=perturbation, on_event=on_event) as pr:
         pr.reset()
         current_berth = None
         last_target = None
@@ -314,6 +314,8 @@ def run_mission(mission: Mission, *, notice=None, progress=None, params=None,
                     if why is not None:
                         ev = Event(t_now, "dock", "failed", why, code, 0)
                         events.append(ev)
+                        if on_event is not None:
+                            on_event(ev)
                         phase_metrics.append({**base, "state": "failed", "success": False,
                                               "collided": False, "error_code": code,
                                               "error_name": codes.error_name(code),

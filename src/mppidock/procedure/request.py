@@ -63,7 +63,7 @@ def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
                      true_pose=None, disturbance=None, duration: float = 600.0,
                      obstacles: tuple = (), params: DockingParams | None = None,
                      perturbation=None, keep_scene: bool = False, notice=None,
-                     progress=None) -> RequestResult:
+                     progress=None, on_event=None) -> RequestResult:
     """Run one docking request (see the module docstring). ``true_pose``: where the berth
     really is when the database is wrong about it (default: where the database says)."""
     import time
@@ -100,7 +100,8 @@ def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
     from threadpoolctl import threadpool_limits
 
     with ProcedureRun(spec, database, dock_id, rollouts_kept=20 if keep_scene else 0,
-                      perturbation=perturbation, notice=notice, observers=observers) as pr:
+                      perturbation=perturbation, notice=notice, observers=observers,
+                      on_event=on_event) as pr:
         pr.reset()
         startup = time.perf_counter() - t_begin
         task = DockingTask(berth, params, vessel_length=config.vessel.length,
@@ -130,8 +131,14 @@ def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
     if perturbation is not None:
         metrics["perturbation"] = {"kind": perturbation.kind, "magnitude": perturbation.magnitude,
                                    "duration_s": perturbation.duration, "at_m": perturbation.at_m,
-                                   "started_s": pr._perturbed_at}
+                                   "started_s": pr.perturbed_at}
     return RequestResult(metrics, list(task.events), log, scene)
+
+
+def event_line(e) -> str:
+    """One event as the commands print it: ``[t] task: state (reason)``."""
+    code = f" {e.error_code} {codes.error_name(e.error_code)}" if e.state == "failed" else ""
+    return f"  [{e.t:7.1f} s] {e.task}: {e.state}{code} ({e.reason})"
 
 
 def events_jsonl(events) -> str:
