@@ -125,6 +125,9 @@ def main(args) -> int:
         written = write_outputs(result, spec, out, args.argv, args.animate, args.gif_speed,
                                 None, preset, release=True)
     else:
+        if not quiet:
+            for e in result.events:
+                print(event_line(e), file=sys.stderr)
         metrics = dict(result.metrics)
         metrics["provenance"] = provenance(args.argv, "embedded", cfg, preset)
         write_json(out / "metrics.json", metrics)
