@@ -45,7 +45,7 @@ _PHASE_KEYS = {"dock": ("task", "dock_id", "time_limit"), "hold": ("task", "dura
                "undock": ("task", "time_limit"),
                "station_keep": ("task", "duration", "pose")}
 _TOP_KEYS = ("docks", "start", "seed", "config", "current", "wind", "phases")
-DOCK_TIME_LIMIT_S = 300.0  # s, a docking phase's own limit (staging and every retry)
+DOCK_TIME_LIMIT_S = 900.0  # s, a docking phase's own limit (staging and every retry)
 UNDOCK_TIME_LIMIT_S = 120.0  # s
 MAX_PHASES = 100
 # task state -> number in trajectory.csv's task_state column

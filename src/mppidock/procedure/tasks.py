@@ -71,7 +71,7 @@ class DockingParams:
     max_retries: int = 3  # Nav2 opennav_docking default
     initial_perception_timeout: float = 5.0  # s, Nav2 default
     dock_approach_timeout: float = 30.0  # s, Nav2 default
-    max_staging_time: float = 120.0  # s, to reach the staging pose (mppidock)
+    max_staging_time: float = 300.0  # s, to reach the staging pose (mppidock; Nav2 1000 s)
     staging_tolerance_m: float = 0.5  # m, staging pose reached (mppidock)
     staging_tolerance_deg: float = 10.0  # deg
     staging_speed_mps: float = 0.15  # m/s, and slow enough to look
