@@ -122,7 +122,7 @@ def test_far_from_the_berth_the_funnel_does_not_apply():
 def test_approach_timeout_retries_and_retries_run_out_with_905():
     task = DockingTask(BERTH, DockingParams(max_retries=2, dock_approach_timeout=30.0))
     t = 0.0
-    for k in range(3):
+    for _ in range(3):
         t = to_approach(task, t)
         task.update(t + 29.0, at(7.0, -5.0), est(10.0, -5.0, 0.0))
         assert task.state == "approach"
@@ -178,3 +178,13 @@ def test_station_keeping_scores_with_the_vrx_formula():
     assert s["mean_position_error_m"] == pytest.approx(1 / 3)
     assert float(vrx_score(2.0, -0.4)) == pytest.approx(2 + 0.5625 * 0.4)
     assert s["mean_heading_error_deg"] == pytest.approx(math.degrees(0.2 / 3))
+
+
+def test_904_names_the_berth_seen_elsewhere():
+    task = DockingTask(BERTH)
+    elsewhere = SimpleNamespace(status="none", center=np.array([np.nan, np.nan]), theta=np.nan,
+                                berths=((np.array([10.0, -2.0]), 0.0),))
+    task.update(0.0, at(*STAGING[:2]), elsewhere)
+    task.update(5.5, at(*STAGING[:2]), elsewhere)
+    assert task.error_code == 904
+    assert "nearest berth in view is 3.00 m from it" in task.events[-1].reason

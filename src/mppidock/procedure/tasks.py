@@ -290,7 +290,11 @@ class DockingTask(Task):
                 self._enter(t, "approach", f"berth seen {d:.2f} m / {math.degrees(h):.1f} deg "
                             "from its database pose")
             elif self.elapsed(t) > p.initial_perception_timeout:
-                why = "no berth seen" if pose is None else (
+                others = [np.hypot(*(np.asarray(c, float) - self.db_pose[:2]))
+                          for c, _ in getattr(estimate, "berths", ()) or ()]
+                why = ("no berth seen" + (f" where the database says (the nearest berth in "
+                                          f"view is {min(others):.2f} m from it)"
+                                          if others else "")) if pose is None else (
                     "the berth seen is {:.2f} m / {:.1f} deg from its database pose".format(
                         *(lambda e: (e[0], math.degrees(e[1])))(_pose_error(pose, self.db_pose))))
                 self._enter(t, "failed", f"{why} within initial_perception_timeout "
