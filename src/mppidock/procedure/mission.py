@@ -45,7 +45,7 @@ _PHASE_KEYS = {"dock": ("task", "dock_id", "time_limit"), "hold": ("task", "dura
                "undock": ("task", "time_limit"),
                "station_keep": ("task", "duration", "pose")}
 _TOP_KEYS = ("docks", "start", "seed", "config", "current", "wind", "phases")
-DOCK_TIME_LIMIT_S = 300.0  # s, a docking phase's own limit (staging and every retry)
+DOCK_TIME_LIMIT_S = 900.0  # s, a docking phase's own limit (staging and every retry)
 UNDOCK_TIME_LIMIT_S = 120.0  # s
 MAX_PHASES = 100
 # task state -> number in trajectory.csv's task_state column
@@ -254,7 +254,7 @@ def _time_budget(mission) -> float:
 
 
 def run_mission(mission: Mission, *, notice=None, progress=None, params=None,
-                perturbation=None) -> MissionResult:
+                perturbation=None, on_event=None) -> MissionResult:
     """Run ``mission``'s phases one after the other over one loop; stops at the first
     failed phase. Returns the whole-mission metrics (docs/outputs.md, "Missions")."""
     import time
@@ -286,7 +286,7 @@ def run_mission(mission: Mission, *, notice=None, progress=None, params=None,
         observers.append(lambda tick: progress(tick.t, tick.state)
                          if tick.index % 10 == 0 else None)
     with ProcedureRun(spec, db, first_id, notice=notice, observers=observers,
-                      perturbation=perturbation) as pr:
+                      perturbation=perturbation, on_event=on_event) as pr:
         pr.reset()
         current_berth = None
         last_target = None
@@ -314,6 +314,8 @@ def run_mission(mission: Mission, *, notice=None, progress=None, params=None,
                     if why is not None:
                         ev = Event(t_now, "dock", "failed", why, code, 0)
                         events.append(ev)
+                        if on_event is not None:
+                            on_event(ev)
                         phase_metrics.append({**base, "state": "failed", "success": False,
                                               "collided": False, "error_code": code,
                                               "error_name": codes.error_name(code),
