@@ -101,6 +101,9 @@ RUN = [
     ("run-current-dir", ["run", "--current", "0.1", "north"], 2, "DIR"),
     ("run-wind-three", ["run", "--wind", "1", "2", "3"], 2, "FORCE [DIR]"),
     ("run-unknown-flag", ["run", "--speed", "3"], 2, "unrecognized arguments"),
+    ("run-fault-unknown", ["run", "--fault", "engine-fire"], 2, "--fault: unknown fault"),
+    ("run-fault-time", ["run", "--fault", "thruster-loss@soon"], 2, "start time"),
+    ("run-fault-needs-nav", ["run", "--fault", "gnss-outage"], 2, "navigation.enabled"),
 ]
 SCAN = [
     ("scan-out-proc", ["scan", "--pose", "2", "-5", "0", "--out", "/proc/x.png"], 2,
@@ -160,6 +163,8 @@ EVAL = [
     ("eval-current-dir", ["eval", "--current", "0.1", "north"], 2, "'random'"),
     ("eval-wind-negative", ["eval", "--wind", "-1"], 2, "--wind: FORCE must be a number >= 0"),
     ("eval-resume-no-out", ["eval", "--resume"], 2, "--resume needs --out"),
+    ("eval-faults-unknown", ["eval", "--faults", "thruster-loss,meteor"], 2,
+     "--faults: unknown fault 'meteor'"),
     ("eval-resume-nothing", ["eval", "--resume", "--out", "{tmp}/none"], 2,
      "holds no evaluation campaign"),
 ]

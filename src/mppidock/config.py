@@ -609,7 +609,12 @@ def realistic_config() -> Config:
     EKF; the dock-relative final approach."""
     from mppidock.navigation.config import NavigationConfig
 
-    return Config(name="realistic", navigation=NavigationConfig(enabled=True))
+    # m/sqrt(s): the dock track follows its readings faster than with the true state (0.01),
+    # since the navigation estimate the scans are posed with drifts by ~0.1 m/sqrt(s) (a
+    # 1 m Gauss-Markov bias over 300 s): docs/navigation.md, "Perception"
+    perception = dataclasses.replace(_default_perception(), track_q_pos=0.1)
+    return Config(name="realistic", navigation=NavigationConfig(enabled=True),
+                  perception=perception)
 
 
 PRESETS = {"default": Config, "paper": paper_config, "realistic": realistic_config}

@@ -59,9 +59,9 @@ class NavigationConfig:
     speed_sigma: float = 0.05  # m/s (NEO-M8 velocity accuracy 0.05 m/s)
     # --- the EKF (docs/navigation.md, "Filter"): process noise per sqrt(s) ---
     q_pos: float = 0.02  # m/sqrt(s)
-    q_psi: float = 0.005  # rad/sqrt(s)
+    q_psi: float = 0.001  # rad/sqrt(s): small, the gyro integrates the heading
     q_vel: float = 0.01  # m/s/sqrt(s): unmodelled wind and thrust errors
-    q_r: float = 0.02  # rad/s/sqrt(s)
+    q_r: float = 0.01  # rad/s/sqrt(s)
     q_current: float = 0.005  # m/s/sqrt(s), the estimated current's random walk
     current_sigma: float = 0.3  # m/s, its initial std (a harbour current: tenths of m/s)
     # GNSS fixes whose innovation exceeds this Mahalanobis distance (chi2, 2 dof, 0.9999:

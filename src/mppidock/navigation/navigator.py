@@ -24,6 +24,9 @@ from mppidock.navigation.sensors import NavReading, NavSensors
 
 REANCHOR_M = 0.5  # m: the track moved this far from the anchor (it corrected itself)
 REANCHOR_DEG = 5.0  # deg
+# m^2: anchor only once the position variance (x plus y) has come down this far from the
+# first fix's (2 x (gnss_sigma^2 + gnss_bias_sigma^2)): a few GNSS fixes fused
+ANCHOR_VAR_M2 = 0.5
 
 
 def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -126,8 +129,8 @@ class Navigator:
         """After a scan: the tracked estimate ``tracked`` and the scan's own reading
         ``measurement`` (DockEstimates in the world frame as seen from ``scan_pose``, the
         filter's pose at the scan). Anchors (a full, fresh track within
-        ``dock_relative_radius``; again when the track has moved ``REANCHOR_M`` from the
-        anchor), fuses the pose fix of a full reading, or lets go (beyond 1.5 x the
+        ``dock_relative_radius``, once the position variance is below ``ANCHOR_VAR_M2``;
+        again when the track has moved ``REANCHOR_M`` from the anchor), fuses the pose fix of a full reading, or lets go (beyond 1.5 x the
         radius, or the track lost)."""
         c = self.config
         if not c.dock_relative or tracked is None:
@@ -140,7 +143,8 @@ class Navigator:
         pose_t = np.array([tracked.center[0], tracked.center[1], tracked.theta], dtype=float)
         if d > 1.5 * c.dock_relative_radius:
             self.anchor = None
-        elif tracked.status == "full" and not tracked.stale and d < c.dock_relative_radius:
+        elif (tracked.status == "full" and not tracked.stale and d < c.dock_relative_radius
+              and self.ekf.P[0, 0] + self.ekf.P[1, 1] < ANCHOR_VAR_M2):
             if (self.anchor is None or math.hypot(*(pose_t[:2] - self.anchor[:2])) > REANCHOR_M
                     or abs(math.remainder(pose_t[2] - self.anchor[2], 2 * math.pi))
                     > math.radians(REANCHOR_DEG)):

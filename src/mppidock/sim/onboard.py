@@ -192,8 +192,8 @@ class Onboard:
         return None if self.nav is None else self.nav.summary()
 
     def faults_summary(self) -> dict | None:
-        if not self.fcfg.names:
-            return None
+        if not self.fcfg.names and not self.detector.failed and self.abort_at is None:
+            return None  # nothing injected, nothing detected
         det = self.detector.detected_at
         first = min(det.values()) if det else None
         start = self.injected.first_start()
