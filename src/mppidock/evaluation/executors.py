@@ -165,8 +165,8 @@ class RayExecutor(Executor):
                     except (ray.exceptions.RayError, OSError) as exc:
                         if not finished:
                             raise WorkerStartupError(
-                                f"Ray workers cannot run episodes ({type(exc).__name__}: "
-                                f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+                                f"Ray workers cannot run episodes ({_last_line(exc)})"
+                            ) from None
                         result = error_result(task.spec, f"{WORKER_DIED} (Ray: "
                                                          f"{type(exc).__name__})")
                     finished += 1
@@ -177,6 +177,12 @@ class RayExecutor(Executor):
                     ray.cancel(ref, force=True)
                 except Exception:  # noqa: BLE001 - best effort: the task may have finished
                     pass
+
+
+def _last_line(exc: BaseException) -> str:
+    """The last line of a (remote) error: its cause, without Ray's traceback."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[-1] if lines else type(exc).__name__
 
 
 def _threads(task: Task) -> int:
