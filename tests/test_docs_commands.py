@@ -12,7 +12,7 @@ from mppidock.cli import UsageError, build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-SUBCOMMANDS = ("run", "eval", "scan", "config")
+SUBCOMMANDS = ("run", "eval", "scan", "config", "tune")
 # A synopsis placeholder (X Y YAW, N, FILE.toml, ...) or alternatives (a|b): not concrete.
 PLACEHOLDER = re.compile(r"^[A-Z][A-Z0-9_.]*$|\||\.\.\.|<")
 
