@@ -199,6 +199,7 @@ def test_resume_flags_must_match(tmp_path, capsys):
 def test_every_library_parameter_has_an_eval_flag(capsys):
     names = [f.name for f in dataclasses.fields(CampaignParams)]
     names += ["workers", "configs", "out_dir", "resume"]  # run_campaign's own
+    names += ["executor", "address"]  # evaluation.executors.build_executor's
     assert set(names) == set(eval_cmd.FLAG_NAMES)
     with pytest.raises(SystemExit):
         main(["eval", "--help"])

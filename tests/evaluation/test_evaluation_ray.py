@@ -45,7 +45,7 @@ def fake(monkeypatch, tmp_path):
     monkeypatch.setenv("FAKE_SLEEP_S", "0.02")
     # Ray's local workers inherit this environment: they import _evalfakes as we do
     paths = [str(HERE), *os.environ.get("PYTHONPATH", "").split(os.pathsep)]
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in paths if p))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(os.path.abspath(p) for p in paths if p))
     monkeypatch.chdir(tmp_path)
 
 

@@ -72,7 +72,8 @@ class RayExecutor(Executor):
         ``"host:6379"``); ``None`` starts a local instance and shuts it down in
         :meth:`close`.
 
-    A task whose worker dies is re-run once by Ray (``max_retries=1``); when it fails again
+    A task whose worker dies or fails (``max_retries=1``, ``retry_exceptions``: an episode's
+    own exception is already its ``error`` record) is re-run once by Ray; when it fails again
     it is recorded as ``error`` ("worker process died ...") if some task already finished,
     else :class:`~mppidock.evaluation.pool.WorkerStartupError` stops the campaign (the
     cluster cannot run episodes: mppidock missing on its nodes, say). On an interrupt the
@@ -144,7 +145,9 @@ class RayExecutor(Executor):
             return
         threads = {id(t): _threads(t) for t in tasks}
         self.start(max(threads.values()))
-        remote = ray.remote(max_retries=1)(_ray_episode)
+        # execute_episode turns an episode's exception into its record, so what reaches Ray
+        # is the worker's (it died, or could not load the function or the spec): run once more
+        remote = ray.remote(max_retries=1, retry_exceptions=True)(_ray_episode)
         fn_ref = ray.put(episode_fn)
         pending = list(tasks)
         pending.reverse()  # pop() takes them in plan order
