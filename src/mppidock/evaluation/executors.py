@@ -72,7 +72,8 @@ class RayExecutor(Executor):
         ``"host:6379"``); ``None`` starts a local instance and shuts it down in
         :meth:`close`.
 
-    A task whose worker dies is re-run once by Ray (``max_retries=1``); when it fails again
+    A task whose worker dies or fails (``max_retries=1``, ``retry_exceptions``: an episode's
+    own exception is already its ``error`` record) is re-run once by Ray; when it fails again
     it is recorded as ``error`` ("worker process died ...") if some task already finished,
     else :class:`~mppidock.evaluation.pool.WorkerStartupError` stops the campaign (the
     cluster cannot run episodes: mppidock missing on its nodes, say). On an interrupt the
@@ -144,7 +145,9 @@ class RayExecutor(Executor):
             return
         threads = {id(t): _threads(t) for t in tasks}
         self.start(max(threads.values()))
-        remote = ray.remote(max_retries=1)(_ray_episode)
+        # execute_episode turns an episode's exception into its record, so what reaches Ray
+        # is the worker's (it died, or could not load the function or the spec): run once more
+        remote = ray.remote(max_retries=1, retry_exceptions=True)(_ray_episode)
         fn_ref = ray.put(episode_fn)
         pending = list(tasks)
         pending.reverse()  # pop() takes them in plan order
@@ -165,8 +168,8 @@ class RayExecutor(Executor):
                     except (ray.exceptions.RayError, OSError) as exc:
                         if not finished:
                             raise WorkerStartupError(
-                                f"Ray workers cannot run episodes ({type(exc).__name__}: "
-                                f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+                                f"Ray workers cannot run episodes ({_last_line(exc)})"
+                            ) from None
                         result = error_result(task.spec, f"{WORKER_DIED} (Ray: "
                                                          f"{type(exc).__name__})")
                     finished += 1
@@ -177,6 +180,12 @@ class RayExecutor(Executor):
                     ray.cancel(ref, force=True)
                 except Exception:  # noqa: BLE001 - best effort: the task may have finished
                     pass
+
+
+def _last_line(exc: BaseException) -> str:
+    """The last line of a (remote) error: its cause, without Ray's traceback."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[-1] if lines else type(exc).__name__
 
 
 def _threads(task: Task) -> int:
