@@ -127,7 +127,8 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
     sigma = last.sigma
     pert, pert90 = timeit(lambda: K.perturb(ctl.U, eps, sigma, vessel.thrust_min,
                                             vessel.thrust_max, cfg.null_sample,
-                                            cfg.zero_sample, ctl._applied, ctl._ctrl), n)
+                                            cfg.zero_sample, ctl._applied, ctl._ctrl,
+                                            ctl._last_action, math.inf), n)
     pose = dock.pose
     dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
     integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4

@@ -160,3 +160,42 @@ def test_dock_at_another_pose():
     assert obs.clearance == pytest.approx(1.45)
     bow = obs.scan.ranges[1800]
     assert bow == pytest.approx(1.95, abs=0.5)  # noisy (sigma 0.1 m), on the back wall
+
+
+def test_thrust_rate_limit_ramps_the_applied_thrust():
+    """PlantOptions.thrust_rate_limit: at most rate * h N of change per sub-step, so a step
+    command of 6 N at 20 N/s takes 0.3 s; the motion equals the unlimited plant fed the
+    ramp itself; 0 (the default) applies the command at once."""
+    rate, cmd = 20.0, np.array([6.0, -6.0, 1.0, 0.0])
+    sim = Simulator(WORLD, plant=PlantOptions(thrust_rate_limit=rate))
+    free = Simulator(WORLD, plant=PlantOptions(substeps=1))
+    for s in (sim, free):
+        s.reset([5.0, -5.0, 0.0])
+    h = sim.dt / sim.plant.substeps
+    expect = np.zeros(4)
+    for _ in range(4):
+        before = expect.copy()
+        ramp = []
+        for _ in range(sim.plant.substeps):
+            expect = np.clip(cmd, expect - rate * h, expect + rate * h)
+            ramp.append(expect.copy())
+        obs = sim.step(cmd)
+        np.testing.assert_allclose(sim.thrust, expect, atol=1e-12)
+        np.testing.assert_allclose(obs.thrust, np.mean(ramp, axis=0), atol=1e-12)
+        assert np.abs(sim.thrust - before).max() <= rate * sim.dt + 1e-12
+    np.testing.assert_allclose(sim.thrust, [6.0, -6.0, 1.0, 0.0])  # reached after 0.3 s
+    # substep by substep, the same as the unlimited plant fed that ramp
+    ref = Simulator(WORLD, plant=PlantOptions(substeps=1), dt=h)
+    ref.reset([5.0, -5.0, 0.0])
+    sim.reset([5.0, -5.0, 0.0])
+    expect = np.zeros(4)
+    for _ in range(3):
+        for _ in range(sim.plant.substeps):
+            expect = np.clip(cmd, expect - rate * h, expect + rate * h)
+            ref.step(expect)
+        sim.step(cmd)
+    np.testing.assert_allclose(sim.state, ref.state, atol=1e-12)
+    free.step(cmd)
+    np.testing.assert_array_equal(free.thrust, cmd)
+    with pytest.raises(ValueError, match="thrust_rate_limit"):
+        PlantOptions(thrust_rate_limit=-1.0)

@@ -93,6 +93,10 @@ class PlantOptions:
     integrator: str = "rk4"  # "rk4" or "euler"
     substeps: int = 4  # integrator sub-steps per control step
     thruster_lag_s: float = 0.0  # s, first-order thruster time constant (Fossen's Otter: ~0.1)
+    # N/s, largest change of each thruster's applied thrust per second (0: off). A real
+    # thruster cannot step its thrust: an electric motor's propeller spins up over ~0.1-0.3 s
+    # (docs/model.md, "Thrust-rate limit"); for this 6 N thruster ~20-60 N/s.
+    thrust_rate_limit: float = 0.0
 
     def __post_init__(self) -> None:
         if self.integrator not in ("rk4", "euler"):
@@ -102,6 +106,7 @@ class PlantOptions:
             raise ValueError(f"substeps must be an integer in [1, {bounds.MAX_SUBSTEPS}], "
                              f"got {self.substeps!r}")
         _check_positive("thruster_lag_s", self.thruster_lag_s, allow_zero=True)
+        _check_positive("thrust_rate_limit", self.thrust_rate_limit, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -247,6 +252,14 @@ class MPPIConfig:
     temperature: float = 0.1  # lambda (ref code)
     noise_variance: float = 6.0  # N^2 per thruster, Sigma = diag(noise_variance) (ref code)
     noise_knots: int = 10  # noise drawn at this many knots per sequence, linearly interpolated
+    # s, low-pass exploration noise (0: off, white knots): each knot's noise is first-order
+    # filtered with time constant noise_lowpass_s across the knots, unit variance kept
+    # (docs/mppi.md, "Smoothing"; mppidock.control.noise.lowpass_knots).
+    noise_lowpass_s: float = 0.0
+    # N/s, the thrust-rate limit in the rollouts (0: off): each sampled step's thrust is
+    # clamped to within thrust_rate_limit * dt of the step before, as the plant's
+    # PlantOptions.thrust_rate_limit applies it (set both to the same value).
+    thrust_rate_limit: float = 0.0
     control_cost: float = 1.0  # gamma of the importance-sampling term lambda*gamma*u^T S^-1 eps
     null_sample: bool = True  # sample 0 is the nominal sequence itself (no noise)
     zero_sample: bool = True  # sample 1 is all-zero thrust (drift)
@@ -312,6 +325,8 @@ class MPPIConfig:
         _check_positive("goal_noise_min", self.goal_noise_min)
         if self.goal_noise_min > 1:
             raise ValueError(f"goal_noise_min must be in (0, 1], got {self.goal_noise_min!r}")
+        _check_positive("noise_lowpass_s", self.noise_lowpass_s, allow_zero=True)
+        _check_positive("thrust_rate_limit", self.thrust_rate_limit, allow_zero=True)
         _check_positive("smoothing", self.smoothing, allow_zero=True)
         if self.smoothing >= 1:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")

@@ -65,6 +65,20 @@ def perturb(U, eps, sigma, umin, umax, null_sample, zero_sample):
     return applied, ctrl
 
 
+def rate_limit(U, applied, ctrl, f_prev, max_step):
+    """``(applied, ctrl)`` of :func:`perturb`'s output with each step's thrust clamped to
+    within ``max_step`` [N] of the step before (of ``f_prev`` (4,) before the first), the
+    control-cost sum recomputed from the clamped thrust. Step by step, as a rate-limited
+    thruster applies it."""
+    U = np.asarray(U, dtype=float)
+    out = np.array(applied, dtype=float)
+    prev = np.repeat(np.asarray(f_prev, dtype=float)[:, None], out.shape[2], axis=1)
+    for t in range(out.shape[1]):
+        out[:, t] = np.clip(out[:, t], prev - max_step, prev + max_step)
+        prev = out[:, t]
+    return out, np.einsum("ti,itk->k", U, out - U.T[:, :, None])
+
+
 def rollouts(x0, applied, p, w, dt, integrator):
     """``(T + 1, K, 6)`` states from ``x0`` under ``applied`` ``(4, T, K)`` (shared model)."""
     T, K = applied.shape[1], applied.shape[2]

@@ -142,7 +142,8 @@ def test_rollout_costs_equal_the_numpy_reference(name, integrator):
         eps = rng.standard_normal((4, 5, KS)).astype(np.float32)
         applied = np.empty((4, TS, KS))
         ctrl = np.empty(KS)
-        K.perturb(U, eps, 2.5, vessel.thrust_min, vessel.thrust_max, True, True, applied, ctrl)
+        K.perturb(U, eps, 2.5, vessel.thrust_min, vessel.thrust_max, True, True, applied, ctrl,
+                  np.zeros(4), math.inf)
         clipped += int(np.sum(np.abs(applied) == vessel.thrust_max))
         f_prev = U[-1]  # the command applied before the call (thrust rate's first step)
         obstacles = obstacle_field_near(x0, rng) if i % 3 != 2 else None
@@ -252,7 +253,8 @@ def test_perturb_equals_the_numpy_reference(knots, specials):
     eps = rng.standard_normal((4, knots, Kn)).astype(np.float32)
     applied = np.full((4, T, Kn), np.nan)
     ctrl = np.full(Kn, np.nan)
-    K.perturb(U, eps, sigma, -6.0, 6.0, null_sample, zero_sample, applied, ctrl)
+    K.perturb(U, eps, sigma, -6.0, 6.0, null_sample, zero_sample, applied, ctrl,
+              np.zeros(4), math.inf)
     ra, rc = ref.perturb(U, eps, sigma, -6.0, 6.0, null_sample, zero_sample)
     np.testing.assert_allclose(applied, ra, rtol=0, atol=ATOL)
     np.testing.assert_allclose(ctrl, rc, rtol=0, atol=ATOL)
@@ -276,17 +278,45 @@ def test_perturb_equals_the_numpy_reference(knots, specials):
         assert ctrl[1] == pytest.approx(-np.sum(U * U), abs=ATOL)
 
 
+@pytest.mark.parametrize("max_step", [0.05, 0.4, 2.0])
+def test_rate_limited_perturb_equals_the_numpy_reference(max_step):
+    """MPPIConfig.thrust_rate_limit: every sample (the special ones too) moves at most
+    max_step per step, from the command applied before the call."""
+    rng = np.random.default_rng(7)
+    T, Kn, sigma = 21, 64, 3.0
+    U = rng.uniform(-5.0, 5.0, (T, 4))
+    eps = rng.standard_normal((4, 5, Kn)).astype(np.float32)
+    f_prev = rng.uniform(-6.0, 6.0, 4)
+    applied = np.full((4, T, Kn), np.nan)
+    ctrl = np.full(Kn, np.nan)
+    K.perturb(U, eps, sigma, -6.0, 6.0, True, True, applied, ctrl, f_prev, max_step)
+    ra, rc = ref.perturb(U, eps, sigma, -6.0, 6.0, True, True)
+    ra, rc = ref.rate_limit(U, ra, rc, f_prev, max_step)
+    np.testing.assert_allclose(applied, ra, rtol=0, atol=ATOL)
+    np.testing.assert_allclose(ctrl, rc, rtol=0, atol=ATOL)
+    steps = np.diff(np.concatenate([np.repeat(f_prev[:, None, None], Kn, axis=2), applied],
+                                   axis=1), axis=1)
+    assert np.abs(steps).max() <= max_step + 1e-12
+    # the limit binds (else the test would not see the clamp) and the bounds still hold
+    assert np.isclose(np.abs(steps).max(), max_step)
+    assert applied.min() >= -6.0 and applied.max() <= 6.0
+    # the zero-thrust sample ramps toward 0 at the limit
+    np.testing.assert_allclose(applied[:, 0, 1], f_prev - np.clip(f_prev, -max_step,
+                                                                   max_step), atol=1e-12)
+
+
 def test_perturb_with_one_sample_and_one_step():
     U = np.array([[1.0, -2.0, 3.0, 7.0]])  # 7 N above the 6 N limit
     eps = np.array([[[0.5]], [[0.0]], [[-1.0]], [[0.0]]], dtype=np.float32)
     applied = np.empty((4, 1, 1))
     ctrl = np.empty(1)
     # zero_sample needs K > 1: sample 0 is the (clipped) nominal, nothing else.
-    K.perturb(U, eps, 2.0, -6.0, 6.0, True, True, applied, ctrl)
+    K.perturb(U, eps, 2.0, -6.0, 6.0, True, True, applied, ctrl,
+                  np.zeros(4), math.inf)
     np.testing.assert_array_equal(applied[:, 0, 0], [1.0, -2.0, 3.0, 6.0])
     # ctrl = U . (clip(U) - U) = 7 * (6 - 7) = -7
     assert ctrl[0] == pytest.approx(-7.0)
-    K.perturb(U, eps, 2.0, -6.0, 6.0, False, False, applied, ctrl)
+    K.perturb(U, eps, 2.0, -6.0, 6.0, False, False, applied, ctrl, np.zeros(4), math.inf)
     # 1 + 2 * 0.5 = 2, -2, 3 + 2 * (-1) = 1, clip(7) = 6; ctrl = 1*1 + 0 + 3*(-2) + 7*(-1) = -12
     np.testing.assert_array_equal(applied[:, 0, 0], [2.0, -2.0, 1.0, 6.0])
     assert ctrl[0] == pytest.approx(-12.0)

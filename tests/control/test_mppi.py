@@ -505,3 +505,28 @@ def test_sg_filter_smooths_the_command_in_closed_loop():
 def test_sg_settings_are_validated(kw):
     with pytest.raises(ValueError, match="sg_"):
         MPPIConfig(**kw)
+
+
+def test_thrust_rate_limit_and_lowpass_noise_in_the_controller():
+    """MPPIConfig.thrust_rate_limit: every sample is rate limited from the last command, so
+    the weighted sequence U* (without the smoothing stages) moves at most rate * dt per step
+    from it; noise_lowpass_s changes the draws' shape only (same generator use)."""
+    import dataclasses
+
+    limited = dataclasses.replace(SMALL, thrust_rate_limit=5.0)  # 0.5 N per 0.1 s step
+    ctl = controller(limited)
+    x = dock_state(-8.0, 2.0, 0.3)
+    prev = np.zeros(4)
+    for _ in range(5):
+        a = ctl.command(x, DOCK.pose)
+        seq = np.vstack([prev, ctl.last.nominal])
+        assert np.abs(np.diff(seq, axis=0)).max() <= 0.5 + 1e-9
+        prev = a
+        x = plant(x, a)
+    free = controller(SMALL).command(dock_state(-8.0, 2.0, 0.3), DOCK.pose)
+    assert np.abs(free).max() > 0.5  # unlimited, the first command jumps further
+    lp = controller(dataclasses.replace(SMALL, noise_lowpass_s=1.0))
+    white = controller(SMALL)
+    x = dock_state(-8.0, 2.0, 0.3)
+    assert not np.array_equal(lp.command(x, DOCK.pose), white.command(x, DOCK.pose))
+    assert lp.rng.bit_generator.state == white.rng.bit_generator.state

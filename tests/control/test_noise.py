@@ -79,3 +79,25 @@ def test_batches_resume_mid_value():
         done, pos = noise._ziggurat(words[:end], pos, pieces, done, *tables)
     assert done == n_whole
     np.testing.assert_array_equal(pieces[:done], whole[:n_whole])
+
+
+def test_lowpass_knots_keeps_unit_variance_and_correlates_neighbours():
+    """MPPIConfig.noise_lowpass_s: first-order filtered knots, standard normal at each knot,
+    correlation a^|i - j| between knots; a = 0 leaves the white noise as drawn."""
+    a = noise.knot_gain(1.0, 50, 10, 0.1)  # knots 49 x 0.1 / 9 = 0.544 s apart, tau 1 s
+    assert a == pytest.approx(np.exp(-4.9 / 9))
+    eps = np.random.default_rng(3).standard_normal((4, 10, 20000), dtype=np.float32)
+    white = eps.copy()
+    noise.lowpass_knots(eps, a)
+    np.testing.assert_array_equal(eps[:, 0], white[:, 0])  # e_0 = w_0
+    assert np.allclose(eps.std(axis=(0, 2)), 1.0, atol=0.02)
+    x = eps.transpose(1, 0, 2).reshape(10, -1).astype(float)
+    corr = np.corrcoef(x)
+    for lag in (1, 2, 4):
+        assert np.diag(corr, lag).mean() == pytest.approx(a ** lag, abs=0.02)
+    before = white.copy()
+    noise.lowpass_knots(white, 0.0)
+    np.testing.assert_array_equal(white, before)
+    assert noise.knot_gain(0.0, 50, 10, 0.1) == 0.0 and noise.knot_gain(1.0, 50, 1, 0.1) == 0.0
+    with pytest.raises(ValueError, match="low-pass"):
+        noise.lowpass_knots(eps, 1.0)

@@ -459,16 +459,22 @@ def _add_thrust_rate(applied: np.ndarray, f_prev: np.ndarray, w: float, costs: n
 @numba.njit(**JIT_SERIAL)
 def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: float,
             null_sample: bool, zero_sample: bool, applied: np.ndarray,
-            ctrl: np.ndarray) -> None:
+            ctrl: np.ndarray, f_prev: np.ndarray, max_step: float) -> None:
     """Sampled thrust as applied: ``applied[:, :, k] = clip(U + sigma * interp(eps_k))``.
 
     ``U`` is ``(T, 4)``; ``eps`` ``(4, knots, K)`` standard normal noise at ``knots``
     instants spread evenly over the horizon, linearly interpolated in between
     (``knots == T``: white noise per step); ``applied`` ``(4, T, K)`` out. Sample 0 is the
     nominal itself when ``null_sample``, sample 1 all-zero thrust when ``zero_sample``.
-    ``ctrl[k] = sum_t U_t . (applied_t - U_t)`` (``K``,) out: the importance-sampling
-    control-cost sum (the caller scales it by ``lambda gamma / sigma^2``).
+    With a finite ``max_step`` [N] (``math.inf``: off) (the thrust-rate limit times dt,
+    ``MPPIConfig.thrust_rate_limit``) each step's thrust is then clamped to within
+    ``max_step`` of the step before (of ``f_prev`` ``(4,)``, the command applied before
+    the call, at the first step), as a rate-limited thruster would apply it; the special
+    samples too. ``ctrl[k] = sum_t U_t . (applied_t - U_t)`` (``K``,) out: the
+    importance-sampling control-cost sum (the caller scales it by ``lambda gamma /
+    sigma^2``).
     """
+    limited = max_step < math.inf
     nk = eps.shape[1]
     K = eps.shape[2]
     T = U.shape[0]
@@ -500,6 +506,13 @@ def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: flo
                 val = min(umax, max(umin, 0.0))
                 ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
                 out[1] = val
+            if limited:
+                prev = applied[i, t - 1] if t > 0 else applied[i, t]
+                for k in range(K):
+                    b = prev[k] if t > 0 else f_prev[i]
+                    val = min(b + max_step, max(b - max_step, out[k]))
+                    ctrl[k] += ut * (val - out[k])
+                    out[k] = val
 
 
 @numba.njit(parallel=True, **JIT)

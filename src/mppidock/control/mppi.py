@@ -25,7 +25,7 @@ import numpy as np
 from mppidock.config import AvoidConfig, CostConfig, DockConfig, MPPIConfig, VesselParams
 from mppidock.control import kernel as K
 from mppidock.control.field import CostField, build_field
-from mppidock.control.noise import standard_normal_f32
+from mppidock.control.noise import knot_gain, lowpass_knots, standard_normal_f32
 from mppidock.control.terms import hull_points, settings_vector, weight_vector
 from mppidock.vessel.model import (
     N_DIST,
@@ -165,6 +165,11 @@ class MPPIController:
         self._applied = np.empty((4, T, Kn))
         self._traj = np.empty((3, T + 1, Kn)) if self.n_rollouts_kept else np.empty((3, 1, 1))
         self._meta = self.field.meta()
+        # N per rollout step: the thrust-rate limit (inf: off)
+        self._max_step = (mppi.thrust_rate_limit * mppi.dt if mppi.thrust_rate_limit > 0
+                          else math.inf)
+        self._knot_gain = knot_gain(mppi.noise_lowpass_s, mppi.horizon, mppi.noise_knots,
+                                    mppi.dt)
         self._sg = None
         if mppi.sg_window:
             from scipy.signal import savgol_coeffs
@@ -354,10 +359,13 @@ class MPPIController:
         sigma = math.sqrt(cfg.noise_variance) * scale
         # rng.standard_normal(..., dtype=float32), the same numbers, drawn faster.
         eps = standard_normal_f32(self.rng, (4, cfg.noise_knots, cfg.samples))
+        if cfg.noise_lowpass_s > 0:
+            lowpass_knots(eps, self._knot_gain)
         integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4
         store = self.n_rollouts_kept > 0
         K.perturb(self.U, eps, sigma, self.vessel.thrust_min, self.vessel.thrust_max,
-                  cfg.null_sample, cfg.zero_sample, self._applied, self._ctrl)
+                  cfg.null_sample, cfg.zero_sample, self._applied, self._ctrl,
+                  self._last_action, self._max_step)
         if searching:
             field, meta, obs, obs_meta, has_obs = self._search_fields(pose)
         else:

@@ -145,3 +145,34 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
         new["uinteger"] = int(raw[-1] >> np.uint64(32))
     bitgen.state = new
     return out
+
+
+def knot_gain(lowpass_s: float, horizon: int, knots: int, dt: float) -> float:
+    """The first-order filter's coefficient ``a = exp(-spacing / lowpass_s)`` between two
+    successive noise knots (``spacing = (horizon - 1) dt / (knots - 1)`` s apart, as
+    :func:`mppidock.control.kernel.perturb` spreads them); 0 (white) when ``lowpass_s`` is
+    0 or there is a single knot."""
+    if lowpass_s <= 0 or knots < 2 or horizon < 2:
+        return 0.0
+    spacing = (horizon - 1) * dt / (knots - 1)
+    return math.exp(-spacing / lowpass_s)
+
+
+def lowpass_knots(eps: np.ndarray, a: float) -> None:
+    """Low-pass (first-order autoregressive) exploration noise, in place.
+
+    ``eps`` ``(4, knots, K)`` holds independent standard normals; afterwards knot ``j`` is
+    ``e_j = a e_(j-1) + sqrt(1 - a^2) w_j`` with ``e_0 = w_0``: still standard normal at
+    every knot (the variance ``a^2 + 1 - a^2 = 1`` is kept, so ``Sigma`` means the same),
+    with correlation ``a^|i - j|`` between knots ``i`` and ``j`` (``a`` from
+    :func:`knot_gain`). A stationary Gauss-Markov sequence: the discrete form of the
+    Ornstein-Uhlenbeck process (docs/mppi.md, "Smoothing"). No draws of its own: the
+    randomness is the caller's ``eps``, from its seeded generator."""
+    if not 0.0 <= a < 1.0:
+        raise ValueError(f"the low-pass coefficient must be in [0, 1), got {a!r}")
+    if a == 0.0:
+        return
+    b = eps.dtype.type(math.sqrt(1.0 - a * a))
+    a = eps.dtype.type(a)
+    for j in range(1, eps.shape[1]):
+        eps[:, j] = a * eps[:, j - 1] + b * eps[:, j]

@@ -34,7 +34,7 @@ class Observation:
     state : ndarray, shape (6,)
         True state ``[x, y, psi, u, v, r]``.
     thrust : ndarray, shape (4,)
-        Thrust actually applied during the step [N] (after saturation and lag).
+        Thrust actually applied during the step [N] (after saturation, lag and rate limit).
     scan : Scan or None
         A new LiDAR sweep if one was taken at this instant, else ``None``.
     clearance : float
@@ -65,7 +65,7 @@ class Simulator:
     seed : int or numpy.random.Generator
         LiDAR-noise stream (an int seeds a fresh ``PCG64``).
     plant : PlantOptions
-        Integrator, sub-steps, thruster lag.
+        Integrator, sub-steps, thruster lag, thrust-rate limit.
     disturbance : Disturbance, optional
         Constant current and wind acting on the plant.
     dt : float
@@ -182,13 +182,18 @@ class Simulator:
         x = self.state
         h = self.dt / self.plant.substeps
         lag = self.plant.thruster_lag_s
+        rate = self.plant.thrust_rate_limit
         applied_sum = np.zeros(N_THRUST)
         for _ in range(self.plant.substeps):
             if lag > 0.0:
                 # Exact first-order response over a sub-step to a constant command.
-                self.thrust = cmd + (self.thrust - cmd) * math.exp(-h / lag)
+                target = cmd + (self.thrust - cmd) * math.exp(-h / lag)
             else:
-                self.thrust = cmd
+                target = cmd
+            if rate > 0.0:
+                # Rate-limited thruster: at most rate * h [N] of change per sub-step.
+                target = np.clip(target, self.thrust - rate * h, self.thrust + rate * h)
+            self.thrust = target
             applied_sum += self.thrust
             x = self._advance(x, self.thrust, self._p, self._w, h, 1)
         x = x.copy()
