@@ -1,5 +1,6 @@
 # make demo: create .venv, install, run a docking episode.  make test: same, then the tests.
-# make bench: create .venv, install, run every benchmark in benchmarks/ (they print timings).
+# make bench: create .venv, install, run every benchmark in benchmarks/ (they print timings;
+# peers.py needs the 'peers' extra, pip install -e '.[peers]', and prints one line without it).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -27,6 +28,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/perception_accuracy.py
 	$(BIN)/python benchmarks/closed_loop.py
 	$(BIN)/python benchmarks/env_step.py
+	$(BIN)/python benchmarks/peers.py
 
 clean:
 	rm -rf $(VENV) runs build src/*.egg-info
