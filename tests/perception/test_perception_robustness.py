@@ -120,10 +120,12 @@ _FLOATS = {  # field: (lo, hi) inside what PerceptionConfig validates
     "dropout_excuse": (0.0, 5.0), "width_tol": (0.01, 3.0), "corner_tol": (0.01, 3.0),
     "voxel_size": (0.02, 1.0), "dbscan_eps": (0.05, 3.0), "parallel_tol": (0.001, 0.3),
     "score_cos_floor": (0.01, 1.0), "intrude_tol": (0.01, 2.0),
+    "structure_margin": (0.0, 3.0), "structure_extend": (0.0, 3.0),
 }
 _INTS = {"min_support": (1, 200), "max_blocked": (1, 50), "min_points": (1, 200),
          "max_lines": (1, 8), "line_min_inliers": (2, 50), "noise_min_samples": (1, 500),
-         "max_score_beams": (10, 4000), "max_fit_points": (10, 2000)}
+         "max_score_beams": (10, 4000), "max_fit_points": (10, 2000),
+         "structure_min_returns": (1, 100)}
 
 
 @st.composite
@@ -270,3 +272,38 @@ def test_spray_near_the_berth_is_left_out():
     assert est.status != "none"
     c, o = _err(est)
     assert c < 0.2 and o < 3.0
+
+
+def _pocket_drive(config: PerceptionConfig) -> tuple[int, int]:
+    """Harbour seed 990236870's opening: the berth at (10, -5), a quay 0.7 m behind it, a
+    1.0 x 3.4 m boat against the quay at y = 1.5 (its west face 3.4 m long, its north face
+    1.0 m, both as a U's walls would be), seen from the north-west over a 4 s drive. Returns
+    (scans whose estimate is the boat's pocket, scans whose estimate is the berth)."""
+    from mppidock.world.geometry import Box
+
+    dock = DockConfig()
+    obstacles = (Box(13.744, -5.0, math.pi / 2, 60.0, 2.0),
+                 Box(11.977, 1.536, 0.0, 1.042, 3.378), Box(12.165, -10.095, 0.0, 1.122, 2.580))
+    lidar = Lidar(World(dock=dock, obstacles=obstacles), LidarConfig())
+    tracker = DockPerception(nominal(dock), config)
+    rng = np.random.default_rng(3)
+    pocket = right = 0
+    for k in range(20):
+        f = k / 19
+        pose = np.array([0.23 + f * 2.9, 12.93 - f * 2.4, -1.16 + f * 0.46])
+        e = tracker.update(lidar.scan(pose, 0.2 * k, rng))
+        if e.status != "none":
+            pocket += float(np.hypot(e.center[0] - 13.5, e.center[1] - 1.2)) < 1.0
+            right += float(np.hypot(e.center[0] - 10.0, e.center[1] + 5.0)) < 0.5
+    return pocket, right
+
+
+def test_boat_against_the_quay_is_not_a_berth():
+    """The boat's west and north faces and the quay behind them read as a U opening into
+    the quay (its open water the quay itself); the quay seen going on beside the boat rules
+    that reading out (ufit.crosses_structure) and the tracker holds the true berth. Without
+    the rule (structure_min_returns beyond any scan) the pocket is the estimate throughout."""
+    pocket, right = _pocket_drive(PerceptionConfig())
+    assert pocket == 0 and right >= 10
+    pocket_off, _ = _pocket_drive(PerceptionConfig(structure_min_returns=10 ** 6))
+    assert pocket_off >= 15

@@ -114,6 +114,16 @@ class PerceptionConfig:
     # true detections <= 0.02 (99th percentile 0.003), dock-like clutter >= 0.17
     max_contra_ratio: float = 0.08
     hypothesis_keep_ratio: float = 0.7  # -, alternatives scoring >= this x best are kept
+    # --- long straight structures (quays, piers: longer than any wall of the U) ---
+    # m, a structure this far inside the walls' inner faces is in the berth's open water
+    # (chosen: 2.5 sigma_range, clear of a quay collinear with the back wall's inner face)
+    structure_margin: float = 0.25
+    # m, returns of a structure this near the U's outline (outer faces) show it through the
+    # berth (chosen: less than the least gap, 1 m, between a side wall and a boat moored
+    # beside it in the harbour family, docs/evaluation.md)
+    structure_extend: float = 0.9
+    # returns of a structure needed near the open water to rule a reading out (chosen)
+    structure_min_returns: int = 5
     # --- measured sensor quality (docs/perception.md, "Noise and missing returns") ---
     # m, the range noise sigma the tolerances above are written for (the paper's sensor)
     range_sigma: float = 0.1
@@ -202,7 +212,8 @@ class PerceptionConfig:
 
 # validation: every float field is a finite number > 0 unless listed here
 _ALLOW_ZERO = frozenset({"min_range", "corner_exclusion", "score_pose_tol",
-                         "score_contra_weight", "intrude_margin", "dropout_excuse"})
+                         "score_contra_weight", "intrude_margin", "dropout_excuse",
+                         "structure_margin", "structure_extend"})
 _FRACTIONS = frozenset({"score_cos_floor", "max_contra_ratio", "hypothesis_keep_ratio",
                         "dropout_floor", "spray_floor"})
 # integer fields are >= 1 unless listed here

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from mppidock.perception.segmentation import (
 from mppidock.perception.ufit import (
     STAGES,
     Hypothesis,
+    crosses_structure,
     enumerate_hypotheses,
     score_hypothesis,
 )
@@ -126,7 +127,7 @@ def _spread(points: np.ndarray) -> float:
 
 def _accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
     return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
-            and h.blocked < config.max_blocked)
+            and h.blocked < config.max_blocked and not h.crossed)
 
 
 def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
@@ -150,6 +151,10 @@ class ScanContext:
     noise_sigma: float = float("nan")  # m, measured range noise (nan: too few returns)
     noise_scale: float = 1.0  # -, factor the range tolerances were scaled by
     dropout: float = 0.0  # -, measured fraction of missing returns (0 below dropout_floor)
+    # the scan's straight structures longer than any wall of the U (lines.Line, world
+    # frame) with the returns on their lines, filled in by the detection of this scan: a
+    # reading across one is ruled out (ufit.crosses_structure)
+    structures: list = field(default_factory=list)
 
 
 def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | None:
@@ -191,8 +196,10 @@ def score_pose(ctx: ScanContext, center, theta: float, dock: DockConfig,
     predicts a return for) filled in."""
     h = Hypothesis(center=np.asarray(center, dtype=float)[:2].copy(), theta=float(theta),
                    roles=(), kind="pose", covariance=np.zeros((3, 3)))
+    cfg = _scaled(ctx, config)
     score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
-                     dock, _scaled(ctx, config), ctx.max_range, ctx.stride, ctx.dropout)
+                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
+    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
     return h
 
 
@@ -220,13 +227,20 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     oversized: list[np.ndarray] = []
     groups = candidate_groups(pts.world, labels, dock, config, oversized)
     rng = np.random.default_rng(config.ransac_seed)
-    if oversized and len(groups) < config.max_candidates:
+    structures: list[Line] = []
+    if oversized:
         # a berth against a quay: the dock-sized parts of the larger structures, after the
-        # ordinary groups (a scan without such clusters draws nothing more from rng)
+        # ordinary groups (a scan without such clusters draws nothing more from rng); the
+        # long structures themselves are kept: no reading may lie across one
         split_rng = np.random.default_rng(config.ransac_seed + 1)
         for big in oversized:
-            groups += split_oversized(pts.world, big, pts.origin, dock, config, split_rng)
+            groups += split_oversized(pts.world, big, pts.origin, dock, config, split_rng,
+                                      structures)
         groups = groups[:config.max_candidates]
+    # each structure with the returns on its line (anywhere along it: a quay hidden behind
+    # a boat shows again beside it)
+    ctx.structures[:] = [(ln, pts.world[np.abs(pts.world @ ln.normal - ln.offset)
+                                        < config.ransac_threshold]) for ln in structures]
     if not groups:
         return DockEstimate.none(stamp)
     stride, angles, ranges, returns = ctx.stride, ctx.angles, ctx.ranges, ctx.returns
@@ -252,6 +266,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
             for h in enumerate_hypotheses(center_lines, dock, config, kinds):
                 score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock,
                                  config, max_range, stride, ctx.dropout)
+                h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
                 if _accepted(h, config):
                     scored.append((h, center_lines, thin))
                     found = True

@@ -219,7 +219,8 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
 
 def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
                     dock: DockConfig, config: PerceptionConfig,
-                    rng: np.random.Generator) -> list[np.ndarray]:
+                    rng: np.random.Generator, structures: list | None = None
+                    ) -> list[np.ndarray]:
     """Dock-sized groups inside a cluster too large to be the dock (``idx`` into ``points``).
 
     A berth built against a quay or a longer pier is one cluster with it. The cluster's
@@ -231,6 +232,9 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
     back wall, where it is collinear with the quay or touches it). A cluster without such a
     structure is clustered again at half ``dbscan_eps`` and the dock-sized merges of its
     pieces are the candidates (boats moored close beside the walls).
+
+    ``structures``, when given, receives the long structures' lines (world frame): a berth
+    cannot lie across one (``ufit.crosses_structure``).
     """
     from mppidock.perception.lines import extract_lines
 
@@ -242,6 +246,8 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
     sub = idx[::thin]
     lines = extract_lines(points[sub], origin, config, rng)
     long = [ln for ln in lines if ln.length > max_len]
+    if structures is not None:
+        structures.extend(long)
     p = points[idx]
     if not long:
         # boats moored close beside the walls: at half the neighbourhood they come apart

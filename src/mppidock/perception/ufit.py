@@ -174,6 +174,9 @@ class Hypothesis:
     blocked: int = 0  # of which: returns across the open face (between the side walls' ends)
     wall_support: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
     score: float = -math.inf  # support - score_contra_weight * contra
+    # a straight structure longer than any wall of the U runs through its open water
+    # (crosses_structure): the berth cannot be there
+    crossed: bool = False
 
     @property
     def contra_ratio(self) -> float:
@@ -229,11 +232,89 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
 
 def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """The scan rules ``h`` out: its open face is blocked (``max_blocked`` returns or more
-    across it), or ``min_support`` or more contradictions make up more than
+    across it), a long straight structure runs through its open water (``h.crossed``), or ``min_support`` or more contradictions make up more than
     ``max_contra_ratio`` of its evidence."""
-    if h.blocked >= config.max_blocked:
+    if h.blocked >= config.max_blocked or h.crossed:
         return True
     return h.contra >= config.min_support and h.contra_ratio > config.max_contra_ratio
+
+
+def crosses_structure(center, theta: float, dock: DockConfig, structures,
+                      config: PerceptionConfig) -> bool:
+    """Whether a long straight structure runs through the open water of the U at
+    ``(center, theta)`` (docs/perception.md, "Quays, moored boats and several berths").
+
+    ``structures`` are ``(line, points)`` pairs: a line (:class:`~mppidock.perception.lines.Line`,
+    world frame) longer than any wall of the U (a quay, a pier) and the scan's returns
+    ``(K, 2)`` within ``ransac_threshold`` of its infinite line. A reading is crossed when a
+    structure's line passes through the berth's open water (the rectangle between the side
+    walls' and before the back wall's inner faces, each ``structure_margin`` further in, from
+    the open face on) and ``structure_min_returns`` of those returns lie inside the U's
+    outline grown by ``structure_extend``, clear of its walls by ``intrude_tol``: the
+    structure is seen going on right where the berth's water would be. A berth built against
+    a quay has the quay behind its back wall (its line never enters the water); a boat moored
+    against the quay and read as a U has the quay through its "water", seen beside the boat
+    where it is not hidden behind it.
+    """
+    if not structures:
+        return False
+    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
+    m = config.structure_margin
+    x0, x1 = -hd, hd - ht - m
+    y1 = hw - ht - m
+    if x1 <= x0 or y1 <= 0.0:
+        return False
+    c, s = math.cos(theta), math.sin(theta)
+    cx, cy = float(center[0]), float(center[1])
+    ext = config.structure_extend
+    reach = 1.0e4  # m, the infinite line as a long segment
+    for ln, pts in structures:
+        if pts.shape[0] < config.structure_min_returns:
+            continue
+        d = ln.direction
+        mid = 0.5 * (ln.ends[0] + ln.ends[1])
+        a, b = mid - reach * d, mid + reach * d
+        ax, ay = c * (a[0] - cx) + s * (a[1] - cy), -s * (a[0] - cx) + c * (a[1] - cy)
+        bx, by = c * (b[0] - cx) + s * (b[1] - cy), -s * (b[0] - cx) + c * (b[1] - cy)
+        if not _clip(ax, ay, bx, by, x0, x1, -y1, y1):
+            continue
+        dx, dy = pts[:, 0] - cx, pts[:, 1] - cy
+        x = c * dx + s * dy
+        y = -s * dx + c * dy
+        # the U's outline (the walls' outer faces) grown by structure_extend
+        near = (x >= -hd - ext) & (x <= hd + ht + ext) & (np.abs(y) <= hw + ht + ext)
+        if int(near.sum()) < config.structure_min_returns:
+            continue
+        x, y = x[near], y[near]
+        # clear of the three wall boxes (dock frame, axis-aligned) by intrude_tol
+        ex = np.maximum(np.abs(x) - hd, 0.0)
+        dw = np.minimum(np.hypot(ex, np.maximum(np.abs(y + hw) - ht, 0.0)),
+                        np.hypot(ex, np.maximum(np.abs(y - hw) - ht, 0.0)))
+        bx_ = np.maximum(np.abs(x - hd) - ht, 0.0)
+        dw = np.minimum(dw, np.hypot(bx_, np.maximum(np.abs(y) - hw - ht, 0.0)))
+        if int(np.sum(dw > config.intrude_tol)) >= config.structure_min_returns:
+            return True
+    return False
+
+
+def _clip(ax: float, ay: float, bx: float, by: float, x0: float, x1: float, y0: float,
+          y1: float) -> bool:
+    """Whether the segment ``a -> b`` meets the box ``[x0, x1] x [y0, y1]`` (Liang-Barsky)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = bx - ax, by - ay
+    for p, q in ((-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)):
+        if p == 0.0:
+            if q < 0.0:
+                return False
+            continue
+        r = q / p
+        if p < 0.0:
+            t0 = max(t0, r)
+        else:
+            t1 = min(t1, r)
+        if t0 > t1:
+            return False
+    return True
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -493,5 +574,5 @@ def _anchors(lo: float, hi: float, nominal: float) -> list[float]:
 
 
 __all__ = ["Hypothesis", "model_segments_local", "place_segments", "score_hypothesis",
-           "contradicted",
+           "contradicted", "crosses_structure",
            "enumerate_hypotheses", "axis_angle", "solve_center", "STAGES"]
