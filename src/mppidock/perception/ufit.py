@@ -249,8 +249,10 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
     ``(K, 2)`` within ``ransac_threshold`` of its infinite line. A reading is crossed when a
     structure's line passes through the berth's open water (the rectangle between the side
     walls' and before the back wall's inner faces, each ``structure_margin`` further in, from
-    the open face on) and ``structure_min_returns`` of those returns lie inside the U's
-    outline grown by ``structure_extend``, clear of its walls by ``intrude_tol``: the
+    the open face on; a chord at least half the water's width or depth, not a corner) and
+    ``structure_min_returns`` of those returns lie along that chord or within
+    ``structure_extend`` beyond the walls' outer faces where it leaves the water, clear of
+    the walls by ``intrude_tol``: the
     structure is seen going on right where the berth's water would be. A berth built against
     a quay has the quay behind its back wall (its line never enters the water); a boat moored
     against the quay and read as a U has the quay through its "water", seen beside the boat
@@ -266,7 +268,10 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
         return False
     c, s = math.cos(theta), math.sin(theta)
     cx, cy = float(center[0]), float(center[1])
-    ext = config.structure_extend
+    # along the line, returns this far beyond where it leaves the water count: the wall
+    # between (2 ht), the margin, and structure_extend beyond the walls' outer faces
+    reach_out = config.structure_extend + 2.0 * ht + m
+    min_chord = 0.5 * min(x1 - x0, 2.0 * y1)
     reach = 1.0e4  # m, the infinite line as a long segment
     for ln, pts in structures:
         if pts.shape[0] < config.structure_min_returns:
@@ -276,16 +281,20 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
         a, b = mid - reach * d, mid + reach * d
         ax, ay = c * (a[0] - cx) + s * (a[1] - cy), -s * (a[0] - cx) + c * (a[1] - cy)
         bx, by = c * (b[0] - cx) + s * (b[1] - cy), -s * (b[0] - cx) + c * (b[1] - cy)
-        if not _clip(ax, ay, bx, by, x0, x1, -y1, y1):
+        span = _clip(ax, ay, bx, by, x0, x1, -y1, y1)
+        if span is None:
             continue
-        dx, dy = pts[:, 0] - cx, pts[:, 1] - cy
-        x = c * dx + s * dy
-        y = -s * dx + c * dy
-        # the U's outline (the walls' outer faces) grown by structure_extend
-        near = (x >= -hd - ext) & (x <= hd + ht + ext) & (np.abs(y) <= hw + ht + ext)
+        # the chord through the water, in along-line coordinates from mid
+        s0, s1 = -reach + 2.0 * reach * span[0], -reach + 2.0 * reach * span[1]
+        if s1 - s0 < min_chord:
+            continue  # the line only clips a corner of the water: not through the berth
+        t = (pts - mid) @ d
+        near = (t >= s0 - reach_out) & (t <= s1 + reach_out)
         if int(near.sum()) < config.structure_min_returns:
             continue
-        x, y = x[near], y[near]
+        dx, dy = pts[near, 0] - cx, pts[near, 1] - cy
+        x = c * dx + s * dy
+        y = -s * dx + c * dy
         # clear of the three wall boxes (dock frame, axis-aligned) by intrude_tol
         ex = np.maximum(np.abs(x) - hd, 0.0)
         dw = np.minimum(np.hypot(ex, np.maximum(np.abs(y + hw) - ht, 0.0)),
@@ -298,14 +307,15 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
 
 
 def _clip(ax: float, ay: float, bx: float, by: float, x0: float, x1: float, y0: float,
-          y1: float) -> bool:
-    """Whether the segment ``a -> b`` meets the box ``[x0, x1] x [y0, y1]`` (Liang-Barsky)."""
+          y1: float) -> tuple[float, float] | None:
+    """The part ``(t0, t1)`` (fractions of ``a -> b``) of the segment inside the box
+    ``[x0, x1] x [y0, y1]``, or ``None`` when it misses it (Liang-Barsky)."""
     t0, t1 = 0.0, 1.0
     dx, dy = bx - ax, by - ay
     for p, q in ((-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)):
         if p == 0.0:
             if q < 0.0:
-                return False
+                return None
             continue
         r = q / p
         if p < 0.0:
@@ -313,8 +323,8 @@ def _clip(ax: float, ay: float, bx: float, by: float, x0: float, x1: float, y0: 
         else:
             t1 = min(t1, r)
         if t0 > t1:
-            return False
-    return True
+            return None
+    return t0, t1
 
 
 # ----------------------------------------------------------------------------- geometry
