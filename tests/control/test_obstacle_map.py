@@ -138,3 +138,31 @@ def test_a_harsh_sensor_maps_no_phantom_obstacles_but_still_the_piling():
     assert omap.occupied
     d = np.hypot(omap.cells[:, 0] - pile.x, omap.cells[:, 1] - pile.y)
     assert np.all(d < pile.radius + 1.0)
+
+
+def test_the_map_reuses_the_noise_perception_measured_on_the_same_scan():
+    """DockPerception's estimate carries the range noise it measured on the scan
+    (noise_sigma, noise_stamp); the map takes it for that scan and gets the very map it
+    gets measuring it itself. A wrong value given for the scan's stamp is used (the map does
+    not measure again); for another stamp it is not."""
+    from dataclasses import replace
+
+    from mppidock.perception import DockPerception
+    from mppidock.perception.quality import local_residuals, sigma_from_residuals
+
+    pile = Circle(4.0, -5.0, 0.4)
+    s = scans(World(dock=DOCK, obstacles=(pile,)), (0.0, -5.0, 0.0), 3)
+    perception = DockPerception(DOCK)
+    ests = [perception.update(scan) for scan in s]
+    for scan, est in zip(s, ests):
+        assert est.noise_stamp == scan.stamp
+        assert est.noise_sigma == sigma_from_residuals(local_residuals(scan.ranges))[0]
+    reused, measured = ObstacleMap(AvoidConfig(), DOCK), ObstacleMap(AvoidConfig(), DOCK)
+    for scan, est in zip(s, ests):
+        reused.update(scan, est)
+        measured.update(scan, replace(est, noise_stamp=float("nan")))
+    assert np.array_equal(reused.E, measured.E) and reused.occupied
+    omap = ObstacleMap(AvoidConfig(), DOCK)
+    assert omap._explain_tol(s[0], replace(ests[0], noise_sigma=1.0))[1] == 1.0
+    assert omap._explain_tol(s[0], replace(ests[0], noise_sigma=1.0,
+                                           noise_stamp=s[0].stamp + 0.2))[1] != 1.0

@@ -205,11 +205,17 @@ class ObstacleMap:
         self.seen = np.zeros((n, n), dtype=bool)  # cells a ray has crossed or hit (search)
         self._border = int(math.ceil(cfg.field_cap / cfg.cell)) + 1
 
-    def _explain_tol(self, scan) -> tuple[float, float]:
+    def _explain_tol(self, scan, estimate=None) -> tuple[float, float]:
         """``(explain_tol, sigma)``: the range noise ``sigma`` [m] measured on ``scan``
         (:mod:`mppidock.perception.quality`; NaN with too few returns) and ``explain_tol``
-        widened to 3 sigma, so that a noisy wall's returns are still the dock's."""
-        sigma, _ = sigma_from_residuals(local_residuals(np.asarray(scan.ranges, float)))
+        widened to 3 sigma, so that a noisy wall's returns are still the dock's. Perception
+        has measured it already when ``estimate`` comes from the same scan
+        (``estimate.noise_stamp == scan.stamp``): that value is taken as it is."""
+        stamp = getattr(estimate, "noise_stamp", float("nan"))
+        if math.isfinite(stamp) and stamp == float(scan.stamp):
+            sigma = float(estimate.noise_sigma)
+        else:
+            sigma, _ = sigma_from_residuals(local_residuals(np.asarray(scan.ranges, float)))
         tol = self.config.explain_tol
         return (max(tol, 3.0 * sigma) if math.isfinite(sigma) else tol), sigma
 
@@ -228,7 +234,7 @@ class ObstacleMap:
 
         dock_pose = pose_of(estimate)
         pts = scan.points_world()
-        tol, sigma = self._explain_tol(scan)
+        tol, sigma = self._explain_tol(scan, estimate)
         keep = ~explained(pts, dock_pose, self.dock, tol)
         # spray: a return with no return of a similar range on the beams beside it
         ranges = np.asarray(scan.ranges, float)

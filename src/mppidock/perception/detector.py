@@ -85,7 +85,13 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
         from mppidock.perception.paper import detect_dock_paper
 
         return detect_dock_paper(scan, dock, config)
-    return _detect_robust(scan, dock, config, prefer, prepared, prior)
+    if prepared is None:
+        prepared = prepare_scan(scan, config)
+    est = _detect_robust(scan, dock, config, prefer, prepared, prior)
+    if prepared is not None:
+        est = dataclasses.replace(est, noise_sigma=float(prepared.noise_sigma),
+                                  noise_stamp=float(scan.stamp))
+    return est
 
 
 @dataclass(frozen=True)

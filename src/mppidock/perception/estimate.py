@@ -87,6 +87,13 @@ class DockEstimate:
         prior.
     frame : str
         ``"world"`` or ``"vessel"`` (after :meth:`in_vessel_frame`).
+    noise_sigma : float
+        Range noise sigma [m] measured on the scan taken at ``noise_stamp`` (the latest the
+        detector or tracker read; docs/perception.md, "Noise and missing returns"); ``nan``
+        when that scan had too few returns, or from the paper chain. The controller's obstacle
+        map reuses it for the same scan instead of measuring it again.
+    noise_stamp : float
+        Time [s] of the scan ``noise_sigma`` was measured on (``nan``: none).
     """
 
     status: str
@@ -105,6 +112,8 @@ class DockEstimate:
     hypotheses: tuple = ()
     frame: str = "world"
     berths: tuple = ()
+    noise_sigma: float = float("nan")
+    noise_stamp: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -206,7 +215,8 @@ class DockEstimate:
                             hypotheses=hyps, frame=frame,
                             berths=tuple((r @ np.asarray(c, float) + t,
                                           float(wrap_angle(th + dyaw)))
-                                         for c, th in self.berths))
+                                         for c, th in self.berths),
+                            noise_sigma=self.noise_sigma, noise_stamp=self.noise_stamp)
 
 
 def _check_pose(pose) -> np.ndarray:

@@ -199,6 +199,8 @@ class DockPerception:
         self.last_measurement: DockEstimate = DockEstimate.none()
         # other berths the last scan showed outside the prior (DockEstimate.berths)
         self.berths: tuple = ()
+        # (sigma [m], stamp [s]) of the range noise measured on the latest scan
+        self._noise = (float("nan"), float("nan"))
 
     # ---------------------------------------------------------------- public
     @property
@@ -238,6 +240,7 @@ class DockPerception:
                 meas = dataclasses.replace(meas, hypotheses=keep)
         self.berths = meas.berths
         self.last_measurement = meas
+        self._noise = (meas.noise_sigma, meas.noise_stamp)
         t = float(scan.stamp)
         if not math.isfinite(t):
             t = self._t_p
@@ -459,7 +462,8 @@ class DockPerception:
             nan2 = np.full(2, np.nan)
             return DockEstimate(status="none", center=nan2, theta=float("nan"),
                                 entry=nan2.copy(), stamp=t, stale=self._missed,
-                                berths=self.berths)
+                                berths=self.berths, noise_sigma=self._noise[0],
+                                noise_stamp=self._noise[1])
         m = self._modes[0]
         last = m.last
         age = max(0.0, t - m.t_update)
@@ -475,7 +479,8 @@ class DockPerception:
             entry=entry_point(center, theta, self.dock.entry_offset), walls=last.walls,
             wall_normals=last.wall_normals, wall_labels=last.wall_labels,
             inliers=last.inliers, covariance=p, quality=quality, stamp=m.t_update,
-            stale=stale, age_s=age, hypotheses=others, berths=self.berths)
+            stale=stale, age_s=age, hypotheses=others, berths=self.berths,
+            noise_sigma=self._noise[0], noise_stamp=self._noise[1])
 
 
 __all__ = ["DockPerception", "approach_length"]
