@@ -85,11 +85,7 @@ def run_campaign(n: int, seed: int, out: Path, *, report=print) -> dict:
     """Run ``n`` drawn missions (episode seeds ``seed .. seed + n - 1``) one after the
     other; write ``missions/epNNN.toml``, ``campaign.csv`` and ``summary.json`` into ``out``
     (each atomically) and return the summary."""
-    import csv
-    import io
-
-    from mppidock.io import write_json, write_text
-    from mppidock.procedure import codes
+    from mppidock.io import write_text
     from mppidock.procedure.mission import parse_mission, run_mission
 
     rows = []
@@ -116,6 +112,18 @@ def run_campaign(n: int, seed: int, out: Path, *, report=print) -> dict:
                f"code {row['error_code']} ({row['error_name']}) retries {row['num_retries']} "
                f"phases {' '.join(str(row[f'{nm}_state']) for nm in names)} "
                f"{row['sim_time_s'] or 0:.0f} s sim, {row['wall_time_s']:.0f} s wall")
+        _summarise(rows, names, len(rows), seed, out)  # an interrupted campaign keeps these
+    return _summarise(rows, names, n, seed, out)
+
+
+def _summarise(rows, names, n, seed, out):
+    """Write ``campaign.csv`` and ``summary.json`` of the episodes so far."""
+    import csv
+    import io
+
+    from mppidock.io import write_json, write_text
+    from mppidock.procedure import codes
+
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
