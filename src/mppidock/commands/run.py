@@ -24,7 +24,6 @@ FLAG_NAMES = {
     "video": "--video FILE", "obstacles": "--obstacle",
     # the command's own (not EpisodeSpec fields)
     "out": "--out", "record": "--record",
-    "docks": "--docks", "dock_id": "--dock-id",  # a docking request (docs/procedure.md)
 }
 
 

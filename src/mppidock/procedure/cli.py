@@ -13,6 +13,8 @@ from mppidock.errors import ParameterError
 _NOT_WITH_DOCKS = (("oracle_dock", "--oracle-dock"), ("gui", "--gui"), ("video", "--video"),
                    ("record", "--record"), ("obstacles_random", "--obstacles-random"))
 
+FLAG_NAMES = {"docks": "--docks", "dock_id": "--dock-id"}
+
 TABLE_KEYS = ("outcome", "success", "error_code", "error_name", "num_retries", "task_state",
               "dock_id", "docked_at_s", "position_error_m", "heading_error_deg",
               "min_clearance_m", "sim_time_s", "wall_time_s")
@@ -94,6 +96,8 @@ def main(args) -> int:
     from mppidock.procedure.request import event_line, events_jsonl, run_dock_request
     from mppidock.provenance import provenance
 
+    # the request's own flags, for the one-line message of bad input (mppidock.cli)
+    args.flag_names = {**getattr(args, "flag_names", {}), **FLAG_NAMES}
     cfg, preset, db, start, true_pose, disturbance, obstacles, out = build_request(args)
     start_work(args)
     quiet = args.quiet
