@@ -612,7 +612,12 @@ def realistic_config() -> Config:
     # m/sqrt(s): the dock track follows its readings faster than with the true state (0.01),
     # since the navigation estimate the scans are posed with drifts by ~0.1 m/sqrt(s) (a
     # 1 m Gauss-Markov bias over 300 s): docs/navigation.md, "Perception"
-    perception = dataclasses.replace(_default_perception(), track_q_pos=0.1)
+    # Keyframes (earlier scans a late reading is checked against) are posed with the
+    # estimate of their time: keep the last 3 (~3 m of path), over which it drifts little
+    # (with 15, a behind start's right reading was refuted by old views and the vessel
+    # steered for a wrong-way berth into a side wall)
+    perception = dataclasses.replace(_default_perception(), track_q_pos=0.1,
+                                     track_keyframes=3)
     return Config(name="realistic", navigation=NavigationConfig(enabled=True),
                   perception=perception)
 

@@ -150,9 +150,10 @@ def test_draw_faults_seeded_and_actuation():
     assert mism.plant_vessel(v).m11 == pytest.approx(1.3 * v.m11)
 
 
-def _drive(detector, fault_at, stuck_thruster, steps=80, seed=0):
+def _drive(detector, fault_at, stuck_thruster, steps=80, seed=0, value=0.0, gain=None,
+           plant=None):
     v = VesselParams()
-    p = param_vector(v)
+    p = param_vector(plant or v)
     rng = np.random.default_rng(seed)
     x = np.zeros(6)
     for k in range(steps):
@@ -161,7 +162,8 @@ def _drive(detector, fault_at, stuck_thruster, steps=80, seed=0):
         applied = cmd.copy()
         t = (k + 1) * DT
         if fault_at is not None and k * DT >= fault_at:
-            applied[stuck_thruster] = 0.0
+            applied[stuck_thruster] = (value if gain is None
+                                       else gain * applied[stuck_thruster])
         x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
         hit = detector.update(t, x, cmd, x_new, np.zeros(5))
         if hit is not None:
@@ -179,20 +181,33 @@ def test_detector_finds_a_stuck_thruster_and_not_a_healthy_one():
         assert d.failed[i] == 0.0
     d = ThrusterFaultDetector(v, DT, 0.5, 1.0)
     assert _drive(d, None, 0) == (None, None)
+    d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # stuck at a value
+    hit, t = _drive(d, 2.0, 1, value=4.0)
+    assert hit == 1 and d.failed[1] == pytest.approx(4.0, abs=0.05)
+    d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # reduced to half
+    hit, t = _drive(d, 2.0, 2, gain=0.5)
+    assert hit == 2 and d.gains[2] == pytest.approx(0.5, abs=0.05)
+    # a plant 30 % heavier and more damped than the model is no thruster fault
+    k = 1.3
+    heavy = dataclasses.replace(v, m11=v.m11 * k, m22=v.m22 * k, m33=v.m33 * k,
+                                d11=v.d11 * k, d22=v.d22 * k, d33=v.d33 * k)
+    d = ThrusterFaultDetector(v, DT, 0.5, 1.0)
+    assert _drive(d, None, 0, plant=heavy, steps=300) == (None, None)
 
 
 def test_short_realistic_episode_reports_navigation():
     from mppidock.sim.episode import EpisodeSpec, run_episode
 
-    cfg = with_faults(load_config("realistic"), ["thruster-loss@0.5"])
+    cfg = with_faults(load_config("default"), ["thruster-loss@0.5"])
     cfg = dataclasses.replace(cfg, faults=dataclasses.replace(cfg.faults, thruster=0))
     spec = EpisodeSpec(config=cfg, start=(0.0, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=0,
                        duration=4.0)
     m = run_episode(spec).metrics
-    nav = m["navigation"]
-    assert nav["position_error_mean_m"] is not None and nav["filter_ms_per_step"] > 0
+    assert "navigation" not in m
     f = m["faults"]
     assert f["injected"][0]["thrusters"] == [0]
     assert f["fault_detected_at_s"] is not None and f["fault_detected_at_s"] <= 2.5
-    assert "navigation" not in run_episode(dataclasses.replace(
-        spec, config=load_config("default"), duration=0.3)).metrics
+    assert f["thrusters_failed"] == {"0": 0.0}
+    nav = run_episode(dataclasses.replace(spec, config=load_config("realistic"),
+                                          duration=2.0)).metrics["navigation"]
+    assert nav["position_error_mean_m"] is not None and nav["filter_ms_per_step"] > 0

@@ -2,25 +2,29 @@
 
 Each tick the model (:func:`~mppidock.vessel.model.rk4_single`, with the controller's
 disturbance estimate) predicts the velocity from the previous state and the command; the
-residual body force ``tau = M (nu - nu_pred) / dt`` is what the thrusters did not do. A
-failed thruster ``i`` leaves ``tau = b_i e_i`` with ``b_i`` the column of ``B`` and ``e_i``
-the thrust it did not deliver. Over a sliding window the detector fits that one-thruster
-model for every live thruster by least squares, and declares thruster ``i`` failed when
+residual body force ``tau = M (nu - nu_pred) / dt`` is what the model did not explain.
+Over a sliding window (``detect_window_s``) the detector compares hypotheses, each a
+least-squares fit with one parameter per thruster ``i`` (``b_i`` its column of ``B``,
+``f_i`` its command per tick, axes weighed per newton of thrust):
 
-* its fit explains at least ``EXPLAINED`` of the residual energy of the window, and
-* ``|mean e_i| > detect_threshold_n``,
+* *stuck* ``i``: ``tau_k = b_i (v - f_ik)``, the thruster delivers a constant ``v``
+  (zero: lost);
+* *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a fraction ``g`` of the command;
+* *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k)``, a plant
+  heavier / lighter, more / less damped or with other thrust than the model (two
+  parameters shared by all axes).
 
-for the best-explaining thruster. The delivered thrust ``f_cmd_i + e_i`` (the latest ticks) is its
-new fixed value (zero when within ``ZERO_BAND`` of zero): the controller's thrust limits
-for it are set to that value (:attr:`failed`).
-
-The disturbance observer of the controller absorbs a lasting residual in ~2 s, so the
-window is short (``detect_window_s``, 1 s by default).
+A thruster is declared failed when its best hypothesis explains at least ``EXPLAINED`` of
+the window's residual energy, ``MARGIN`` more than the mismatch hypothesis, and the thrust
+it did not deliver averages more than ``detect_threshold_n``. The window may straddle the
+fault's onset, so the kind (stuck or reduced) and its ``v`` or ``g`` are then fitted on the
+latest ``LATEST`` ticks alone; that is what the controller assumes the thruster delivers (:attr:`failed`,
+:attr:`gains`). The window is short because the disturbance observer absorbs a lasting
+residual within ~2 s.
 """
 
 from __future__ import annotations
 
-import math
 from collections import deque
 
 import numpy as np
@@ -28,9 +32,11 @@ import numpy as np
 from mppidock.config import VesselParams
 from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
 
-EXPLAINED = 0.7  # -, share of the window's residual energy the one-thruster fit must explain
-ZERO_BAND = 0.5  # N, a delivered thrust this close to zero is taken as zero
-LATEST = 1  # ticks the delivered thrust is averaged over (the latest only: the onset)
+EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
+MARGIN = 0.15  # -, and this much more than the mismatch hypothesis
+ZERO_BAND = 0.5  # N, a stuck value this close to zero is taken as zero
+LATEST = 4  # ticks the failed thruster's kind and value are fitted on
+LOST_GAIN = 0.25  # -, a reduced thruster delivering less than this share is taken as lost
 
 
 class ThrusterFaultDetector:
@@ -57,55 +63,99 @@ class ThrusterFaultDetector:
         self._p = param_vector(vessel)
         self._B = thrust_matrix(vessel)
         self._m = np.array([vessel.m11, vessel.m22, vessel.m33])
-        # normalise the residual per axis by what one newton of thrust gives it, so the
-        # moment (N m) and the forces (N) weigh alike
+        self._d = np.array([vessel.d11, vessel.d22, vessel.d33])
+        # the residual per axis in newtons of one thruster's worth (the moment over the arm)
         self._wt = 1.0 / np.array([1.0, 1.0, max(vessel.thruster_arm_a,
                                                  vessel.thruster_arm_b) / 2])
         self.reset()
 
     def reset(self) -> None:
-        self._res: deque = deque(maxlen=self.n)  # (tau (3,), cmd (4,))
-        self.failed: dict[int, float] = {}  # thruster -> delivered thrust [N]
+        self._res: deque = deque(maxlen=self.n)  # (tau (3,) weighted, cmd (4,), D nu (3,))
+        self.failed: dict[int, float] = {}  # stuck thruster -> delivered thrust [N]
+        self.gains: dict[int, float] = {}  # reduced thruster -> delivered fraction
         self.detected_at: dict[int, float] = {}  # thruster -> time [s]
+
+    @property
+    def faulty(self) -> list[int]:
+        """Every thruster declared failed (stuck or reduced), sorted."""
+        return sorted(set(self.failed) | set(self.gains))
+
+    def delivered(self, cmd: np.ndarray) -> np.ndarray:
+        """What the thrusters deliver for ``cmd`` (4,) as the detector knows them."""
+        f = np.clip(np.asarray(cmd, float), self.vessel.thrust_min, self.vessel.thrust_max)
+        for i, g in self.gains.items():
+            f[i] *= g
+        for i, v in self.failed.items():
+            f[i] = v
+        return f
 
     def update(self, t: float, prev_state: np.ndarray, prev_cmd: np.ndarray,
                state: np.ndarray, disturbance: np.ndarray) -> int | None:
         """Add the tick at time ``t`` (state ``state`` reached from ``prev_state`` under
         ``prev_cmd``); returns the thruster newly declared failed, else ``None``."""
-        f = np.clip(np.asarray(prev_cmd, float), self.vessel.thrust_min, self.vessel.thrust_max)
-        for i, v in self.failed.items():
-            f[i] = v
-        pred = rk4_single(np.asarray(prev_state, float), f, self._p,
-                          np.asarray(disturbance, float), self.dt, 4)
+        f = self.delivered(prev_cmd)
+        x0 = np.asarray(prev_state, float)
+        pred = rk4_single(x0, f, self._p, np.asarray(disturbance, float), self.dt, 4)
         tau = self._m * (np.asarray(state[3:6], float) - pred[3:6]) / self.dt
-        self._res.append((tau * self._wt, f))
-        if len(self._res) < self.n or len(self.failed) >= 4:
+        self._res.append((tau * self._wt, f, self._d * x0[3:6] * self._wt))
+        if len(self._res) < self.n or len(self.faulty) >= 4:
             return None
-        R = np.array([r for r, _ in self._res])  # (n, 3)
-        F = np.array([c for _, c in self._res])  # (n, 4)
+        R = np.array([r for r, _, _ in self._res])  # (n, 3)
+        F = np.array([c for _, c, _ in self._res])  # (n, 4)
+        Dn = np.array([d for _, _, d in self._res])  # (n, 3)
         total = float(np.sum(R * R))
-        if total <= 0.0:
+        if total <= 1e-12:
             return None
-        best, best_frac, best_e = None, 0.0, 0.0
+        # the nuisance: alpha B f + beta D nu
+        Bf = (F @ self._B.T) * self._wt
+        A = np.column_stack([Bf.ravel(), Dn.ravel()])
+        coef, *_ = np.linalg.lstsq(A, R.ravel(), rcond=None)
+        mism = 1.0 - float(np.sum((R.ravel() - A @ coef) ** 2)) / total
+        best = None  # (explained, thruster, kind, parameter, mean missing thrust)
         for i in range(4):
-            if i in self.failed:
+            if i in self.failed or i in self.gains:
                 continue
             b = self._B[:, i] * self._wt
-            e = R @ b / float(b @ b)  # (n,) thrust not delivered, per tick
-            frac = 1.0 - float(np.sum((R - np.outer(e, b)) ** 2)) / total
-            if frac > best_frac:
-                best, best_frac, best_e = i, frac, e
-        if best is None or best_frac < EXPLAINED:
+            bb = float(b @ b)
+            proj = R @ b / bb  # (n,) thrust delivered beyond the command, per tick
+            fi = F[:, i]
+            # stuck: proj = v - f  ->  v = mean(proj + f)
+            v = float(np.mean(proj + fi))
+            miss_s = v - fi
+            frac_s = 1.0 - float(np.sum((R - np.outer(miss_s, b)) ** 2)) / total
+            # reduced: proj = (g - 1) f
+            ff = float(fi @ fi)
+            g1 = float(proj @ fi) / ff if ff > 1e-9 else 0.0
+            miss_r = g1 * fi
+            frac_r = 1.0 - float(np.sum((R - np.outer(miss_r, b)) ** 2)) / total
+            for frac, kind, par, miss in ((frac_s, "stuck", v, miss_s),
+                                          (frac_r, "reduced", 1.0 + g1, miss_r)):
+                if best is None or frac > best[0]:
+                    best = (frac, i, kind, par, float(np.mean(np.abs(miss))))
+        if best is None:
             return None
-        # tau = b_i (f_delivered - f_cmd): e_i is what was delivered beyond the command
-        miss = float(np.mean(best_e))
-        if abs(miss) <= self.threshold:
+        frac, i, kind, par, miss = best
+        if frac < EXPLAINED or frac < mism + MARGIN or miss <= self.threshold:
             return None
-        # the thrust delivered now: the latest LATEST ticks (the window may straddle the onset)
-        delivered = float(np.mean(F[-LATEST:, best] + best_e[-LATEST:]))
-        if abs(delivered) < ZERO_BAND:
-            delivered = 0.0
-        self.failed[best] = delivered
-        self.detected_at[best] = float(t)
+        # the window may straddle the onset: what the thruster delivers now, and how (stuck
+        # or reduced), from the latest LATEST ticks alone
+        b = self._B[:, i] * self._wt
+        proj = R[-LATEST:] @ b / float(b @ b)
+        fi = F[-LATEST:, i]
+        v = float(np.mean(proj + fi))
+        err_s = float(np.sum((proj + fi - v) ** 2))
+        ff = float(fi @ fi)
+        g = 1.0 + (float(proj @ fi) / ff if ff > 1e-9 else 0.0)
+        err_r = float(np.sum((proj + fi - g * fi) ** 2))
+        kind, par = ("stuck", v) if err_s <= err_r or ff <= 1e-9 else ("reduced", g)
+        if kind == "stuck":
+            self.failed[i] = 0.0 if abs(par) < ZERO_BAND else float(
+                np.clip(par, self.vessel.thrust_min, self.vessel.thrust_max))
+        else:
+            self.gains[i] = float(np.clip(par, 0.0, 1.0))
+            if self.gains[i] < LOST_GAIN:  # delivers (almost) nothing: lost
+                del self.gains[i]
+                self.failed[i] = 0.0
+        self.detected_at[i] = float(t)
         self._res.clear()
-        return best
+        return i

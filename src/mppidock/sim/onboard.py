@@ -23,6 +23,9 @@ import numpy as np
 from mppidock.vessel.model import thrust_matrix
 
 BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
+# N (N m): after a thruster fault, the least |B f| the others can reach within their limits;
+# above it the vessel cannot hold still and docking is aborted
+HOLD_TOL_N = 0.1
 
 
 def build_onboard(spec, streams):
@@ -136,21 +139,32 @@ class Onboard:
             return out
         return cmd
 
-    def _brake(self, state: np.ndarray, controller) -> np.ndarray:
+    def _limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-thruster limits as the detector knows the thrusters [N]."""
         v = self.cfg.vessel
-        lo = np.full(4, v.thrust_min)
-        hi = np.full(4, v.thrust_max)
-        fixed = dict(self.detector.failed)
-        tau = -self._m * state[3:6] / BRAKE_TIME_S
-        f = np.zeros(4)
-        for i, val in fixed.items():
-            f[i] = val
-            tau = tau - self._B[:, i] * val
-        live = [i for i in range(4) if i not in fixed]
-        if live:
-            sol, *_ = np.linalg.lstsq(self._B[:, live], tau, rcond=None)
-            f[live] = np.clip(sol, lo[live], hi[live])
-        return f
+        lo, hi = np.full(4, v.thrust_min), np.full(4, v.thrust_max)
+        for i, g in self.detector.gains.items():
+            lo[i], hi[i] = v.thrust_min * g, v.thrust_max * g
+        for i, val in self.detector.failed.items():
+            lo[i] = hi[i] = val
+        return lo, hi
+
+    def _brake(self, state: np.ndarray, controller) -> np.ndarray:
+        """Bounded least-squares thrust for ``tau = -M nu / BRAKE_TIME_S`` (stop)."""
+        return self._allocate(-self._m * state[3:6] / BRAKE_TIME_S)[0]
+
+    def _allocate(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
+        """``f`` within the known limits minimising ``|B f - tau|``, and that residual."""
+        from scipy.optimize import lsq_linear
+
+        lo, hi = self._limits()
+        f = lo.copy()
+        live = hi > lo
+        rest = tau - self._B[:, ~live] @ lo[~live]
+        if live.any():
+            sol = lsq_linear(self._B[:, live], rest, bounds=(lo[live], hi[live]))
+            f[live] = sol.x
+        return f, float(np.linalg.norm(self._B @ f - tau))
 
     def plant_command(self, cmd: np.ndarray, t: float) -> np.ndarray:
         """What the plant receives (thruster faults)."""
@@ -171,15 +185,17 @@ class Onboard:
         if self.abort_at is None:
             new = self.detector.update(t, seen, cmd, now, dist)
             if new is not None and hasattr(controller, "thrust_limits"):
-                v = self.cfg.vessel
-                lo, hi = np.full(4, v.thrust_min), np.full(4, v.thrust_max)
-                for i, val in self.detector.failed.items():
-                    lo[i] = hi[i] = val
-                controller.thrust_limits = (lo, hi)
-            failed = sorted(self.detector.failed)
+                controller.thrust_limits = self._limits()
+            failed = self.detector.faulty
             if len(failed) >= 2:
                 self._abort(t, f"thrusters {failed[0]} and {failed[1]} failed: two thrusters "
                                "lost leave no safe docking authority")
+            elif new is not None and self._allocate(np.zeros(3))[1] > HOLD_TOL_N:
+                val = self.detector.failed.get(new)
+                self._abort(t, f"thruster {new} stuck at {val:.2f} N: the others cannot "
+                               "cancel it, so the vessel cannot hold still"
+                            if val is not None else f"thruster {new} failed: the others "
+                            "cannot hold the vessel still")
             elif self.lidar_lost(t) and self.nav_lost():
                 self._abort(t, "navigation (GNSS) and LiDAR both lost")
         return self.abort_at is not None and t >= self.abort_at + self.fcfg.abort_hold_s
@@ -192,7 +208,7 @@ class Onboard:
         return None if self.nav is None else self.nav.summary()
 
     def faults_summary(self) -> dict | None:
-        if not self.fcfg.names and not self.detector.failed and self.abort_at is None:
+        if not self.fcfg.names and not self.detector.faulty and self.abort_at is None:
             return None  # nothing injected, nothing detected
         det = self.detector.detected_at
         first = min(det.values()) if det else None
@@ -203,6 +219,7 @@ class Onboard:
             "detection_delay_s": (first - start if first is not None and start is not None
                                   else None),
             "thrusters_failed": {str(i): v for i, v in sorted(self.detector.failed.items())},
+            "thrusters_reduced": {str(i): g for i, g in sorted(self.detector.gains.items())},
             "aborted_at_s": self.abort_at,
             "abort_reason": self.abort_reason,
             "slowed_s": self.slowed_s,
