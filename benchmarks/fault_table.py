@@ -21,7 +21,10 @@ import numpy as np
 def rows(dirs):
     groups = defaultdict(list)
     for d in dirs:
-        for line in (Path(d) / "episodes.jsonl").read_text().splitlines():
+        path = Path(d) / "episodes.jsonl"
+        if not path.is_file():
+            continue
+        for line in path.read_text().splitlines():
             rec = json.loads(line)
             if "metrics" in rec:
                 groups[(rec["config"], rec["scenario"])].append(rec["metrics"])

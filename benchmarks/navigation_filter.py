@@ -34,14 +34,20 @@ def main() -> None:
         x = rk4_single(x, f, p, w, cfg.sim.dt, 4)
         nav.step(k, f, x)
     times = []
+    cpu = 0.0
     for k in range(50, 50 + args.steps):
         x = rk4_single(x, f, p, w, cfg.sim.dt, 4)
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         nav.step(k, f, x)
         times.append(time.perf_counter() - t0)
+        cpu += time.thread_time() - c0
     ms = 1000 * np.asarray(times)
     s = nav.summary()
-    print(f"filter step: mean {ms.mean():.4f} ms, p95 {np.percentile(ms, 95):.4f} ms over "
+    # CPU time is what the filter costs; wall time adds whatever else the machine runs
+    print(f"filter step: CPU {1000 * cpu / args.steps:.4f} ms mean; wall mean "
+          f"{ms.mean():.4f} ms, median {np.median(ms):.4f} ms, p95 "
+          f"{np.percentile(ms, 95):.4f} ms over "
           f"{args.steps} steps (target <= 0.2 ms); position error mean "
           f"{s['position_error_mean_m']:.3f} m, heading error mean "
           f"{s['heading_error_mean_deg']:.3f} deg")

@@ -61,8 +61,9 @@ def register(sub) -> None:
                    help="worker processes, >= 1 (default: all cores, os.cpu_count()); "
                         "1 runs episodes in this process")
     p.add_argument("--config", action="append", type=nonempty, default=None, metavar="SPEC",
-                   help="configuration: a preset (default, paper) or a TOML file; repeat to "
-                        "compare several side by side on the same starts (default: default)")
+                   help="configuration: a preset (default, paper, realistic) or a TOML file; "
+                        "repeat to compare several side by side on the same starts (default: "
+                        "default)")
     dock = p.add_mutually_exclusive_group()
     dock.add_argument("--dock", nargs=3, type=finite_float, default=None,
                       metavar=("X", "Y", "YAW"),

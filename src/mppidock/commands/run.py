@@ -86,8 +86,9 @@ def add_common_episode_flags(p: argparse.ArgumentParser) -> None:
                    help="dock center world pose [m, m, rad] (default: the configuration's, "
                         "10 -5 0)")
     p.add_argument("--config", type=nonempty, default=None,
-                   help="built-in configuration (default, paper) or a TOML file overriding "
-                        "any field; see `mppidock config`")
+                   help="built-in configuration (default, paper, realistic: navigation "
+                        "from sensors) or a TOML file overriding any field; see `mppidock "
+                        "config`")
     p.add_argument("--duration", type=finite_float, default=None,
                    help="time limit [s], at most 86400 (default 150)")
     p.add_argument("--oracle-dock", action="store_true",

@@ -18,9 +18,9 @@ A thruster is declared failed when its best hypothesis explains at least ``EXPLA
 the window's residual energy, ``MARGIN`` more than the mismatch hypothesis, and the thrust
 it did not deliver averages more than ``detect_threshold_n``. The window may straddle the
 fault's onset, so the kind (stuck or reduced) and its ``v`` or ``g`` are then fitted on the
-latest ``LATEST`` ticks alone; that is what the controller assumes the thruster delivers (:attr:`failed`,
-:attr:`gains`). The window is short because the disturbance observer absorbs a lasting
-residual within ~2 s.
+latest ``LATEST`` ticks alone; that is what the controller assumes the thruster
+delivers (:attr:`failed`, :attr:`gains`). The window is short because the disturbance
+observer absorbs a lasting residual within ~2 s.
 """
 
 from __future__ import annotations

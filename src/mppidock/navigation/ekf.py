@@ -5,7 +5,8 @@ State ``x = [x, y, psi, u, v, r, b_g, c_x, c_y]``: the vessel state of
 [m/s] (random walks). Prediction runs the one vessel model
 (:func:`~mppidock.vessel.model.rk4_single`, the plant's integrator, with the estimated
 current) over one control period with the commanded (saturated) thrust; its Jacobian is
-taken by forward differences of that same function (compiled, :func:`_predict`). Measurements are linear in the state:
+taken by forward differences of that same function (compiled, :func:`_predict`).
+Measurements are linear in the state:
 
 =========  ==================  =========================================
 sensor     ``z``               ``H x``

@@ -21,7 +21,6 @@ from mppidock.navigation.config import NavigationConfig
 from mppidock.navigation.ekf import NavEKF
 from mppidock.navigation.sensors import NavReading, NavSensors
 
-
 REANCHOR_M = 0.5  # m: the track moved this far from the anchor (it corrected itself)
 REANCHOR_DEG = 5.0  # deg
 # m^2: anchor only once the position variance (x plus y) has come down this far from the
@@ -130,8 +129,8 @@ class Navigator:
         ``measurement`` (DockEstimates in the world frame as seen from ``scan_pose``, the
         filter's pose at the scan). Anchors (a full, fresh track within
         ``dock_relative_radius``, once the position variance is below ``ANCHOR_VAR_M2``;
-        again when the track has moved ``REANCHOR_M`` from the anchor), fuses the pose fix of a full reading, or lets go (beyond 1.5 x the
-        radius, or the track lost)."""
+        again when the track has moved ``REANCHOR_M`` from the anchor), fuses the pose fix
+        of a full reading, or lets go (beyond 1.5 x the radius, or the track lost)."""
         c = self.config
         if not c.dock_relative or tracked is None:
             return

@@ -16,7 +16,6 @@ the thruster fault detector and the abort rules.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
