@@ -162,8 +162,8 @@ def _drive(detector, fault_at, stuck_thruster, steps=80, seed=0, value=0.0, gain
         applied = cmd.copy()
         t = (k + 1) * DT
         if fault_at is not None and k * DT >= fault_at:
-            applied[stuck_thruster] = (value if gain is None
-                                       else gain * applied[stuck_thruster])
+            for j in np.atleast_1d(stuck_thruster):
+                applied[j] = value if gain is None else gain * applied[j]
         x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
         hit = detector.update(t, x, cmd, x_new, np.zeros(5))
         if hit is not None:
@@ -187,6 +187,9 @@ def test_detector_finds_a_stuck_thruster_and_not_a_healthy_one():
     d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # reduced to half
     hit, t = _drive(d, 2.0, 2, gain=0.5)
     assert hit == 2 and d.gains[2] == pytest.approx(0.5, abs=0.05)
+    d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # two lost at once
+    hit, t = _drive(d, 2.0, [0, 3])
+    assert sorted(d.failed) == [0, 3] and t - 2.0 <= 2.0
     # a plant 30 % heavier and more damped than the model is no thruster fault
     k = 1.3
     heavy = dataclasses.replace(v, m11=v.m11 * k, m22=v.m22 * k, m33=v.m33 * k,

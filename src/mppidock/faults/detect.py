@@ -1,7 +1,8 @@
 """Thruster fault detection from the model's prediction residual (docs/faults.md).
 
 Each tick the model (:func:`~mppidock.vessel.model.rk4_single`, with the controller's
-disturbance estimate) predicts the velocity from the previous state and the command; the
+disturbance estimate of one window and ``LATEST`` ticks before, from before the observer
+began to absorb a new fault) predicts the velocity from the previous state and the command; the
 residual body force ``tau = M (nu - nu_pred) / dt`` is what the model did not explain.
 Over a sliding window (``detect_window_s``) the detector compares hypotheses, each a
 least-squares fit with one parameter per thruster ``i`` (``b_i`` its column of ``B``,
@@ -10,6 +11,8 @@ least-squares fit with one parameter per thruster ``i`` (``b_i`` its column of `
 * *stuck* ``i``: ``tau_k = b_i (v - f_ik)``, the thruster delivers a constant ``v``
   (zero: lost);
 * *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a fraction ``g`` of the command;
+* *pair* ``i, j``: ``tau_k = -(b_i f_ik + b_j f_jk)``, two thrusters lost at once (no
+  parameter; taken when it explains ``PAIR_MARGIN`` more than the best single);
 * *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k)``, a plant
   heavier / lighter, more / less damped or with other thrust than the model (two
   parameters shared by all axes).
@@ -37,6 +40,7 @@ MARGIN = 0.15  # -, and this much more than the mismatch hypothesis
 ZERO_BAND = 0.5  # N, a stuck value this close to zero is taken as zero
 LATEST = 4  # ticks the failed thruster's kind and value are fitted on
 LOST_GAIN = 0.25  # -, a reduced thruster delivering less than this share is taken as lost
+PAIR_MARGIN = 0.05  # -, two lost thrusters must explain this much more than the best single
 
 
 class ThrusterFaultDetector:
@@ -71,6 +75,9 @@ class ThrusterFaultDetector:
 
     def reset(self) -> None:
         self._res: deque = deque(maxlen=self.n)  # (tau (3,) weighted, cmd (4,), D nu (3,))
+        # the controller's disturbance estimates of the last window and LATEST ticks: the
+        # prediction uses the oldest, from before the observer began to absorb a new fault
+        self._dist: deque = deque(maxlen=self.n + LATEST)
         self.failed: dict[int, float] = {}  # stuck thruster -> delivered thrust [N]
         self.gains: dict[int, float] = {}  # reduced thruster -> delivered fraction
         self.detected_at: dict[int, float] = {}  # thruster -> time [s]
@@ -95,7 +102,8 @@ class ThrusterFaultDetector:
         ``prev_cmd``); returns the thruster newly declared failed, else ``None``."""
         f = self.delivered(prev_cmd)
         x0 = np.asarray(prev_state, float)
-        pred = rk4_single(x0, f, self._p, np.asarray(disturbance, float), self.dt, 4)
+        self._dist.append(np.array(disturbance, dtype=float))
+        pred = rk4_single(x0, f, self._p, self._dist[0], self.dt, 4)
         tau = self._m * (np.asarray(state[3:6], float) - pred[3:6]) / self.dt
         self._res.append((tau * self._wt, f, self._d * x0[3:6] * self._wt))
         if len(self._res) < self.n or len(self.faulty) >= 4:
@@ -132,6 +140,26 @@ class ThrusterFaultDetector:
                                           (frac_r, "reduced", 1.0 + g1, miss_r)):
                 if best is None or frac > best[0]:
                     best = (frac, i, kind, par, float(np.mean(np.abs(miss))))
+        # two thrusters lost at once: no parameter, the residual is -(b_i f_i + b_j f_j)
+        live = [i for i in range(4) if i not in self.failed and i not in self.gains]
+        pair = None
+        for a in range(len(live)):
+            for c in range(a + 1, len(live)):
+                i, j = live[a], live[c]
+                bi, bj = self._B[:, i] * self._wt, self._B[:, j] * self._wt
+                model = -(np.outer(F[:, i], bi) + np.outer(F[:, j], bj))
+                frac = 1.0 - float(np.sum((R - model) ** 2)) / total
+                miss = float(np.mean(np.abs(F[:, i]) + np.abs(F[:, j])))
+                if pair is None or frac > pair[0]:
+                    pair = (frac, i, j, miss)
+        if (pair is not None and pair[0] >= EXPLAINED and pair[0] >= mism + MARGIN
+                and pair[0] > (best[0] if best else 0.0) + PAIR_MARGIN
+                and pair[3] > self.threshold):
+            for i in pair[1:3]:
+                self.failed[i] = 0.0
+                self.detected_at[i] = float(t)
+            self._res.clear()
+            return pair[1]
         if best is None:
             return None
         frac, i, kind, par, miss = best
