@@ -187,6 +187,10 @@ def test_detector_finds_a_stuck_thruster_and_not_a_healthy_one():
     d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # reduced to half
     hit, t = _drive(d, 2.0, 2, gain=0.5)
     assert hit == 2 and d.gains[2] == pytest.approx(0.5, abs=0.05)
+    d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # a stuck value first fitted wrong
+    d.failed[1] = 2.5
+    assert _drive(d, 0.0, 1, value=4.0) == (None, None)
+    assert d.failed == {1: pytest.approx(4.0, abs=0.05)} and d.refits >= 1
     d = ThrusterFaultDetector(v, DT, 0.5, 1.0)  # two lost at once
     hit, t = _drive(d, 2.0, [0, 3])
     assert sorted(d.failed) == [0, 3] and t - 2.0 <= 2.0

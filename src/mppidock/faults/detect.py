@@ -11,6 +11,8 @@ least-squares fit with one parameter per thruster ``i`` (``b_i`` its column of `
 * *stuck* ``i``: ``tau_k = b_i (v - f_ik)``, the thruster delivers a constant ``v``
   (zero: lost);
 * *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a fraction ``g`` of the command;
+* *stuck again* for a thruster already declared stuck: its value is re-fitted (when the
+  first fit was off, e.g. the observer had taken up part of the fault), no new fault;
 * *pair* ``i, j``: ``tau_k = -(b_i f_ik + b_j f_jk)``, two thrusters lost at once (no
   parameter; taken when it explains ``PAIR_MARGIN`` more than the best single);
 * *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k)``, a plant
@@ -81,6 +83,7 @@ class ThrusterFaultDetector:
         self.failed: dict[int, float] = {}  # stuck thruster -> delivered thrust [N]
         self.gains: dict[int, float] = {}  # reduced thruster -> delivered fraction
         self.detected_at: dict[int, float] = {}  # thruster -> time [s]
+        self.refits = 0  # times a failed thruster's stuck value was fitted again
 
     @property
     def faulty(self) -> list[int]:
@@ -121,7 +124,7 @@ class ThrusterFaultDetector:
         mism = 1.0 - float(np.sum((R.ravel() - A @ coef) ** 2)) / total
         best = None  # (explained, thruster, kind, parameter, mean missing thrust)
         for i in range(4):
-            if i in self.failed or i in self.gains:
+            if i in self.gains:
                 continue
             b = self._B[:, i] * self._wt
             bb = float(b @ b)
@@ -136,13 +139,17 @@ class ThrusterFaultDetector:
             g1 = float(proj @ fi) / ff if ff > 1e-9 else 0.0
             miss_r = g1 * fi
             frac_r = 1.0 - float(np.sum((R - np.outer(miss_r, b)) ** 2)) / total
-            for frac, kind, par, miss in ((frac_s, "stuck", v, miss_s),
-                                          (frac_r, "reduced", 1.0 + g1, miss_r)):
+            hyps = [(frac_s, "stuck", v, miss_s)]
+            if i not in self.failed:  # a failed thruster: only its stuck value is re-fitted
+                hyps.append((frac_r, "reduced", 1.0 + g1, miss_r))
+            for frac, kind, par, miss in hyps:
                 if best is None or frac > best[0]:
                     best = (frac, i, kind, par, float(np.mean(np.abs(miss))))
         # two thrusters lost at once: no parameter, the residual is -(b_i f_i + b_j f_j)
         live = [i for i in range(4) if i not in self.failed and i not in self.gains]
         pair = None
+        if best is not None and best[1] in self.failed:
+            live = []  # a re-fit of a failed thruster explains it first
         for a in range(len(live)):
             for c in range(a + 1, len(live)):
                 i, j = live[a], live[c]
@@ -164,6 +171,14 @@ class ThrusterFaultDetector:
             return None
         frac, i, kind, par, miss = best
         if frac < EXPLAINED or frac < mism + MARGIN or miss <= self.threshold:
+            return None
+        if i in self.failed:
+            # the failed thruster's value was off (fitted while the observer took up part
+            # of the fault): re-fitted, not a new fault
+            self.failed[i] = 0.0 if abs(par) < ZERO_BAND else float(
+                np.clip(par, self.vessel.thrust_min, self.vessel.thrust_max))
+            self.refits += 1
+            self._res.clear()
             return None
         # the window may straddle the onset: what the thruster delivers now, and how (stuck
         # or reduced), from the latest LATEST ticks alone

@@ -183,8 +183,8 @@ class Onboard:
         dist = np.zeros(5) if dist is None else dist
         if self.abort_at is None:
             new = self.detector.update(t, seen, cmd, now, dist)
-            if new is not None and hasattr(controller, "thrust_limits"):
-                controller.thrust_limits = self._limits()
+            if self.detector.faulty and hasattr(controller, "thrust_limits"):
+                controller.thrust_limits = self._limits()  # new, or a value re-fitted
             failed = self.detector.faulty
             if len(failed) >= 2:
                 self._abort(t, f"thrusters {failed[0]} and {failed[1]} failed: two thrusters "
