@@ -149,14 +149,23 @@ class Onboard:
         return lo, hi
 
     def _brake(self, state: np.ndarray, controller) -> np.ndarray:
-        """Bounded least-squares thrust for ``tau = -M nu / BRAKE_TIME_S`` (stop)."""
-        return self._allocate(-self._m * state[3:6] / BRAKE_TIME_S)[0]
+        """Bounded least-squares thrust for ``tau = -M nu / BRAKE_TIME_S`` (stop). Only a
+        thruster stuck at a nonzero value is held at it; one taken as lost or reduced is
+        still commanded within its full limits (harmless if it is gone, and a false alarm
+        then cannot leave a stuck thruster's push unopposed)."""
+        v = self.cfg.vessel
+        lo, hi = np.full(4, v.thrust_min), np.full(4, v.thrust_max)
+        for i, val in self.detector.failed.items():
+            if val != 0.0:
+                lo[i] = hi[i] = val
+        return self._allocate(-self._m * state[3:6] / BRAKE_TIME_S, (lo, hi))[0]
 
-    def _allocate(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
-        """``f`` within the known limits minimising ``|B f - tau|``, and that residual."""
+    def _allocate(self, tau: np.ndarray, limits=None) -> tuple[np.ndarray, float]:
+        """``f`` within ``limits`` (default the known ones) minimising ``|B f - tau|``,
+        and that residual."""
         from scipy.optimize import lsq_linear
 
-        lo, hi = self._limits()
+        lo, hi = self._limits() if limits is None else limits
         f = lo.copy()
         live = hi > lo
         rest = tau - self._B[:, ~live] @ lo[~live]
