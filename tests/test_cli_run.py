@@ -127,7 +127,6 @@ def test_every_episode_parameter_has_a_run_flag(capsys):
     names = [f.name for f in dataclasses.fields(EpisodeSpec)]
     names += [f.name for f in dataclasses.fields(Disturbance)] + ["gui", "video"]
     names += ["out", "record"]  # the command's own outputs
-    names += ["docks", "dock_id"]  # a docking request (docs/procedure.md)
     assert set(names) == set(run_cmd.FLAG_NAMES)
     with pytest.raises(SystemExit):
         main(["run", "--help"])
