@@ -60,7 +60,8 @@ def test_group_counts_errors_as_failures():
     assert g["success_ci95"] == pytest.approx(list(wilson_interval(2, 5)))
     assert g["strict_successes"] == 1 and g["strict_success_rate"] == pytest.approx(0.2)
     assert g["collisions"] == 1 and g["errors"] == 1
-    assert g["outcomes"] == {"docked": 2, "collided": 1, "timeout": 1, "error": 1}
+    assert g["outcomes"] == {"docked": 2, "collided": 1, "timeout": 1, "error": 1,
+                             "aborted": 0}
     assert set(g["outcomes"]) == set(OUTCOMES)
     # position error over the 4 episodes with a value: 0.1 0.2 3 5 -> median (0.2 + 3) / 2
     assert g["position_error_m"]["n"] == 4

@@ -218,3 +218,10 @@ def test_short_realistic_episode_reports_navigation():
     nav = run_episode(dataclasses.replace(spec, config=load_config("realistic"),
                                           duration=2.0)).metrics["navigation"]
     assert nav["position_error_mean_m"] is not None and nav["filter_ms_per_step"] > 0
+
+
+def test_every_outcome_has_a_summary_colour():
+    from mppidock.evaluation.report import OUTCOME_COLORS
+    from mppidock.sim.metrics import OUTCOMES
+
+    assert set(OUTCOMES) <= set(OUTCOME_COLORS)  # summary.png draws every outcome

@@ -25,7 +25,7 @@ from mppidock.sim.metrics import DOCK_HEADING_DEG, DOCK_POS_M, METRIC_KEYS, OUTC
 CSV_LEAD = ("config", "scenario", "index", "seed", "start_x", "start_y", "start_yaw",
             "dock_x", "dock_y", "dock_yaw", "start_dock_x", "start_dock_y", "start_dock_yaw")
 OUTCOME_COLORS = {"docked": "tab:green", "collided": "tab:red", "timeout": "tab:orange",
-                  "error": "tab:purple"}
+                  "error": "tab:purple", "aborted": "tab:gray"}
 
 
 # --------------------------------------------------------------------------- summary
