@@ -154,11 +154,11 @@ def test_the_map_reuses_the_noise_perception_measured_on_the_same_scan():
     s = scans(World(dock=DOCK, obstacles=(pile,)), (0.0, -5.0, 0.0), 3)
     perception = DockPerception(DOCK)
     ests = [perception.update(scan) for scan in s]
-    for scan, est in zip(s, ests):
+    for scan, est in zip(s, ests, strict=True):
         assert est.noise_stamp == scan.stamp
         assert est.noise_sigma == sigma_from_residuals(local_residuals(scan.ranges))[0]
     reused, measured = ObstacleMap(AvoidConfig(), DOCK), ObstacleMap(AvoidConfig(), DOCK)
-    for scan, est in zip(s, ests):
+    for scan, est in zip(s, ests, strict=True):
         reused.update(scan, est)
         measured.update(scan, replace(est, noise_stamp=float("nan")))
     assert np.array_equal(reused.E, measured.E) and reused.occupied

@@ -232,8 +232,9 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
 
 def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """The scan rules ``h`` out: its open face is blocked (``max_blocked`` returns or more
-    across it), a long straight structure runs through its open water (``h.crossed``), or ``min_support`` or more contradictions make up more than
-    ``max_contra_ratio`` of its evidence."""
+    across it), a long straight structure runs through its open water (``h.crossed``), or
+    ``min_support`` or more contradictions make up more than ``max_contra_ratio`` of its
+    evidence."""
     if h.blocked >= config.max_blocked or h.crossed:
         return True
     return h.contra >= config.min_support and h.contra_ratio > config.max_contra_ratio
@@ -252,11 +253,10 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
     the open face on; a chord at least half the water's width or depth, not a corner) and
     ``structure_min_returns`` of those returns lie along that chord or within
     ``structure_extend`` beyond the walls' outer faces where it leaves the water, clear of
-    the walls by ``intrude_tol``: the
-    structure is seen going on right where the berth's water would be. A berth built against
-    a quay has the quay behind its back wall (its line never enters the water); a boat moored
-    against the quay and read as a U has the quay through its "water", seen beside the boat
-    where it is not hidden behind it.
+    the walls by ``intrude_tol``: the structure is seen going on right where the berth's
+    water would be. A berth built against a quay has the quay behind its back wall (its line
+    never enters the water); a boat moored against the quay and read as a U has the quay
+    through its "water", seen beside the boat where it is not hidden behind it.
     """
     if not structures:
         return False
