@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+TIMING_METRICS = ("wall_time_s", "startup_s", "real_time_factor", "timing_ms")
 
 
 def timeless(path: Path) -> dict:
@@ -35,8 +36,8 @@ def records(path: Path) -> dict:
     for line in path.read_text().splitlines():
         r = json.loads(line)
         r.pop("worker_s")
-        r["metrics"].pop("wall_time_s", None)  # the episode's own timing fields
-        r["metrics"].pop("startup_s", None)
+        for key in TIMING_METRICS:  # the episode's own timing fields
+            r["metrics"].pop(key, None)
         out[(r["config"], r["scenario"], r["index"])] = r
     return out
 
@@ -48,10 +49,12 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--config", default="default")
     ap.add_argument("--out", default="runs/executors")
+    ap.add_argument("--compare-only", action="store_true",
+                    help="compare the two campaigns already in --out (no timing)")
     a = ap.parse_args()
     out = Path(a.out)
     times = {}
-    for executor in ("local", "ray"):
+    for executor in () if a.compare_only else ("local", "ray"):
         cmd = [sys.executable, "-c", "import sys; from mppidock.cli import main; "
                "sys.exit(main())", "eval", "--episodes", str(a.episodes), "--seed",
                str(a.seed), "--workers", str(a.workers), "--config", a.config, "--executor",
@@ -66,9 +69,11 @@ def main() -> int:
                                                                         "episodes.jsonl")
     for executor, t in times.items():
         print(f"{executor:6s} {n} episodes in {t:7.1f} s ({60 * n / t:5.1f} episodes/min)")
-    print(f"ray / local wall time: {times['ray'] / times['local']:.3f}")
+    if times:
+        print(f"ray / local wall time: {times['ray'] / times['local']:.3f}")
     print(f"summary.json equal (timing, provenance aside): {same_summary}")
-    print(f"episode records equal (worker_s, wall_time_s, startup_s aside): {same_records}")
+    print(f"episode records equal (worker_s and {', '.join(TIMING_METRICS)} aside): "
+          f"{same_records}")
     return 0 if same_summary and same_records else 1
 
 
