@@ -262,3 +262,23 @@ def test_current_and_wind_take_a_direction_or_draw_it(tmp_path):
     argv[-5:] = ["--current", "0.1", "1.5", "--wind", "2", "-0.5"]
     spec = run_cmd.build_spec(build_parser().parse_args(argv))
     assert spec.disturbance == Disturbance(0.1, 1.5, 2.0, -0.5)
+
+
+def test_a_fault_condition_replays_with_its_fault(tmp_path, capsys):
+    out = tmp_path / "camp"
+    rc = main(["eval", "--scenarios", "front", "--episodes", "4", "--workers", "1",
+               "--faults", "thruster-loss", "--out", str(out), "--quiet"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    cmds = re.findall(r"^  (mppidock run .*)$", cap.out, re.M)
+    recs = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    failed = [r for r in recs if not r["metrics"]["success"]]
+    assert len(cmds) == len(failed) > 0
+    assert any(r["config"] == "default+thruster-loss" for r in failed)
+    for cmd, rec in zip(cmds, failed, strict=True):
+        args = cmd.split()
+        if rec["config"] == "default+thruster-loss":
+            assert args[args.index("--fault") + 1] == "thruster-loss"
+        else:
+            assert "--fault" not in args
+        build_parser().parse_args(args[1:])  # a command run accepts

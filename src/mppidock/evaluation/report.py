@@ -216,6 +216,18 @@ def rerun_command(record: dict, entry: ConfigEntry, params: CampaignParams) -> s
         cmd += ["--wind", num(wf), num(wd)]
     if params.hold_after:
         cmd += ["--hold-after", num(params.hold_after)]
+    # eval --faults: the faults the campaign added to the configuration (CONFIG+NAME)
+    from mppidock.config import load_config
+
+    faults = tuple(entry.config.faults.names)
+    try:
+        own_faults = tuple(load_config(entry.source).faults.names)
+    except ValueError:  # the source is gone or changed since: replay every fault
+        own_faults = ()
+    if faults[:len(own_faults)] == own_faults:
+        faults = faults[len(own_faults):]
+    for name in faults:
+        cmd += ["--fault", name]
     from mppidock.world.obstacles import describe, obstacles_from_tables
 
     tables = (record.get("metrics") or {}).get("obstacles") or []
