@@ -19,6 +19,11 @@ import numpy as np
 
 from mppidock.control.mppi import MPPIController
 
+# m, the goal's cost-to-go grid reaches this far beyond the vessel (and at most
+# MAX_GOAL_GRID_M about the goal: 640 000 cells at 0.25 m); mppidock's choice.
+GOAL_GRID_MARGIN_M = 10.0
+MAX_GOAL_GRID_M = 100.0
+
 
 class _FixedGoal:
     """Stands in for the search planner: its waypoint is always the goal."""
@@ -53,6 +58,8 @@ class ProcedureController(MPPIController):
         self.goal: np.ndarray | None = None
         self._goal_field = None
         self._goal_key = None
+        self._goal_call = -(10 ** 9)
+        self._goal_reach = 0.0  # m, vessel-to-goal distance when the goal was set
 
     def set_goal(self, pose) -> None:
         """Steer to the world ``pose`` ``(x, y, yaw)`` from the next call; ``None``: dock."""
@@ -68,23 +75,43 @@ class ProcedureController(MPPIController):
         super().observe(scan, None if self.goal is not None else estimate)
 
     def _search_fields(self, goal):
-        if self.map is not None:
-            return super()._search_fields(goal)
-        # no obstacle map (avoid disabled): the straight-line cost-to-go to the goal
+        """The cost-to-go to ``goal`` around the map's obstacle cells, on a grid about the
+        goal large enough to hold the vessel when the goal was set (at least
+        ``goal_avoid.grid_half_extent``, at most :data:`MAX_GOAL_GRID_M`): off the grid the
+        cost-to-go is the straight-line distance, and a berth between the vessel and a far
+        goal, open toward the vessel, then traps it (docs/procedure.md, "Going to a pose")."""
+        import dataclasses
+
         from mppidock.control.obstacles import search_cost_field
 
-        key = tuple(goal)
-        if self._goal_key != key:
-            self._goal_field = search_cost_field(self.goal_avoid, goal, np.zeros((0, 2)))
-            self._goal_key = key
+        m = self.map
+        cells = m.cells if m is not None else np.zeros((0, 2))
+        version = m.version if m is not None else 0
+        key = self._goal_key
+        new_goal = key is None or not np.array_equal(key[0], goal)
+        due = (self._calls - self._goal_call) * self.mppi.dt >= self.goal_avoid.replan_period_s
+        if new_goal or (key[1] != version and due):
+            half = min(MAX_GOAL_GRID_M, max(self.goal_avoid.grid_half_extent,
+                                            self._goal_reach + GOAL_GRID_MARGIN_M))
+            cfg = dataclasses.replace(self.goal_avoid, grid_half_extent=half)
+            self._goal_field = search_cost_field(cfg, goal, cells)
+            self._goal_key = (goal.copy(), version)
+            self._goal_call = self._calls
         f = self._goal_field
-        return f, f.meta(), self._no_obs, self._no_obs_meta, False
+        of = m.field if m is not None else None
+        if of is None:
+            return f, f.meta(), self._no_obs, self._no_obs_meta, False
+        obs_meta = np.array([of.x0, of.y0, of.h, of.cap, self._obs_gate])
+        return f, f.meta(), of.data, obs_meta, True
 
     def command(self, state, dock) -> np.ndarray:
         """Thrust ``(4,)`` [N]: to :attr:`goal` when set (``dock`` is then ignored), else
         :meth:`MPPIController.command` for the berth ``dock``."""
         if self.goal is None:
             return super().command(state, dock)
+        x = np.asarray(state, dtype=float).reshape(-1)
+        if self._goal_key is None or not np.array_equal(self._goal_key[0], self.goal):
+            self._goal_reach = float(np.hypot(x[0] - self.goal[0], x[1] - self.goal[1]))
         saved = self.search
         self.search = _FixedGoal(self.goal)
         try:
