@@ -258,7 +258,8 @@ class ProcedureRun:
             said()
             if loop.done:
                 t = float(self.row_t_last())
-                if loop.outcome == "collided":
+                # a collision after the loop's own berth was held ends the loop as "docked"
+                if loop.outcome == "collided" or getattr(loop.observation, "collided", False):
                     rec.collided = True
                     task.fail(t, codes.FAILED_TO_CONTROL, "the hull touched a wall or an "
                               "obstacle (collision)")
