@@ -69,13 +69,9 @@ def main(args: argparse.Namespace) -> int:
     start_work(args)
     quiet = args.quiet
 
-    def notice(message):
-        if not quiet:
-            print(f"  {message}", file=sys.stderr)
+    from mppidock.procedure.request import stderr_reporters
 
-    def progress(t, state):
-        if not quiet and int(round(t)) % 20 == 0:
-            print(f"  t = {t:6.1f} s  pos ({state[0]:7.2f}, {state[1]:7.2f})", file=sys.stderr)
+    notice, progress = stderr_reporters(quiet, 20)
 
     if not quiet:
         print(f"mppidock mission: {args.mission}: "

@@ -89,7 +89,7 @@ def success_bars(ax, groups: Mapping[str, Mapping[str, dict]], families: Sequenc
     ax.set_ylabel("docked [%] (error bars: Wilson 95 %)")
     ax.set_title("success rate per family")
     ax.grid(axis="y", alpha=0.3)
-    if labels:
+    if ax.get_legend_handles_labels()[1]:  # some label had a finished episode
         ax.legend(fontsize=7, loc="upper center", ncol=min(len(labels) + 1, 4))
 
 

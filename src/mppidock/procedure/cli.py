@@ -102,13 +102,9 @@ def main(args) -> int:
     start_work(args)
     quiet = args.quiet
 
-    def notice(message):
-        if not quiet:
-            print(f"  {message}", file=sys.stderr)
+    from mppidock.procedure.request import stderr_reporters
 
-    def progress(t, state):
-        if not quiet and int(round(t)) % 10 == 0:
-            print(f"  t = {t:6.1f} s  pos ({state[0]:7.2f}, {state[1]:7.2f})", file=sys.stderr)
+    notice, progress = stderr_reporters(quiet, 10)
 
     if not quiet:
         print(f"mppidock run: dock request {args.dock_id!r} of {args.docks} from "

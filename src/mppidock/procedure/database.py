@@ -233,18 +233,24 @@ def load_docks(path, base: DockConfig | None = None) -> DockDatabase:
     ParameterError
         On ``docks``: the file is missing or unreadable, not TOML, or a bad entry.
     """
+    return parse_docks(read_toml_file(path, _bad), str(path), base)
+
+
+def read_toml_file(path, bad) -> dict:
+    """The TOML table of the file ``path``; ``bad(where, template, **values)`` builds the
+    ``ParameterError`` for a missing or unreadable file or invalid TOML (the dock database
+    and the mission file word it for their own field)."""
     import tomllib
 
     p = Path(path)
     if not p.is_file():
-        raise _bad(repr(str(path)), "is not a readable file")
+        raise bad(repr(str(path)), "is not a readable file")
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except (OSError, UnicodeDecodeError) as exc:
-        raise _bad(repr(str(path)), "cannot be read: {why}", why=str(exc)) from None
+        raise bad(repr(str(path)), "cannot be read: {why}", why=str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
-        raise _bad(repr(str(path)), "is not valid TOML: {why}", why=str(exc)) from None
-    return parse_docks(data, str(path), base)
+        raise bad(repr(str(path)), "is not valid TOML: {why}", why=str(exc)) from None
 
 
 __all__ = ["Berth", "DockDatabase", "load_docks", "parse_docks", "berth_radius"]

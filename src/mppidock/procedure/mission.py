@@ -206,18 +206,9 @@ def parse_mission(data: dict, source: str = "mission", base_dir: Path | None = N
 
 def load_mission(path) -> Mission:
     """Read and check a mission TOML file (``ParameterError`` on ``mission``)."""
-    import tomllib
+    from mppidock.procedure.database import read_toml_file
 
-    p = Path(path)
-    if not p.is_file():
-        raise _bad(repr(str(path)), "is not a readable file")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _bad(repr(str(path)), "cannot be read: {why}", why=str(exc)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise _bad(repr(str(path)), "is not valid TOML: {why}", why=str(exc)) from None
-    return parse_mission(data, str(path), p.parent)
+    return parse_mission(read_toml_file(path, _bad), str(path), Path(path).parent)
 
 
 @dataclass

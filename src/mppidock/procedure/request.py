@@ -135,6 +135,22 @@ def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
     return RequestResult(metrics, list(task.events), log, scene)
 
 
+def stderr_reporters(quiet: bool, every_s: int):
+    """``(notice, progress)`` callbacks of a command: a notice line, and the time and position
+    every ``every_s`` simulated seconds, both on stderr and both silent when ``quiet``."""
+    import sys
+
+    def notice(message):
+        if not quiet:
+            print(f"  {message}", file=sys.stderr)
+
+    def progress(t, state):
+        if not quiet and int(round(t)) % every_s == 0:
+            print(f"  t = {t:6.1f} s  pos ({state[0]:7.2f}, {state[1]:7.2f})", file=sys.stderr)
+
+    return notice, progress
+
+
 def event_line(e) -> str:
     """One event as the commands print it: ``[t] task: state (reason)``."""
     code = f" {e.error_code} {codes.error_name(e.error_code)}" if e.state == "failed" else ""
