@@ -37,6 +37,23 @@ def _handler(signum, frame) -> None:
     raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
 
 
+def _record(signum, frame) -> None:
+    _requested.append(signum)
+
+
+@contextlib.contextmanager
+def _handlers(handler) -> Iterator[None]:
+    """``handler`` for both stop signals while inside; the previous handlers after."""
+    previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
+    for s in STOP_SIGNALS:
+        signal.signal(s, handler)
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+
+
 @contextlib.contextmanager
 def stop_on_signals() -> Iterator[None]:
     """SIGINT and SIGTERM raise ``KeyboardInterrupt`` and are remembered while inside (only
@@ -44,16 +61,28 @@ def stop_on_signals() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     _requested.clear()
-    for s in STOP_SIGNALS:
-        signal.signal(s, _handler)
     try:
-        yield
+        with _handlers(_handler):
+            yield
     finally:
-        for s, h in previous.items():
-            signal.signal(s, h if h is not None else signal.SIG_DFL)
         _requested.clear()
 
 
-__all__ = ["STOP_SIGNALS", "check_interrupt", "interrupt_requested", "stop_on_signals"]
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[None]:
+    """Inside, SIGINT and SIGTERM are only recorded (work that must not be cut in two, such
+    as writing a study's trial, runs to its end); on leaving, a recorded one raises
+    ``KeyboardInterrupt`` (:func:`check_interrupt`). Main thread only; elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    try:
+        with _handlers(_record):
+            yield
+    finally:
+        check_interrupt()
+
+
+__all__ = ["STOP_SIGNALS", "check_interrupt", "deferred_signals", "interrupt_requested",
+           "stop_on_signals"]

@@ -3,6 +3,7 @@ reference, so spawned worker processes can import them)."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -12,6 +13,17 @@ import zlib
 import numpy as np
 
 from mppidock.sim.episode import METRIC_KEYS
+
+
+def timeless_summary(path) -> dict:
+    """A campaign's summary.json without what depends on the wall clock or the machine
+    (``campaign.wall_time_s``, ``campaign.sessions``, ``provenance``)."""
+    with open(path) as fh:
+        s = json.load(fh)
+    for k in ("wall_time_s", "sessions"):
+        s["campaign"].pop(k)
+    s.pop("provenance")
+    return s
 
 
 def fake_metrics(spec) -> dict:

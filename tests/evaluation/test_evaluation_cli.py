@@ -36,12 +36,7 @@ def _fake(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)  # the default --out lands here if a test forgets it
 
 
-def _timeless(path):
-    s = json.loads(Path(path).read_text())
-    for k in ("wall_time_s", "sessions"):
-        s["campaign"].pop(k)
-    s.pop("provenance")
-    return s
+_timeless = _evalfakes.timeless_summary
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -21,13 +21,7 @@ import mppidock.commands.eval as eval_cmd  # noqa: E402
 from mppidock.cli import main  # noqa: E402
 from mppidock.evaluation import executors  # noqa: E402
 
-
-def _timeless(path):
-    s = json.loads(Path(path).read_text())
-    for k in ("wall_time_s", "sessions"):
-        s["campaign"].pop(k)
-    s.pop("provenance")
-    return s
+_timeless = _evalfakes.timeless_summary
 
 
 def _records(path):

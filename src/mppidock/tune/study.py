@@ -26,12 +26,9 @@ machines on one storage the order of their trials decides).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import signal
-import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -88,23 +85,6 @@ class StudyLock(CampaignLock):
 
 class _Pruned(Exception):
     """Raised from a trial's record callback to stop its campaign."""
-
-
-@contextlib.contextmanager
-def _deferred_signals():
-    """SIGINT / SIGTERM only recorded inside (an interrupt then arrives on leaving)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {s: signal.getsignal(s) for s in signals.STOP_SIGNALS}
-    for s in signals.STOP_SIGNALS:
-        signal.signal(s, lambda signum, frame: signals._requested.append(signum))
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h if h is not None else signal.SIG_DFL)
-        signals.check_interrupt()
 
 
 @dataclass
@@ -286,7 +266,7 @@ def run_study(space: SearchSpace | None, study_dir: str | os.PathLike, *, trials
                 used = sum(t.state != TrialState.WAITING for t in all_trials)
                 if used >= trials:
                     break
-                with _deferred_signals():
+                with signals.deferred_signals():
                     study.sampler = _sampler(seed, len(all_trials), startup_trials)
                     trial = study.ask()
                     trial.set_user_attr("owner", folder_id)
