@@ -205,6 +205,56 @@ class ObstacleMap:
         self.seen = np.zeros((n, n), dtype=bool)  # cells a ray has crossed or hit (search)
         self._border = int(math.ceil(cfg.field_cap / cfg.cell)) + 1
 
+    def recenter(self, x: float, y: float) -> bool:
+        """Move the grid (by whole cells) so that it is centred on the world point
+        ``(x, y)``, keeping the evidence of the cells the old and new grids share; the
+        cells within the field's cap of the new edges are cleared (hits are never recorded
+        there, see the module docstring). A map not yet placed stays so. Returns True when
+        the grid moved (the obstacle cells are then rebuilt and :attr:`version` bumps).
+        The docking controller's grid never moves; the procedure's does
+        (:class:`~mppidock.procedure.controller.ProcedureController`)."""
+        if self.E is None:
+            return False
+        cfg = self.config
+        di = int(round((x - cfg.half_extent - self.x0) / cfg.cell))
+        dj = int(round((y - cfg.half_extent - self.y0) / cfg.cell))
+        if di == 0 and dj == 0:
+            return False
+        n = self.E.shape[0]
+
+        def shifted(a, fill):
+            out = np.full_like(a, fill)
+            si, sj = slice(max(0, di), min(n, n + di)), slice(max(0, dj), min(n, n + dj))
+            ti, tj = slice(max(0, -di), min(n, n - di)), slice(max(0, -dj), min(n, n - dj))
+            if si.start < si.stop and sj.start < sj.stop:
+                out[ti, tj] = a[si, sj]
+            return out
+
+        self.E = shifted(self.E, 0.0)
+        self._stamp = shifted(self._stamp, -1)
+        self.seen = shifted(self.seen, False)
+        b = self._border
+        for a, fill in ((self.E, 0.0), (self._stamp, -1)):
+            a[:b, :] = fill
+            a[-b:, :] = fill
+            a[:, :b] = fill
+            a[:, -b:] = fill
+        self.x0 += di * cfg.cell
+        self.y0 += dj * cfg.cell
+        occ = self.E >= cfg.occupied_level
+        self.mask = occ
+        ii, jj = np.nonzero(occ)
+        self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
+        self.version += 1
+        if ii.size == 0:
+            self.field = None
+            return True
+        D = np.empty_like(self.E)
+        _distance_field(D, ii.astype(np.int64), jj.astype(np.int64), cfg.cell, cfg.field_cap)
+        self.field = ObstacleField(data=D, x0=self.x0, y0=self.y0, h=cfg.cell,
+                                   cap=cfg.field_cap)
+        return True
+
     def _explain_tol(self, scan, estimate=None) -> tuple[float, float]:
         """``(explain_tol, sigma)``: the range noise ``sigma`` [m] measured on ``scan``
         (:mod:`mppidock.perception.quality`; NaN with too few returns) and ``explain_tol``

@@ -10,7 +10,8 @@ pose and the heading faded in toward the pose's yaw. While it has a goal, the ma
 the scans without the dock estimate, so that every berth, the one to be docked in included,
 is an obstacle to keep clear of (docs/procedure.md, "Going to a pose"). Once a berth is the
 target again, the map forgets the cells that berth's estimate explains
-(:class:`~mppidock.control.obstacles.ObstacleMap`).
+(:class:`~mppidock.control.obstacles.ObstacleMap`). The map moves with the vessel
+(:data:`MAP_RECENTER_M`), so that berths far from the start are mapped too.
 """
 
 from __future__ import annotations
@@ -23,6 +24,12 @@ from mppidock.control.mppi import MPPIController
 # MAX_GOAL_GRID_M about the goal: 640 000 cells at 0.25 m); mppidock's choice.
 GOAL_GRID_MARGIN_M = 10.0
 MAX_GOAL_GRID_M = 100.0
+# m, the LiDAR obstacle map is moved to be centred on the vessel once the vessel is this far
+# (in x or y) from its center. The map's grid (AvoidConfig.half_extent, 45 m about the first
+# scan) is smaller than a mission's harbour (a 60 m square, 85 m across): without the move a
+# berth far from the start lies off the grid, is never an obstacle, and the vessel drove into
+# its walls (docs/procedure.md, "Going to a pose"); mppidock's choice, a quarter of the grid.
+MAP_RECENTER_M = 10.0
 
 
 class _FixedGoal:
@@ -72,6 +79,12 @@ class ProcedureController(MPPIController):
         self.goal = p
 
     def observe(self, scan, estimate) -> None:
+        m = self.map
+        if m is not None and scan is not None and m.E is not None:
+            x, y = float(scan.pose[0]), float(scan.pose[1])
+            half = m.config.half_extent
+            if max(abs(x - m.x0 - half), abs(y - m.y0 - half)) > MAP_RECENTER_M:
+                m.recenter(x, y)
         super().observe(scan, None if self.goal is not None else estimate)
 
     def _search_fields(self, goal):
