@@ -29,7 +29,10 @@ parallel worker processes. Families are defined in the dock frame (origin at the
 5-12 m within +-30 deg of +y or -y; behind = 6-15 m within +-45 deg of +x; heading uniform;
 starts closer than 0.3 m to a wall are redrawn. harbour (not in the default) = a quay behind
 the berth, 2-6 moored boats beside it, 0-3 pilings in the approach and a start 8-25 m out at
-any heading, all drawn from the episode seed (docs/evaluation.md). An episode's seed depends
+any heading, all drawn from the episode seed (docs/evaluation.md). mission (not in the
+default) = a whole mission per episode: 3 berths at random poses in a 60 m square, a start,
+and dock B1 -> hold 10 s -> undock -> station keep 20 s -> dock B2 (docs/procedure.md); its
+summary adds success per phase and error codes. An episode's seed depends
 only on (campaign seed, family, index), so every configuration meets the same starts, and
 each failure is listed with the `mppidock run` command that replays it alone.
 
@@ -53,7 +56,7 @@ def register(sub) -> None:
                        formatter_class=RawDisturbanceHelp)
     p.add_argument("--scenarios", default=None, metavar="LIST",
                    help="comma-separated start families from front, side, behind, "
-                        "harbour (default: front,side,behind)")
+                        "harbour, mission (default: front,side,behind)")
     p.add_argument("--episodes", type=int, default=None, metavar="N",
                    help="episodes per configuration and scenario, >= 1 (default 20)")
     p.add_argument("--seed", type=int, default=None, metavar="S",
@@ -185,6 +188,11 @@ def main(args: argparse.Namespace) -> int:
 
     check_out_dir("out_dir", out)
     episode_fn = EPISODE_FN
+    if args.record and "mission" in params.scenarios:
+        from mppidock.errors import ParameterError
+
+        raise ParameterError("scenarios", "--record is not available with the mission "
+                             "scenario of {scenarios}")
     if args.record:
         from mppidock.logs.mcap_log import RecordedEpisode
 
@@ -212,6 +220,12 @@ def main(args: argparse.Namespace) -> int:
             close_executor(executor)
     camp = outcome.summary["campaign"]
     print(summary_table(outcome.summary), end="")
+    from mppidock.evaluation.missions import mission_table
+
+    missions = mission_table(outcome.summary)
+    if missions:
+        print("\nmissions (per phase: succeeded/attempted, median duration):")
+        print(missions, end="")
     if outcome.failures:
         print(f"\n{len(outcome.failures)} failed episode(s); replay one alone with:")
         for rec, cmd in outcome.failures:

@@ -14,7 +14,9 @@ directory holds::
 and :mod:`~mppidock.evaluation.report`. The names those modules export that callers of this
 module used are re-exported here.
 
-The episode function is a parameter (default :func:`mppidock.sim.episode.run_episode`); it
+The episode function is a parameter (default
+:func:`mppidock.evaluation.missions.run_family_episode`: :func:`mppidock.sim.episode.run_episode`,
+or a whole mission for the ``mission`` family); it
 takes an :class:`~mppidock.sim.episode.EpisodeSpec` and returns an ``EpisodeResult`` (or a
 metrics dict). It must be a module-level function so that worker processes can import it.
 """
@@ -131,7 +133,8 @@ def run_campaign(params: CampaignParams, configs: Sequence[ConfigEntry],
         process (:class:`SerialExecutor`), more a :class:`ProcessExecutor` of
         ``min(workers, episodes to run)`` processes.
     episode_fn : callable, optional
-        ``EpisodeSpec -> EpisodeResult | dict`` (default ``run_episode``); module-level.
+        ``EpisodeSpec -> EpisodeResult | dict`` (default ``run_family_episode``: ``run_episode``,
+        a mission for the ``mission`` family); module-level.
     resume : bool
         Continue the campaign in ``out_dir``: parameters and configurations must match
         ``campaign.json``; recorded episodes are not re-run.
@@ -178,8 +181,8 @@ def run_campaign(params: CampaignParams, configs: Sequence[ConfigEntry],
     check_tasks(tasks)
     header = campaign_header(params, configs)
     store = EpisodeStore(out_dir / EPISODES_FILE)
-    if episode_fn is None:
-        from mppidock.sim.episode import run_episode as episode_fn
+    if episode_fn is None:  # run_episode, or run_mission for the mission family
+        from mppidock.evaluation.missions import run_family_episode as episode_fn
     lock = CampaignLock(out_dir)
     if resume:
         stored = read_campaign(out_dir)
@@ -271,7 +274,10 @@ def _run_locked(params, configs, out_dir, tasks, header, store, done, sessions, 
     records = sorted(done.values(),
                      key=lambda r: order[(r["config"], r["scenario"], r["index"])])
     summary = build_summary(params, configs, tasks, records, sessions, argv)
-    failures = failure_commands(records, configs, params)
+    from mppidock.evaluation.missions import write_mission_files
+
+    write_mission_files(out_dir, records, configs)  # the mission family's replay files
+    failures = failure_commands(records, configs, params, out_dir)
     write_reports(out_dir, summary, records, configs, failures)
     if startup_error is not None:
         raise startup_error

@@ -73,9 +73,10 @@ FAMILIES: dict[str, Family] = {
     "behind": Family("behind", 6.0, 15.0, (0.0,), math.radians(45.0)),
 }
 FAMILY_NAMES = tuple(FAMILIES)  # the empty-water families (eval's default)
-# Every scenario eval accepts: the families above and the harbour family (its obstacles and
-# starts are drawn by mppidock.evaluation.harbour).
-SCENARIO_NAMES = FAMILY_NAMES + ("harbour",)
+# Every scenario eval accepts: the families above, the harbour family (its obstacles and
+# starts are drawn by mppidock.evaluation.harbour) and the mission family (a whole mission
+# over a drawn harbour of berths, mppidock.evaluation.missions).
+SCENARIO_NAMES = FAMILY_NAMES + ("harbour", "mission")
 
 
 def wrap(angle: float) -> float:

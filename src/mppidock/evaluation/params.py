@@ -293,14 +293,20 @@ def plan_campaign(params: CampaignParams, configs: Sequence[ConfigEntry]) -> lis
     dimensions and hull; for ``harbour`` the harbour and the start,
     :func:`~mppidock.evaluation.harbour.draw_harbour`); the ``disturbance`` stream the
     directions
-    (:func:`draw_disturbance`).
+    (:func:`draw_disturbance`). A ``mission`` episode's harbour, start and mission come from
+    its seed alone (:func:`mppidock.evaluation.missions.plan_mission_task`), its disturbance
+    as every family's.
     """
     from dataclasses import replace
 
     from mppidock.evaluation.harbour import HARBOUR, draw_harbour
     from mppidock.world.obstacles import obstacles_from_tables
 
+    from mppidock.evaluation.missions import MISSION, check_mission_params, plan_mission_task
+
     configs = check_entries(configs)
+    if MISSION in params.scenarios:
+        check_mission_params(params)
     fixed = obstacles_from_tables(params.obstacles, "obstacles", field="obstacles")
     samplers: dict[tuple, StartSampler] = {}
     tasks: list[Task] = []
@@ -308,6 +314,12 @@ def plan_campaign(params: CampaignParams, configs: Sequence[ConfigEntry]) -> lis
         for scenario in params.scenarios:
             seed = episode_seed(params.seed, scenario, index)
             for entry in configs:
+                if scenario == MISSION:
+                    dist = draw_disturbance(episode_streams(seed).disturbance,
+                                            params.current, params.wind, params.current_dir,
+                                            params.wind_dir)
+                    tasks.append(plan_mission_task(params, entry, index, seed, dist))
+                    continue
                 cfg = entry.config
                 geom = (cfg.dock.width, cfg.dock.depth, cfg.dock.wall_thickness,
                         cfg.vessel.length, cfg.vessel.beam)

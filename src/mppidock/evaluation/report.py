@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from mppidock.evaluation.missions import MISSION, mission_summary, mission_table, replay_command
 from mppidock.evaluation.params import FORMAT, CampaignParams, ConfigEntry, Task
 from mppidock.evaluation.stats import OBSTACLE_CLEARANCE_TARGET, ZONE_SPEED_LIMIT, summarize_group
 from mppidock.io import save_figure, write_json, write_text
@@ -48,6 +49,9 @@ def build_summary(params: CampaignParams, configs: Sequence[ConfigEntry], tasks:
             planned = sum(1 for t in tasks if t.config == entry.name
                           and (scenario == "all" or t.scenario == scenario))
             per[scenario] = {"planned": planned, **summarize_group(group)}
+            mission = mission_summary(group)
+            if mission is not None:  # the mission family's phases and error codes
+                per[scenario]["mission"] = mission
         results[entry.name] = per
     return {
         "format": FORMAT,
@@ -181,6 +185,11 @@ def summary_markdown(summary: dict, failures: Sequence[tuple[dict, str]]) -> str
         f"`{shlex.join(prov['command'])}`",
         "",
         summary_table(summary),
+        *(["## Missions", "", mission_table(summary),
+           "Per phase: succeeded / attempted (median duration of the attempted, s); "
+           "undocked of docked: undockings that succeeded of the missions whose first "
+           "docking did; mission time over the successful missions.", ""]
+          if mission_table(summary) else []),
         "Errors count as failures. Median / p95 over all finished episodes with a value; "
         "docked-at over successes; 95% CI is Wilson's.",
         "",
@@ -238,10 +247,13 @@ def rerun_command(record: dict, entry: ConfigEntry, params: CampaignParams) -> s
 
 
 def failure_commands(records: Sequence[dict], configs: Sequence[ConfigEntry],
-                     params: CampaignParams) -> list[tuple[dict, str]]:
-    """``(record, re-run command)`` of every episode that did not succeed (errors included)."""
+                     params: CampaignParams, out_dir=None) -> list[tuple[dict, str]]:
+    """``(record, re-run command)`` of every episode that did not succeed (errors included);
+    a mission episode's is ``mppidock mission`` of its file in ``out_dir``'s ``missions/``
+    (:func:`~mppidock.evaluation.missions.replay_command`)."""
     by_name = {e.name: e for e in configs}
-    return [(r, rerun_command(r, by_name[r["config"]], params)) for r in records
+    return [(r, replay_command(r, out_dir) if r["scenario"] == MISSION
+             else rerun_command(r, by_name[r["config"]], params)) for r in records
             if not r["metrics"].get("success")]
 
 

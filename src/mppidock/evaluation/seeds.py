@@ -13,7 +13,7 @@ import numpy as np
 from mppidock.sim.seeding import check_seed
 
 # Fixed codes, one per family; never renumber (that would change every campaign's starts).
-FAMILY_CODES = {"front": 1, "side": 2, "behind": 3, "harbour": 4}
+FAMILY_CODES = {"front": 1, "side": 2, "behind": 3, "harbour": 4, "mission": 5}
 
 
 def episode_seed(campaign_seed: int, family: str, index: int) -> int:
