@@ -3,11 +3,16 @@
 Each episode is one docking request to berth A of examples/docks.toml from the front start
 (10 m out on the berth axis); a fault spoils the first approach: ``jump`` shifts the dock
 estimate 1 m sideways for 3 s, ``dropout`` cuts the four thrusters for 3 s, both the first
-time the vessel comes within 3 m of the berth center. Prints one line per episode and the
-share that docked and that retried.
+time the vessel comes within 3 m of the berth center (``--magnitude`` and ``--duration``
+change the jump's size and the fault's length). Prints one line per episode (its task's last
+state and the final position error against the true berth too) and the share that docked
+and that retried.
 
 Usage: python benchmarks/procedure_retry.py [--kind jump|dropout|none] [--episodes 20]
-       [--current SPEED DIR] [--no-retry]
+       [--magnitude M] [--duration S] [--current SPEED DIR] [--no-retry]
+
+The rescue of docs/procedure.md ("Retry experiment"): ``--kind jump --magnitude 0.8
+--duration 30``, with and without ``--no-retry``.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ def main() -> None:
               if args.no_retry else DockingParams())
     docked = retried = 0
     print(f"{'seed':>4} {'success':>7} {'code':>4} {'retries':>7} {'fault_s':>7} "
-          f"{'docked_s':>8} {'wall_s':>6}  first retry reason")
+          f"{'docked_s':>8} {'wall_s':>6} {'state':>7} {'pos_err':>7}  first retry reason")
     for seed in range(args.episodes):
         r = run_dock_request(cfg, db, "A", start, seed=seed, perturbation=pert,
                              disturbance=dist, duration=400.0, params=params)
@@ -56,7 +61,9 @@ def main() -> None:
         print(f"{seed:>4} {str(m['success']):>7} {m['error_code']:>4} {m['num_retries']:>7} "
               f"{fault if fault is not None else float('nan'):>7.1f} "
               f"{m['docked_at_s'] if m['docked_at_s'] is not None else float('nan'):>8.1f} "
-              f"{m['wall_time_s']:>6.1f}  {first}", flush=True)
+              f"{m['wall_time_s']:>6.1f} {m.get('task_state')!s:>7} "
+              f"{m.get('position_error_m') or float('nan'):>7.3f}"
+              f"  {first}", flush=True)
     n = args.episodes
     print(f"kind {args.kind}: docked {docked}/{n} ({100 * docked / n:.0f} %), "
           f"num_retries >= 1 in {retried}/{n}")

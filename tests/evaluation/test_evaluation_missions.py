@@ -18,7 +18,6 @@ from mppidock.evaluation.missions import (
     MISSION,
     episode_metrics,
     mission_outcome,
-    mission_summary,
     phase_names,
 )
 from mppidock.evaluation.params import CampaignParams, ConfigEntry, plan_campaign

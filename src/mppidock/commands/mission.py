@@ -26,7 +26,9 @@ def register(sub) -> None:
     p.add_argument("--random", type=int, default=None, metavar="N",
                    help="instead of FILE: a campaign of N drawn missions (3 berths in a 60 m "
                         "square, a mission over two; episode seeds --seed .. --seed + N - 1, "
-                        "default from 0); writes missions/, campaign.csv, summary.json")
+                        "default from 0); writes missions/, campaign.csv, summary.json "
+                        "(`mppidock eval --scenarios mission` runs the same generator with "
+                        "eval's workers, resume and reports)")
     p.add_argument("--out", type=nonempty, default=None,
                    help="output folder (default runs/mission-<timestamp>)")
     p.add_argument("--seed", type=int, default=None,

@@ -19,7 +19,6 @@ command is ``mppidock mission DIR/missions/<file>.toml``.
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -45,8 +44,8 @@ def check_mission_params(params) -> None:
     for name, default in _NOT_WITH_MISSION:
         value = getattr(params, name)
         if value != default and not (name == "random_dock" and not value):
-            raise ParameterError(name, "{%s} is not available with the mission scenario (a "
-                                 "mission draws its own harbour and time limits)" % name)
+            raise ParameterError(name, f"{{{name}}} is not available with the mission "
+                                 "scenario (a mission draws its own harbour and time limits)")
     if params.backend != "embedded":
         raise ParameterError("backend", "{backend} must be embedded with the mission scenario")
 
@@ -331,10 +330,6 @@ def replay_command(record: dict, out_dir=None) -> str:
     import shlex
 
     return shlex.join(["mppidock", "mission", str(mission_file(record, out_dir))])
-
-
-def _finite(x) -> bool:
-    return x is not None and math.isfinite(float(x))
 
 
 __all__ = ["MISSION", "MISSIONS_DIR", "check_mission_params", "drawn_mission",

@@ -300,9 +300,8 @@ def plan_campaign(params: CampaignParams, configs: Sequence[ConfigEntry]) -> lis
     from dataclasses import replace
 
     from mppidock.evaluation.harbour import HARBOUR, draw_harbour
-    from mppidock.world.obstacles import obstacles_from_tables
-
     from mppidock.evaluation.missions import MISSION, check_mission_params, plan_mission_task
+    from mppidock.world.obstacles import obstacles_from_tables
 
     configs = check_entries(configs)
     if MISSION in params.scenarios:
