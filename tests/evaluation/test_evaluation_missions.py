@@ -165,3 +165,17 @@ def test_mission_campaign_summary_phases_codes_and_replay_files(tmp_path):
         assert [list(b.pose) for b in mission.database.berths] == [
             d["pose"] for d in tables["docks"]]
         assert np.allclose(mission.start, rec["start"])
+
+
+def test_an_interrupted_mission_campaign_resumes(tmp_path):
+    out = tmp_path / "camp"
+    params = CampaignParams(scenarios=(MISSION,), episodes=3, seed=1)
+    entry = [ConfigEntry.load("default")]
+    run_campaign(params, entry, out, workers=1, episode_fn=fake_family_episode, quiet=True)
+    whole = json.loads((out / "summary.json").read_text())["results"]
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    (out / "episodes.jsonl").write_text("\n".join(lines[:1]) + "\n")  # two were lost
+    again = run_campaign(params, entry, out, workers=1, episode_fn=fake_family_episode,
+                         quiet=True, resume=True)
+    assert again.ran == 2
+    assert json.loads((out / "summary.json").read_text())["results"] == whole
