@@ -109,7 +109,7 @@ def register(sub) -> None:
 
 def add_executor_flags(p) -> None:
     """``--executor`` and ``--address`` (``eval`` and ``tune``; docs/scaling.md)."""
-    from mppidock.evaluation.executors import EXECUTORS
+    from mppidock.evaluation import EXECUTORS
 
     p.add_argument("--executor", choices=EXECUTORS, default="local",
                    help="where episodes run: local (this process or --workers local worker "

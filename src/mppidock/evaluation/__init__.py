@@ -7,3 +7,7 @@ interface: in-process and worker processes), ``progress`` (the progress line), `
 (episodes.csv, summary.json/.md/.png, failures.txt) and ``campaign`` (``run_campaign``, which
 ties them together). See docs/evaluation.md.
 """
+
+# The executors ``mppidock eval --executor`` offers (built by ``executors.build_executor``);
+# here so that the command's parser needs no import of the campaign machinery.
+EXECUTORS = ("local", "ray")

@@ -37,7 +37,7 @@ from mppidock.evaluation.pool import (
     single_threaded_children,
 )
 
-EXECUTORS = ("local", "ray")
+from mppidock.evaluation import EXECUTORS  # noqa: E402,F401  (re-exported)
 RAY_INSTALL = "pip install 'mppidock[ray]' (or: pip install 'ray>=2.9')"
 
 

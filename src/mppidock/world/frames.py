@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 
@@ -21,13 +20,28 @@ def wrap_angle(a):
     return w - 2.0 * np.pi * (w >= np.pi)
 
 
-@numba.njit(cache=True, inline="always")
-def wrap_angle_jit(a: float) -> float:
-    """Scalar :func:`wrap_angle` for compiled code (the same numbers)."""
+def _wrap_angle_scalar(a: float) -> float:
+    """Scalar :func:`wrap_angle` (the same numbers); compiled as :data:`wrap_angle_jit`."""
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     if w >= math.pi:
         w -= 2.0 * math.pi
     return w
+
+
+_JIT = {}
+
+
+def __getattr__(name: str):
+    """``wrap_angle_jit``, the numba-compiled :func:`_wrap_angle_scalar` for compiled code,
+    made on first use: importing this module does not import numba (0.5-1 s), so the
+    commands that never compile anything (``mppidock config``, ``--help``) start fast."""
+    if name == "wrap_angle_jit":
+        if not _JIT:
+            import numba
+
+            _JIT["f"] = numba.njit(cache=True, inline="always")(_wrap_angle_scalar)
+        return _JIT["f"]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def rotation(yaw: float) -> np.ndarray:
