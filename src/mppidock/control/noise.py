@@ -93,9 +93,10 @@ def _ziggurat(words: np.ndarray, pos: int, out: np.ndarray, start: int, ki: np.n
         p += 1
         idx = r & np.uint32(0xFF)
         rabs = (r >> np.uint32(9)) & np.uint32(0x007FFFFF)
-        x = np.float32(rabs) * wi[idx]
-        if (r >> np.uint32(8)) & np.uint32(1):
-            x = -x
+        # The sign from bit 8, without a branch (a random one, mispredicted half the time,
+        # took half the loop's time): times +-1 is exactly the negation.
+        sign = np.float32(1.0) - np.float32(2.0) * np.float32((r >> np.uint32(8)) & np.uint32(1))
+        x = np.float32(rabs) * wi[idx] * sign
         if rabs >= ki[idx]:  # 1.5% of words: the wedges and the tail
             x, p, ok = _slow_value(words, p, r, x, fi, r_f, inv_r_f)
             if p < 0:
