@@ -390,42 +390,27 @@ def _obs_lookup(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, px:
     return val if inside else cap
 
 
-@numba.njit(parallel=True, **JIT)
-def obstacle_costs(X: np.ndarray, Y: np.ndarray, C: np.ndarray, S: np.ndarray,
-                   hull: np.ndarray, obs: np.ndarray, obs_meta, W, Q, costs: np.ndarray,
-                   terms: np.ndarray) -> None:
-    """The ``obstacle_clear`` term of every sample at world positions ``X, Y`` ``(K,)`` and
-    headings ``(C, S)`` (cos, sin): the clearance level at its hull points' least obstacle
-    field value; adds into ``costs`` and ``terms[T_OBSTACLE]``. Every hull point of every
-    sample is read (one ``prange`` loop per hull point, which vectorises), unless no sample's
-    center reads below ``obs_meta[4]`` (the gate, ``sqrt(2) hull_radius + d_warn``: the
-    bilinear field changes by at most ``sqrt(2)`` m per m, so every hull point of a sample
-    beyond it reads at least ``d_warn``, level 0)."""
-    x0 = obs_meta[0]
-    y0 = obs_meta[1]
-    h = obs_meta[2]
-    cap = obs_meta[3]
-    gate = obs_meta[4]
-    w = W[T_OBSTACLE]
-    K = X.shape[0]
-    D = np.empty(K)
-    for k in numba.prange(K):
-        D[k] = _obs_lookup(obs, x0, y0, h, cap, X[k], Y[k])
-    if D.min() >= gate:
-        return
-    for k in numba.prange(K):
-        D[k] = 1e18
-    for hp in range(hull.shape[0]):
-        bx = hull[hp, 0]
-        by = hull[hp, 1]
-        for k in numba.prange(K):
-            hx = X[k] + C[k] * bx - S[k] * by
-            hy = Y[k] + S[k] * bx + C[k] * by
-            D[k] = min(D[k], _obs_lookup(obs, x0, y0, h, cap, hx, hy))
-    for k in range(K):
-        cost = w * _clearance_level(D[k], Q)
-        terms[T_OBSTACLE, k] += cost
-        costs[k] += cost
+@numba.njit(inline="always", **JIT)
+def _obs_hull_min(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, x: float,
+                  y: float, c: float, s: float, HB) -> float:
+    """Least obstacle field value at the six hull points ``HB`` (12 numbers: body-frame
+    ``x, y`` of each, :func:`mppidock.control.terms.hull_points`) of a vessel at world
+    ``(x, y)``, heading ``(c, s)`` (cos, sin); written out point by point, so that the loop
+    over samples around it vectorises (a loop over the points inside it would not)."""
+    d = 1e18
+    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[0] - s * HB[1],
+                           y + s * HB[0] + c * HB[1]))
+    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[2] - s * HB[3],
+                           y + s * HB[2] + c * HB[3]))
+    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[4] - s * HB[5],
+                           y + s * HB[4] + c * HB[5]))
+    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[6] - s * HB[7],
+                           y + s * HB[6] + c * HB[7]))
+    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[8] - s * HB[9],
+                           y + s * HB[8] + c * HB[9]))
+    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[10] - s * HB[11],
+                           y + s * HB[10] + c * HB[11]))
+    return d
 
 
 @numba.njit(inline="always", **JIT)
@@ -515,6 +500,64 @@ def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: flo
                     out[k] = val
 
 
+@numba.njit(inline="always", **JIT)
+def _increment(c: float, sn: float, u: float, v: float, r: float, a0: float, a1: float,
+               a2: float, a3: float, p: np.ndarray, w: np.ndarray, dt: float, h2: float,
+               s6: float, integrator: int):
+    """One rollout step's state increment ``(dx, dy, dpsi, du, dv, dr)`` from heading
+    ``(c, sn)`` (cos, sin) and velocities ``u, v, r`` under thrust ``a0..a3``: forward Euler
+    or RK4 (``h2 = dt / 2``, ``s6 = dt / 6``) through :data:`fossen_rhs_jit`."""
+    if integrator == INTEG_EULER:
+        d0, d1, d2, d3, d4, d5 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
+        return dt * d0, dt * d1, dt * d2, dt * d3, dt * d4, dt * d5
+    k1 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
+    c2, s2 = rotate(c, sn, h2 * k1[2])
+    k2 = fossen_rhs_jit(c2, s2, u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5],
+                        a0, a1, a2, a3, p, w)
+    c3, s3 = rotate(c, sn, h2 * k2[2])
+    k3 = fossen_rhs_jit(c3, s3, u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5],
+                        a0, a1, a2, a3, p, w)
+    c4, s4 = rotate(c, sn, dt * k3[2])
+    k4 = fossen_rhs_jit(c4, s4, u + dt * k3[3], v + dt * k3[4], r + dt * k3[5],
+                        a0, a1, a2, a3, p, w)
+    return (s6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            s6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            s6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            s6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            s6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            s6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]))
+
+
+@numba.njit(inline="always", **JIT)
+def _advance(k: int, X, Y, P, C, S, Uu, Vv, R, A0, A1, A2, A3, p: np.ndarray, w: np.ndarray,
+             dt: float, h2: float, s6: float, integrator: int):
+    """Sample ``k``'s state (the arrays ``X .. R``) one rollout step on under thrust
+    ``A0[k] .. A3[k]``; returns its new position."""
+    c = C[k]
+    sn = S[k]
+    u = Uu[k]
+    v = Vv[k]
+    r = R[k]
+    dx, dy, dpsi, du, dv, dr = _increment(c, sn, u, v, r, A0[k], A1[k], A2[k], A3[k], p, w,
+                                          dt, h2, s6, integrator)
+    x = X[k] + dx
+    y = Y[k] + dy
+    # The series is valid for |dpsi| <= 1 (a no-op clamp for any sane step); a sample
+    # spinning faster (forward Euler can drive r to tens of rad/s) would otherwise grow
+    # (cos, sin) without bound and turn the heading terms (1 - cos) hugely negative, so
+    # that a diverged rollout won the weighting.
+    c, sn = rotate(c, sn, min(1.0, max(-1.0, dpsi)))
+    X[k] = x
+    Y[k] = y
+    P[k] = P[k] + dpsi
+    C[k] = c
+    S[k] = sn
+    Uu[k] = u + du
+    Vv[k] = v + dv
+    R[k] = r + dr
+    return x, y
+
+
 @numba.njit(parallel=True, **JIT)
 def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np.ndarray,
                   w: np.ndarray, dt: float, integrator: int, dock: np.ndarray,
@@ -534,7 +577,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     costs : (K,) out, state costs (stage + terminal).  terms : (N_TERMS, K) out.
     traj : (3, T + 1, K) out, rollout poses when ``store_traj``.
     obs, obs_meta : the obstacle map's distance field ``(nx, ny)`` and ``[x0, y0, h, cap,
-    gate]`` (:func:`obstacle_costs`), read only when ``has_obs``.
+    gate]`` (the ``obstacle_clear`` step in the code), read only when ``has_obs``.
     The ``prange`` loops run on as many threads as ``numba.set_num_threads`` last set in
     the calling thread (the controller sets ``MPPIConfig.threads``).
     """
@@ -566,6 +609,18 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     NS = np.empty(K)
     G = np.empty(K)
     H = hull.shape[0]
+    if H != 6:
+        raise ValueError("rollout_costs: hull must be the six points of terms.hull_points")
+    HB = (hull[0, 0], hull[0, 1], hull[1, 0], hull[1, 1], hull[2, 0], hull[2, 1],
+          hull[3, 0], hull[3, 1], hull[4, 0], hull[4, 1], hull[5, 0], hull[5, 1])
+    # The obstacle map's field: [x0, y0, h, cap, gate] (see the obstacle_clear step below).
+    ox0 = obs_meta[0]
+    oy0 = obs_meta[1]
+    oh = obs_meta[2]
+    ocap = obs_meta[3]
+    ogate = obs_meta[4]
+    w_obs = W[T_OBSTACLE]
+    D0 = np.empty(K)
     # A step skips the hull clearance when every center's clearance (bilinear, from the
     # grid) is at least Q_HULL_R + d_warn + h / 4 (GATE_MARGIN_CELLS h): a hull point is
     # at most Q_HULL_R from its center and the true distance is 1-Lipschitz, so each
@@ -591,72 +646,24 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
         A1 = applied[1, t]
         A2 = applied[2, t]
         A3 = applied[3, t]
+        # The dynamics, one prange loop (see the module doc).
         for k in numba.prange(K):
-            c = C[k]
-            sn = S[k]
-            u = Uu[k]
-            v = Vv[k]
-            r = R[k]
-            a0 = A0[k]
-            a1 = A1[k]
-            a2 = A2[k]
-            a3 = A3[k]
-            if integrator == INTEG_EULER:
-                d0, d1, d2, d3, d4, d5 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
-                dx = dt * d0
-                dy = dt * d1
-                dpsi = dt * d2
-                du = dt * d3
-                dv = dt * d4
-                dr = dt * d5
-            else:
-                k1 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
-                c2, s2 = rotate(c, sn, h2 * k1[2])
-                k2 = fossen_rhs_jit(c2, s2, u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5],
-                                    a0, a1, a2, a3, p, w)
-                c3, s3 = rotate(c, sn, h2 * k2[2])
-                k3 = fossen_rhs_jit(c3, s3, u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5],
-                                    a0, a1, a2, a3, p, w)
-                c4, s4 = rotate(c, sn, dt * k3[2])
-                k4 = fossen_rhs_jit(c4, s4, u + dt * k3[3], v + dt * k3[4], r + dt * k3[5],
-                                    a0, a1, a2, a3, p, w)
-                dx = s6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-                dy = s6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-                dpsi = s6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-                du = s6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-                dv = s6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-                dr = s6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
-            x = X[k] + dx
-            y = Y[k] + dy
-            psi = P[k] + dpsi
-            # The series is valid for |dpsi| <= 1 (a no-op clamp for any sane step); a sample
-            # spinning faster (forward Euler can drive r to tens of rad/s) would otherwise grow
-            # (cos, sin) without bound and turn the heading terms (1 - cos) hugely negative,
-            # so that a diverged rollout won the weighting.
-            c, sn = rotate(c, sn, min(1.0, max(-1.0, dpsi)))
-            u += du
-            v += dv
-            r += dr
-            X[k] = x
-            Y[k] = y
-            P[k] = psi
-            C[k] = c
-            S[k] = sn
-            Uu[k] = u
-            Vv[k] = v
-            R[k] = r
+            _advance(k, X, Y, P, C, S, Uu, Vv, R, A0, A1, A2, A3, p, w, dt, h2, s6,
+                     integrator)
         # Stage costs in their own loop over samples (vectorises; the formulation is fixed
-        # for the whole call).
-        if paper:
-            for k in range(K):
-                cost, clr = stage_paper(k, X[k], Y[k], P[k], C[k], S[k], Uu[k], Vv[k], R[k],
-                                        dock, data, meta, W, Q, terms)
-                costs[k] += cost
-                CLR[k] = clr
-        else:
+        # for the whole call). Not in the loop above: fused into it, the geodesic costs came
+        # out different in the last bits (measured; compiled differently), and seeded runs
+        # must repeat those of earlier versions exactly.
+        if not paper:
             for k in numba.prange(K):
                 cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
                                            dock, data, meta, W, Q, terms)
+                costs[k] += cost
+                CLR[k] = clr
+        else:  # the paper's stage costs branch (atan2, a hard switch): a plain loop
+            for k in range(K):
+                cost, clr = stage_paper(k, X[k], Y[k], P[k], C[k], S[k], Uu[k], Vv[k], R[k],
+                                        dock, data, meta, W, Q, terms)
                 costs[k] += cost
                 CLR[k] = clr
         # Hull-point clearance (exact, to the perceived wall boxes) of the samples whose
@@ -684,8 +691,28 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                     G[k] = min(G[k], _walls_g(hx, hy, B))
             for k in range(K):
                 costs[k] += _add_clearance_terms(k, _signed_sqrt(G[k]), W, Q, terms)
+        # The obstacle_clear term: the clearance level at the hull points' least obstacle
+        # field value, read only for the samples whose center reads below the gate
+        # (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by at most
+        # sqrt(2) m per m, so every hull point of a sample beyond it reads at least d_warn,
+        # level 0; its cost is exactly 0 whether or not it is computed. (The lookups do not
+        # vectorise (no packed double -> int64 conversion on AVX2), so a loop over the
+        # samples that need them costs no more per sample than one over all of them.)
         if has_obs:
-            obstacle_costs(X, Y, C, S, hull, obs, obs_meta, W, Q, costs, terms)
+            # (a loop of its own: inside the dynamics' loop it stopped that vectorising)
+            for k in numba.prange(K):
+                D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
+            m = 0
+            for k in range(K):
+                if D0[k] < ogate:
+                    NEAR[m] = k
+                    m += 1
+            for q in range(m):
+                k = NEAR[q]
+                cost = w_obs * _clearance_level(
+                    _obs_hull_min(obs, ox0, oy0, oh, ocap, X[k], Y[k], C[k], S[k], HB), Q)
+                terms[T_OBSTACLE, k] += cost
+                costs[k] += cost
         if store_traj:
             for k in range(K):
                 traj[0, t + 1, k] = X[k]
