@@ -722,6 +722,47 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
         costs[k] += terminal_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q, terms)
 
 
+@numba.njit(**JIT)
+def rollout_poses(x0: np.ndarray, applied: np.ndarray, order: np.ndarray, p: np.ndarray,
+                  w: np.ndarray, dt: float, integrator: int, out: np.ndarray) -> None:
+    """Poses ``(x, y, psi)`` of the samples ``order`` ``(n,)`` of ``applied`` ``(4, T, K)``
+    rolled out from ``x0`` as :func:`rollout_costs` rolls them: ``out`` ``(n, T + 1, 3)``
+    (for plots: the controller keeps the best few)."""
+    T = applied.shape[1]
+    K = applied.shape[2]
+    h2 = 0.5 * dt
+    s6 = dt / 6.0
+    # Sample k's state at entry k, the other entries unused (so that the step is
+    # _advance, the rollouts' own).
+    X = np.empty(K)
+    Y = np.empty(K)
+    P = np.empty(K)
+    C = np.empty(K)
+    S = np.empty(K)
+    Uu = np.empty(K)
+    Vv = np.empty(K)
+    R = np.empty(K)
+    for q in range(order.shape[0]):
+        k = order[q]
+        X[k] = x0[0]
+        Y[k] = x0[1]
+        P[k] = x0[2]
+        C[k] = math.cos(x0[2])
+        S[k] = math.sin(x0[2])
+        Uu[k] = x0[3]
+        Vv[k] = x0[4]
+        R[k] = x0[5]
+        out[q, 0, 0] = x0[0]
+        out[q, 0, 1] = x0[1]
+        out[q, 0, 2] = x0[2]
+        for t in range(T):
+            _advance(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t], applied[1, t],
+                     applied[2, t], applied[3, t], p, w, dt, h2, s6, integrator)
+            out[q, t + 1, 0] = X[k]
+            out[q, t + 1, 1] = Y[k]
+            out[q, t + 1, 2] = P[k]
+
+
 @numba.njit(**JIT_SERIAL)
 def path_weights(costs: np.ndarray, lam: float, weights: np.ndarray) -> float:
     """``w_k = exp(-(S_k - S_min) / lam) / sum``; returns the effective sample size."""

@@ -163,7 +163,7 @@ class MPPIController:
         self._weights = np.empty(Kn)
         self._terms = np.empty((K.N_TERMS, Kn))
         self._applied = np.empty((4, T, Kn))
-        self._traj = np.empty((3, T + 1, Kn)) if self.n_rollouts_kept else np.empty((3, 1, 1))
+        self._traj = np.empty((3, 1, 1))  # the kernel's pose output, unused (rollout_poses)
         self._meta = self.field.meta()
         # N per rollout step: the thrust-rate limit (inf: off)
         self._max_step = (mppi.thrust_rate_limit * mppi.dt if mppi.thrust_rate_limit > 0
@@ -176,6 +176,7 @@ class MPPIController:
 
             # smoothing weights of the window's center sample, in the window's time order
             self._sg = savgol_coeffs(mppi.sg_window, mppi.sg_order, use="dot")
+            self._seq = np.empty((mppi.horizon + 2 * (mppi.sg_window // 2), 4))
         self.avoid = avoid if avoid is not None and avoid.enabled else None
         self.map = None
         if self.avoid is not None:
@@ -278,24 +279,27 @@ class MPPIController:
             return
         x_prev, f_prev = self._prev
         cfg = self.mppi
+        vessel = self.vessel
         pred = rk4_single(x_prev, f_prev, self._p, self.disturbance, cfg.dt,
                           cfg.observer_substeps)
-        # Body-frame force / moment that would explain the velocity prediction error.
-        dnu = state[3:6] - pred[3:6]
-        m = np.array([self.vessel.m11, self.vessel.m22, self.vessel.m33])
-        tau_b = m * dnu / cfg.dt
+        # Body-frame force / moment that would explain the velocity prediction error, in
+        # scalar arithmetic (the same IEEE operations as the elementwise numpy it replaced,
+        # at a third of the cost).
+        dt = cfg.dt
+        t0 = vessel.m11 * (float(state[3]) - float(pred[3])) / dt
+        t1 = vessel.m22 * (float(state[4]) - float(pred[4])) / dt
+        t2 = vessel.m33 * (float(state[5]) - float(pred[5])) / dt
         c, s = math.cos(state[2]), math.sin(state[2])
-        fx = c * tau_b[0] - s * tau_b[1]
-        fy = s * tau_b[0] + c * tau_b[1]
+        fx = c * t0 - s * t1
+        fy = s * t0 + c * t1
         gain = cfg.observer_gain
         d = self.disturbance.copy()
-        d[W_FX] += gain * fx
-        d[W_FY] += gain * fy
-        d[W_N] += gain * tau_b[2]
         # N, sanity bounds (MPPIConfig.observer_force_limit, observer_moment_limit)
-        limit = cfg.observer_force_limit * (self.vessel.thrust_max - self.vessel.thrust_min) / 2
-        d[[W_FX, W_FY]] = np.clip(d[[W_FX, W_FY]], -limit, limit)
-        d[W_N] = float(np.clip(d[W_N], -cfg.observer_moment_limit, cfg.observer_moment_limit))
+        limit = cfg.observer_force_limit * (vessel.thrust_max - vessel.thrust_min) / 2
+        mlim = cfg.observer_moment_limit
+        d[W_FX] = min(limit, max(-limit, float(d[W_FX]) + gain * fx))
+        d[W_FY] = min(limit, max(-limit, float(d[W_FY]) + gain * fy))
+        d[W_N] = min(mlim, max(-mlim, float(d[W_N]) + gain * t2))
         self.disturbance = d
 
     def _applied_now(self, x0: np.ndarray, action: np.ndarray) -> None:
@@ -321,8 +325,16 @@ class MPPIController:
         each step is the filter's value at the center of its window over the applied history,
         ``U*`` and ``U*``'s last step repeated past the horizon."""
         half = self.mppi.sg_window // 2
-        seq = np.vstack([self._history, U_star, np.repeat(U_star[-1:], half, axis=0)])
-        windows = np.lib.stride_tricks.sliding_window_view(seq, self.mppi.sg_window, axis=0)
+        seq = self._seq  # history, U*, U*'s last step repeated: (half + T + half, 4)
+        T = U_star.shape[0]
+        seq[:half] = self._history
+        seq[half:half + T] = U_star
+        seq[half + T:] = U_star[-1]
+        # The windows as numpy's sliding_window_view(seq, window, axis=0) lays them out (the
+        # same view, so the same matmul), without its per-call argument handling.
+        windows = np.lib.stride_tricks.as_strided(
+            seq, shape=(T, 4, self.mppi.sg_window),
+            strides=(seq.strides[0], seq.strides[1], seq.strides[0]), writeable=False)
         return windows @ self._sg  # (T, 4, window) @ (window,)
 
     def command(self, state, dock) -> np.ndarray:
@@ -391,7 +403,7 @@ class MPPIController:
             K.rollout_costs(x0, self._applied, self._last_action, self._p, self.disturbance,
                             cfg.dt, integ, dock_vec, field.data, meta, self._W, Q,
                             self._hull, field.walls, self._costs, self._terms,
-                            self._traj, store, obs, obs_meta, has_obs)
+                            self._traj, False, obs, obs_meta, has_obs)
         # Importance-sampling control cost, lambda gamma u^T Sigma^-1 eps (base lambda: the
         # adapted temperature only reweights).
         self._costs += (cfg.temperature * cfg.control_cost / (sigma * sigma)) * self._ctrl
@@ -429,8 +441,13 @@ class MPPIController:
         self._applied_now(x0, action)
         rollouts = None
         if store:
+            # The best rollouts' poses, rolled out again for these few samples only (the
+            # kernel stores no poses for all K: a tenth of a call's time, for a figure that
+            # keeps one set every 15 s).
             order = np.argsort(self._costs)[: self.n_rollouts_kept]
-            rollouts = np.transpose(self._traj[:, :, order], (2, 1, 0)).copy()
+            rollouts = np.empty((len(order), cfg.horizon + 1, 3))
+            K.rollout_poses(x0, self._applied, order, self._p, self.disturbance, cfg.dt,
+                            integ, rollouts)
         self.last = MPPIStep(action=action, nominal=U_star, costs=self._costs.copy(),
                              weights=self._weights.copy(),
                              terms=self._terms @ self._weights, temperature=lam,
