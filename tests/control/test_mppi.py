@@ -16,6 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference as ref  # noqa: E402
 
 from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams  # noqa: E402
+from mppidock.control import kernel as K  # noqa: E402
 from mppidock.control.mppi import MPPIController  # noqa: E402
 from mppidock.vessel.model import integrate, param_vector, rk4_single  # noqa: E402
 
@@ -267,6 +268,31 @@ def test_rollouts_kept_for_plotting_are_sorted_and_start_at_the_state():
     # to the dock than the start.
     end = r[0, -1, :2]
     assert math.hypot(*(end - DOCK.pose[:2])) < math.hypot(*(x[:2] - DOCK.pose[:2]))
+
+
+def test_kept_rollouts_are_the_kernels_rollouts_of_the_best_samples():
+    # The controller rolls the few kept samples out again (kernel.rollout_poses) instead of
+    # storing every sample's poses: they must be the poses rollout_costs stores for those
+    # samples (to rounding: the kernel's loop over samples is vectorised, this one is not).
+    for integrator in ("euler", "rk4"):
+        ctl = controller(MPPIConfig(samples=64, horizon=12, integrator=integrator),
+                         n_rollouts_kept=6)
+        x = dock_state(-4.0, 1.0, 0.5, 0.3)
+        ctl.command(x, DOCK.pose)
+        ctl.command(x, DOCK.pose)  # a warm start and a disturbance estimate
+        last = ctl.last
+        order = np.argsort(last.costs)[:6]
+        pose = np.asarray(DOCK.pose, float)
+        dock = np.array([*pose, math.cos(pose[2]), math.sin(pose[2])])
+        Kn, T = 64, 12
+        traj = np.empty((3, T + 1, Kn))
+        integ = K.INTEG_EULER if integrator == "euler" else K.INTEG_RK4
+        K.rollout_costs(x, ctl._applied, np.zeros(4), ctl._p, last.disturbance, 0.1, integ,
+                        dock, ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull,
+                        ctl.field.walls, np.empty(Kn), np.empty((K.N_TERMS, Kn)), traj, True,
+                        np.zeros((2, 2)), np.zeros(5), False)
+        np.testing.assert_allclose(last.rollouts, np.transpose(traj[:, :, order], (2, 1, 0)),
+                                   rtol=0, atol=1e-12)
 
 
 # --- the controller does its job ----------------------------------------------------------
