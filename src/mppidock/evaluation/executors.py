@@ -20,6 +20,7 @@ import os
 from collections.abc import Sequence
 
 from mppidock.errors import ParameterError, ParameterUnavailable
+from mppidock.evaluation import EXECUTORS  # noqa: F401  (re-exported: the --executor choices)
 from mppidock.evaluation.params import Task
 from mppidock.evaluation.pool import (
     TICK_S,
@@ -37,7 +38,6 @@ from mppidock.evaluation.pool import (
     single_threaded_children,
 )
 
-from mppidock.evaluation import EXECUTORS  # noqa: E402,F401  (re-exported)
 RAY_INSTALL = "pip install 'mppidock[ray]' (or: pip install 'ray>=2.9')"
 
 
