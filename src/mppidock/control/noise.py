@@ -16,7 +16,9 @@ keeps the half word in their state (PCG64, the default, PCG64DXSM, Philox, SFC64
 which gives the same numbers at NumPy's speed. The tests check the equality and the generator state.
 
 Measured on this project's 2-core machine, 4 x 10 x 1024 float32 values: 0.37 ms through NumPy,
-0.15 ms here (``benchmarks/mppi_step.py``).
+0.15 ms here (``benchmarks/mppi_step.py``). The value's sign is taken without a branch (a
+random one, mispredicted half the time): the ziggurat loop alone went from 265 to 119 us of
+CPU time for those 40960 values (measured back to back under load, docs/costs.md "The kernel").
 """
 
 from __future__ import annotations
