@@ -1,10 +1,12 @@
 """MPPI controller call timings on one core: full ``MPPIController.command`` and a breakdown.
 
 Run: ``.venv/bin/python benchmarks/mppi_step.py [--repeats N] [--integrator euler|rk4]``.
-Prints medians and p90s; asserts nothing (speed lives here, not in the tests). Target (issue
-"MPPI"): one full call (noise, perturb, rollouts + costs, weights, average) <= 2 ms at
-K = 1024, T = 50 on one core; with a non-empty obstacle map (issue "harbour") <= 2.5 ms, measured
-beside the same call with an empty map (the obstacle state, last).
+Prints medians and p90s (and ns per sample-step for the K / T scaling); asserts nothing
+(speed lives here, not in the tests). Target (issue "MPPI"): one full call (noise, perturb,
+rollouts + costs, weights, average) <= 2 ms at K = 1024, T = 50 on one core (issue 17:
+<= 0.65 ms in the approach state, <= 0.95 ms at a wall end); with a non-empty obstacle map
+(issue "harbour") <= 2.5 ms, measured beside the same call with an empty map (the obstacle
+state, last).
 
 The state is fixed, 3 m from the dock center in front and offset toward the port wall's open
 end, moving in at 0.3 m/s, so rollouts pass within reach of a wall (hull clearance evaluated),
@@ -100,9 +102,11 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
         ctl = MPPIController(vessel, cfg, cost, dock, np.random.default_rng(1))
         repeats = args.repeats if samples < 4096 else max(10, args.repeats // 3)
         med, p90 = timeit(command_fn(ctl, x, dock.pose), repeats)
-        note = ""
+        # the K / T scaling: ns per sample and horizon step (the fixed ~0.2 ms per call
+        # included, so it falls with K T)
+        note = f"   {med * 1e6 / (samples * horizon):5.1f} ns/sample-step"
         if (samples, horizon) == (1024, 50):
-            note = f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms]"
+            note += f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms]"
         report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
 
     # Breakdown at K = 1024, T = 50, each stage on the controller's own buffers.
