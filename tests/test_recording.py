@@ -14,7 +14,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from mppidock.cli import main
 from mppidock.logs import ros_msgs
-from mppidock.logs.mcap_log import TOPICS, mcap_info, read_attachments
+from mppidock.logs.mcap_log import TOPICS
+from mppidock.logs.mcap_read import mcap_info, read_attachments
 from mppidock.logs.rundir import RUN_FILES, parse_csv, read_run
 
 DURATION = 4.0  # s: 41 rows at 10 Hz, 21 scans at 5 Hz

@@ -52,7 +52,7 @@ def main(args: argparse.Namespace) -> int:
     if args.info:
         if not is_mcap:
             raise ValueError(f"--info needs an .mcap file, got {args.path!r}")
-        from mppidock.logs.mcap_log import mcap_info
+        from mppidock.logs.mcap_read import mcap_info
 
         print(mcap_info(path), end="")
         return 0

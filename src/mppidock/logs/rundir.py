@@ -305,7 +305,7 @@ def read_run(path) -> RunData:
     """
     path = Path(path)
     if path.is_file() and path.suffix.lower() == ".mcap":
-        from mppidock.logs.mcap_log import read_attachments, read_metadata
+        from mppidock.logs.mcap_read import read_attachments, read_metadata
 
         meta = read_metadata(path).get("mppidock", {})
         tree = json.loads(meta["config"]) if "config" in meta else None
