@@ -76,3 +76,30 @@ def save_figure(fig, path: str | os.PathLike, **kwargs) -> None:
     fmt = path.suffix.lstrip(".") or "png"
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format=fmt, **kwargs)
+
+
+def read_format_json(folder: str | os.PathLike, name: str, fmt: str, what: str) -> dict:
+    """The JSON object in ``folder/name`` whose ``format`` field is ``fmt`` (a campaign's
+    ``campaign.json``, a study's ``study.json``); ``what`` names it in the messages.
+
+    Raises
+    ------
+    mppidock.errors.ParameterError
+        On field ``out_dir``: no such file, an unreadable one, or another format.
+    """
+    from mppidock.errors import ParameterError
+
+    path = Path(folder) / name
+    if not path.is_file():
+        raise ParameterError("out_dir", "{where} holds no {what} (no {name})",
+                             where=str(folder), what=what, name=name)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ParameterError("out_dir", "cannot read {where} ({why})", where=str(path),
+                             why=str(exc)) from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ParameterError("out_dir", "{where} is not an mppidock {what} ({fmt})",
+                             where=str(path), what=what, fmt=fmt)
+    return data
+

@@ -21,6 +21,7 @@ import numpy as np
 
 from mppidock.errors import ParameterError
 from mppidock.evaluation.params import FORMAT, CampaignParams, Task, canonical, plain
+from mppidock.io import read_format_json
 
 
 def _bad(message: str) -> ParameterError:
@@ -100,17 +101,7 @@ def make_record(task: Task, result: Mapping[str, Any]) -> dict[str, Any]:
 def read_campaign(out_dir: str | os.PathLike) -> dict[str, Any]:
     """The ``campaign.json`` of ``out_dir`` (``ParameterError`` on ``out_dir`` when there is
     no campaign or when it cannot be read)."""
-    path = Path(out_dir) / CAMPAIGN_FILE
-    if not path.is_file():
-        raise ParameterError("out_dir", "{where} holds no evaluation campaign (no {name})",
-                             where=str(out_dir), name=CAMPAIGN_FILE)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _bad(f"cannot read {path}: {exc}") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise _bad(f"{path} is not an mppidock evaluation campaign ({FORMAT})")
-    return data
+    return read_format_json(out_dir, CAMPAIGN_FILE, FORMAT, "evaluation campaign")
 
 
 def _dict_diff(a: Any, b: Any, prefix: str = "") -> list[str]:

@@ -26,7 +26,6 @@ machines on one storage the order of their trials decides).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -45,7 +44,7 @@ from mppidock.evaluation.lock import CampaignLock
 from mppidock.evaluation.params import ConfigEntry
 from mppidock.evaluation.pool import Executor, make_executor
 from mppidock.evaluation.store import CAMPAIGN_FILE, EPISODES_FILE, EpisodeStore
-from mppidock.io import write_json
+from mppidock.io import read_format_json, write_json
 from mppidock.tune.objective import best_possible, score_records
 from mppidock.tune.space import SearchSpace, parse_space
 
@@ -130,19 +129,7 @@ def _check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
 
 
 def _read_study(study_dir: Path) -> dict:
-    path = study_dir / STUDY_FILE
-    if not path.is_file():
-        raise ParameterError("out_dir", "{where} holds no tuning study (no {name})",
-                             where=str(study_dir), name=STUDY_FILE)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ParameterError("out_dir", "cannot read {where} ({why})", where=str(path),
-                             why=str(exc)) from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ParameterError("out_dir", "{where} is not an mppidock tuning study ({fmt})",
-                             where=str(path), fmt=FORMAT)
-    return data
+    return read_format_json(study_dir, STUDY_FILE, FORMAT, "tuning study")
 
 
 def run_study(space: SearchSpace | None, study_dir: str | os.PathLike, *, trials: int,
