@@ -388,7 +388,7 @@ class DockingEnv(RenderMixin, gym.Env):
             info["metrics"] = {k: v for k, v in m.items() if k not in _WALL_CLOCK_KEYS}
         return info
 
-    # ----------------------------------------------------------------- closing (render: RenderMixin)
+    # --------------------------------------------- closing (rendering: envs/render.py)
     def close(self) -> None:
         self._close_renderer()
         if self._window is not None:
