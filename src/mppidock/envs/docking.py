@@ -86,6 +86,7 @@ class DockingEnv(RenderMixin, gym.Env):
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         from mppidock.config import COST_TERM_NAMES, Config, load_config
         from mppidock.control.field import build_field
+        from mppidock.control.state_costs import StateCoster
         from mppidock.control.terms import TERMS
 
         cls = type(self).__name__
@@ -137,7 +138,10 @@ class DockingEnv(RenderMixin, gym.Env):
                     if w == 0.0)
         self._reward_cost = dataclasses.replace(cfg.cost, disabled_terms=tuple(
             dict.fromkeys(cfg.cost.disabled_terms + off)))
-        self._reward_field = build_field(cfg.dock, cfg.cost)
+        # The kernel's own stage costs, compiled (control/state_costs.py; the numpy
+        # evaluator's numbers to 1e-9, ~100x faster on one state).
+        self._reward_terms = StateCoster(self._reward_cost, cfg.dock, cfg.vessel,
+                                         build_field(cfg.dock, cfg.cost))
         self._term_names = COST_TERM_NAMES
         for name in ("success_bonus", "collision_penalty"):
             v = make.get(name, SUCCESS_BONUS if name == "success_bonus" else COLLISION_PENALTY)
@@ -264,8 +268,6 @@ class DockingEnv(RenderMixin, gym.Env):
         """Apply ``action`` (4 numbers in [-1, 1], scaled to the thrust limits; with
         ``action_scale="newton"`` the thrust [N]) for one control period. Values outside the
         box are clipped (counted in ``info``); NaN raises ``ValueError``."""
-        from mppidock.control.evaluate import stage_costs
-
         loop = self.loop
         if loop is None:
             raise RuntimeError("call reset() before step()")
@@ -299,8 +301,7 @@ class DockingEnv(RenderMixin, gym.Env):
         self._max_speed = max(self._max_speed, float(np.hypot(obs.state[3], obs.state[4])))
         self._min_clear = min(self._min_clear, float(obs.clearance))
         if self._shaped:
-            terms = stage_costs(obs.state[None, :], loop.dock_pose, self._reward_cost,
-                                self.config.dock, self.config.vessel, self._reward_field,
+            terms = self._reward_terms(obs.state[None, :], loop.dock_pose,
                                 thrust=thrust[None, :], prev_thrust=self._command[None, :])[0]
             contrib = -self.dt * self.reward_weights * terms
         else:  # every weight 0: the sparse reward (bonus and penalty only)
