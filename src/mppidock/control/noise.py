@@ -16,7 +16,9 @@ keeps the half word in their state (PCG64, the default, PCG64DXSM, Philox, SFC64
 which gives the same numbers at NumPy's speed. The tests check the equality and the generator state.
 
 Measured on this project's 2-core machine, 4 x 10 x 1024 float32 values: 0.37 ms through NumPy,
-0.15 ms here (``benchmarks/mppi_step.py``).
+0.15 ms here (``benchmarks/mppi_step.py``). The value's sign is taken without a branch (a
+random one, mispredicted half the time): the ziggurat loop alone went from 265 to 119 us of
+CPU time for those 40960 values (measured back to back under load, docs/costs.md "The kernel").
 """
 
 from __future__ import annotations
@@ -93,9 +95,10 @@ def _ziggurat(words: np.ndarray, pos: int, out: np.ndarray, start: int, ki: np.n
         p += 1
         idx = r & np.uint32(0xFF)
         rabs = (r >> np.uint32(9)) & np.uint32(0x007FFFFF)
-        x = np.float32(rabs) * wi[idx]
-        if (r >> np.uint32(8)) & np.uint32(1):
-            x = -x
+        # The sign from bit 8, without a branch (a random one, mispredicted half the time,
+        # took half the loop's time): times +-1 is exactly the negation.
+        sign = np.float32(1.0) - np.float32(2.0) * np.float32((r >> np.uint32(8)) & np.uint32(1))
+        x = np.float32(rabs) * wi[idx] * sign
         if rabs >= ki[idx]:  # 1.5% of words: the wedges and the tail
             x, p, ok = _slow_value(words, p, r, x, fi, r_f, inv_r_f)
             if p < 0:
