@@ -1,35 +1,46 @@
 """Thruster fault detection from the model's prediction residual (docs/faults.md).
 
-Each tick the model (:func:`~mppidock.vessel.model.rk4_single`, with the controller's
-disturbance estimate of one window and ``LATEST`` ticks before, from before the observer
-began to absorb a new fault) predicts the velocity from the previous state and the command; the
-residual body force ``tau = M (nu - nu_pred) / dt`` is what the model did not explain.
-Over a sliding window (``detect_window_s``) the detector compares hypotheses, each a
-least-squares fit with one parameter per thruster ``i`` (``b_i`` its column of ``B``,
-``f_i`` its command per tick, axes weighed per newton of thrust):
+Each tick the model (:func:`~mppidock.vessel.model.rk4_single`) predicts the velocity from
+the previous state and the command, with a *reference* disturbance; the residual body force
+``tau = M (nu - nu_pred) / dt`` is what the model did not explain. The reference is the
+controller's disturbance estimate of ``LAG`` ticks before (older than a fault's first
+effect) while the residual is quiet, and it is **frozen** from the first tick whose
+residual exceeds ``detect_threshold_n`` (a *suspicion*): from then on the disturbance
+observer's growing absorption of the fault (docs/mppi.md) cannot bias the fit. The
+suspicion's ticks (at most ``detect_window_s``) are the diagnosis window; over it the
+detector compares hypotheses, least-squares fits with forces and moment weighed per newton
+of thrust (``b_i`` thruster ``i``'s column of ``B``, ``f_i`` its command per tick):
 
-* *stuck* ``i``: ``tau_k = b_i (v - f_ik)``, the thruster delivers a constant ``v``
-  (zero: lost);
-* *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a fraction ``g`` of the command;
-* *stuck again* for a thruster already declared stuck: its value is re-fitted (when the
-  first fit was off, e.g. the observer had taken up part of the fault), no new fault;
-* *pair* ``i, j``: ``tau_k = -(b_i f_ik + b_j f_jk)``, two thrusters lost at once (no
-  parameter; taken when it explains ``PAIR_MARGIN`` more than the best single);
+* *none*: ``tau_k = 0`` (no parameter: the residual is noise);
+* *lost* ``i``: ``tau_k = -b_i f_ik`` (no parameter);
+* *stuck* ``i``: ``tau_k = b_i (v - f_ik)``, it delivers a constant ``v`` (one parameter);
+* *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a share ``g`` (one parameter);
+* *re-fit* of a thruster already declared stuck: its value fitted again (one parameter);
+* *pair* ``i, j`` lost at once: ``tau_k = -(b_i f_ik + b_j f_jk)`` (no parameter);
 * *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k)``, a plant
-  heavier / lighter, more / less damped or with other thrust than the model (two
-  parameters shared by all axes).
+  heavier or more damped, or with other thrust, than the model (two parameters shared by
+  all axes, within ``|alpha| <= ALPHA_MAX``, ``|beta| <= BETA_MAX``).
 
-A thruster is declared failed when its best hypothesis explains at least ``EXPLAINED`` of
-the window's residual energy, ``MARGIN`` more than the mismatch hypothesis, and the thrust
-it did not deliver averages more than ``detect_threshold_n``. The window may straddle the
-fault's onset, so the kind (stuck or reduced) and its ``v`` or ``g`` are then fitted on the
-latest ``LATEST`` ticks alone; that is what the controller assumes the thruster
-delivers (:attr:`failed`, :attr:`gains`). The window is short because the disturbance
-observer absorbs a lasting residual within ~2 s.
+The hypotheses are ranked by the Bayesian information criterion
+``N log(SS / N + s0^2) + k log N`` (``N`` residual numbers, ``SS`` the sum of squared
+residuals left, ``k`` parameters, ``s0 = NOISE_FLOOR`` a floor so that an exact fit does not
+win by rounding): a fitted stuck value wins over *lost* only when it explains the window
+clearly better, which a value near zero does not. The best hypothesis must explain
+``EXPLAINED`` of the window's residual energy, a *reduced* one also ``MARGIN`` more than
+the mismatch (a single thruster's share and a whole-plant thrust mismatch look alike when
+one thruster does all the work), and the thrust not delivered must average more than
+``detect_threshold_n``. It is declared after it has been the best for ``CONFIRM``
+consecutive ticks (``CONFIRM_MORE`` once a fault is known, and then only over a full
+window: a second fault ends the docking, so it needs more evidence). After a diagnosis the
+window is cleared and :attr:`reference` is what the controller's disturbance estimate
+should be reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration").
+A suspicion that no fault explains within ``RELEASE`` windows is dropped (the reference
+follows the controller's estimate again).
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -38,11 +49,16 @@ from mppidock.config import VesselParams
 from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
 
 EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
-MARGIN = 0.15  # -, and this much more than the mismatch hypothesis
-ZERO_BAND = 0.5  # N, a stuck value this close to zero is taken as zero
-LATEST = 4  # ticks the failed thruster's kind and value are fitted on
+MARGIN = 0.15  # -, and a reduced thruster this much more than the mismatch hypothesis
+ZERO_BAND = 0.5  # N, a fitted stuck value this close to zero is taken as zero
 LOST_GAIN = 0.25  # -, a reduced thruster delivering less than this share is taken as lost
-PAIR_MARGIN = 0.05  # -, two lost thrusters must explain this much more than the best single
+NOISE_FLOOR = 0.05  # N (per thruster), the residual's floor in the information criterion
+MIN_TICKS = 4  # ticks of a suspicion before it is diagnosed
+CONFIRM = 3  # consecutive ticks the same first fault must be the best hypothesis
+CONFIRM_MORE = 6  # the same, for a fault while another is known (or a re-fit)
+RELEASE = 3  # windows a suspicion no fault explains is kept before it is dropped
+ALPHA_MAX = 0.5  # -, the mismatch hypothesis' thrust factor bound (a plant +-50 %)
+BETA_MAX = 1.0  # -, its damping factor bound
 
 
 class ThrusterFaultDetector:
@@ -65,7 +81,8 @@ class ThrusterFaultDetector:
         self.vessel = vessel
         self.dt = float(dt)
         self.threshold = float(threshold)
-        self.n = max(2, int(round(window_s / dt)))
+        self.n = max(MIN_TICKS, int(round(window_s / dt)))
+        self.lag = self.n + MIN_TICKS  # ticks the quiet reference lags the estimate
         self._p = param_vector(vessel)
         self._B = thrust_matrix(vessel)
         self._m = np.array([vessel.m11, vessel.m22, vessel.m33])
@@ -73,17 +90,23 @@ class ThrusterFaultDetector:
         # the residual per axis in newtons of one thruster's worth (the moment over the arm)
         self._wt = 1.0 / np.array([1.0, 1.0, max(vessel.thruster_arm_a,
                                                  vessel.thruster_arm_b) / 2])
+        self._Bw = self._B * self._wt[:, None]  # (3, 4) weighted columns
         self.reset()
 
     def reset(self) -> None:
         self._res: deque = deque(maxlen=self.n)  # (tau (3,) weighted, cmd (4,), D nu (3,))
-        # the controller's disturbance estimates of the last window and LATEST ticks: the
-        # prediction uses the oldest, from before the observer began to absorb a new fault
-        self._dist: deque = deque(maxlen=self.n + LATEST)
+        # the controller's disturbance estimates of the last LAG ticks
+        self._dist: deque = deque(maxlen=self.lag)
+        self._ref: np.ndarray | None = None  # frozen reference during a suspicion
+        self._suspect_ticks = 0
+        self._streak: tuple | None = None  # (hypothesis key, consecutive ticks)
+        self.reference: np.ndarray | None = None  # after a diagnosis: reset the estimate to
         self.failed: dict[int, float] = {}  # stuck thruster -> delivered thrust [N]
         self.gains: dict[int, float] = {}  # reduced thruster -> delivered fraction
         self.detected_at: dict[int, float] = {}  # thruster -> time [s]
         self.refits = 0  # times a failed thruster's stuck value was fitted again
+        self.diagnoses = 0  # diagnoses (new faults and re-fits): each sets reference
+        self.last_hypothesis: tuple | None = None  # (kind, thrusters, parameter) best last
 
     @property
     def faulty(self) -> list[int]:
@@ -99,106 +122,152 @@ class ThrusterFaultDetector:
             f[i] = v
         return f
 
-    def update(self, t: float, prev_state: np.ndarray, prev_cmd: np.ndarray,
-               state: np.ndarray, disturbance: np.ndarray) -> int | None:
-        """Add the tick at time ``t`` (state ``state`` reached from ``prev_state`` under
-        ``prev_cmd``); returns the thruster newly declared failed, else ``None``."""
-        f = self.delivered(prev_cmd)
-        x0 = np.asarray(prev_state, float)
-        self._dist.append(np.array(disturbance, dtype=float))
-        pred = rk4_single(x0, f, self._p, self._dist[0], self.dt, 4)
-        tau = self._m * (np.asarray(state[3:6], float) - pred[3:6]) / self.dt
-        self._res.append((tau * self._wt, f, self._d * x0[3:6] * self._wt))
-        if len(self._res) < self.n or len(self.faulty) >= 4:
-            return None
-        R = np.array([r for r, _, _ in self._res])  # (n, 3)
-        F = np.array([c for _, c, _ in self._res])  # (n, 4)
-        Dn = np.array([d for _, _, d in self._res])  # (n, 3)
+    # ------------------------------------------------------------------ the diagnosis
+    def diagnose(self, R: np.ndarray, F: np.ndarray, Dn: np.ndarray) -> tuple | None:
+        """The best hypothesis for a window of weighted residuals ``R`` (n, 3), delivered
+        commands ``F`` (n, 4) and weighted damping forces ``Dn`` (n, 3) as known now:
+        ``(kind, thrusters, parameter, explained, missing)`` with ``kind`` one of ``none``,
+        ``mismatch``, ``lost``, ``stuck``, ``reduced``, ``refit``, ``pair``; ``None`` for an
+        empty residual. Pure: no state is changed."""
+        R = np.asarray(R, float)
+        F = np.asarray(F, float)
         total = float(np.sum(R * R))
         if total <= 1e-12:
             return None
-        # the nuisance: alpha B f + beta D nu
-        Bf = (F @ self._B.T) * self._wt
+        N = R.size
+        floor = NOISE_FLOOR ** 2
+
+        def bic(ss: float, k: int) -> float:
+            return N * math.log(max(ss, 0.0) / N + floor) + k * math.log(N)
+
+        hyps = [("none", (), 0.0, total, 0, 0.0)]  # (kind, thrusters, par, SS, k, missing)
+        # the nuisance, bounded: alpha B f + beta D nu
+        Bf = F @ self._Bw.T
+        Dn = np.asarray(Dn, float)
         A = np.column_stack([Bf.ravel(), Dn.ravel()])
         coef, *_ = np.linalg.lstsq(A, R.ravel(), rcond=None)
-        mism = 1.0 - float(np.sum((R.ravel() - A @ coef) ** 2)) / total
-        best = None  # (explained, thruster, kind, parameter, mean missing thrust)
+        alpha, beta = float(coef[0]), float(coef[1])
+        if abs(alpha) > ALPHA_MAX or abs(beta) > BETA_MAX:
+            alpha = float(np.clip(alpha, -ALPHA_MAX, ALPHA_MAX))
+            dd = float(Dn.ravel() @ Dn.ravel())
+            beta = (float(Dn.ravel() @ (R.ravel() - alpha * Bf.ravel())) / dd
+                    if dd > 1e-12 else 0.0)
+            beta = float(np.clip(beta, -BETA_MAX, BETA_MAX))
+        ss_mis = float(np.sum((R - alpha * Bf - beta * Dn) ** 2))
+        hyps.append(("mismatch", (), alpha, ss_mis, 2, 0.0))
         for i in range(4):
             if i in self.gains:
                 continue
-            b = self._B[:, i] * self._wt
+            b = self._Bw[:, i]
             bb = float(b @ b)
-            proj = R @ b / bb  # (n,) thrust delivered beyond the command, per tick
             fi = F[:, i]
+            proj = R @ b / bb  # (n,) thrust delivered beyond the known one, per tick
+            perp = total - bb * float(proj @ proj)  # what no hypothesis of i explains
             # stuck: proj = v - f  ->  v = mean(proj + f)
             v = float(np.mean(proj + fi))
-            miss_s = v - fi
-            frac_s = 1.0 - float(np.sum((R - np.outer(miss_s, b)) ** 2)) / total
-            # reduced: proj = (g - 1) f
+            ss_s = perp + bb * float(np.sum((proj + fi - v) ** 2))
+            if i in self.failed:  # a failed thruster: only its value is fitted again
+                hyps.append(("refit", (i,), v, ss_s, 1,
+                             float(np.mean(np.abs(v - fi)))))
+                continue
+            ss_l = perp + bb * float(np.sum((proj + fi) ** 2))
+            hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.mean(np.abs(fi)))))
+            hyps.append(("stuck", (i,), v, ss_s, 1, float(np.mean(np.abs(v - fi)))))
             ff = float(fi @ fi)
-            g1 = float(proj @ fi) / ff if ff > 1e-9 else 0.0
-            miss_r = g1 * fi
-            frac_r = 1.0 - float(np.sum((R - np.outer(miss_r, b)) ** 2)) / total
-            hyps = [(frac_s, "stuck", v, miss_s)]
-            if i not in self.failed:  # a failed thruster: only its stuck value is re-fitted
-                hyps.append((frac_r, "reduced", 1.0 + g1, miss_r))
-            for frac, kind, par, miss in hyps:
-                if best is None or frac > best[0]:
-                    best = (frac, i, kind, par, float(np.mean(np.abs(miss))))
-        # two thrusters lost at once: no parameter, the residual is -(b_i f_i + b_j f_j)
+            if ff > 1e-9:
+                g1 = float(proj @ fi) / ff
+                ss_r = perp + bb * float(np.sum((proj - g1 * fi) ** 2))
+                hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
+                             float(np.mean(np.abs(g1 * fi)))))
         live = [i for i in range(4) if i not in self.failed and i not in self.gains]
-        pair = None
-        if best is not None and best[1] in self.failed:
-            live = []  # a re-fit of a failed thruster explains it first
         for a in range(len(live)):
             for c in range(a + 1, len(live)):
                 i, j = live[a], live[c]
-                bi, bj = self._B[:, i] * self._wt, self._B[:, j] * self._wt
-                model = -(np.outer(F[:, i], bi) + np.outer(F[:, j], bj))
-                frac = 1.0 - float(np.sum((R - model) ** 2)) / total
-                miss = float(np.mean(np.abs(F[:, i]) + np.abs(F[:, j])))
-                if pair is None or frac > pair[0]:
-                    pair = (frac, i, j, miss)
-        if (pair is not None and pair[0] >= EXPLAINED and pair[0] >= mism + MARGIN
-                and pair[0] > (best[0] if best else 0.0) + PAIR_MARGIN
-                and pair[3] > self.threshold):
-            for i in pair[1:3]:
-                self.failed[i] = 0.0
-                self.detected_at[i] = float(t)
+                model = -(np.outer(F[:, i], self._Bw[:, i]) + np.outer(F[:, j], self._Bw[:, j]))
+                hyps.append(("pair", (i, j), 0.0, float(np.sum((R - model) ** 2)), 0,
+                             float(np.mean(np.abs(F[:, i]) + np.abs(F[:, j])))))
+        scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
+        kind, thr, par, ss, _, miss = scored[0]
+        explained = 1.0 - ss / total
+        if kind == "stuck" and abs(par) < ZERO_BAND:
+            kind, par = "lost", 0.0
+        if kind == "reduced" and par < LOST_GAIN:
+            kind, par = "lost", 0.0
+        if kind == "reduced" and explained < 1.0 - ss_mis / total + MARGIN:
+            kind = "mismatch"  # a single thruster's share, or the whole plant's thrust
+        return kind, thr, par, explained, miss
+
+    def _qualifies(self, h: tuple | None) -> bool:
+        if h is None or h[0] in ("none", "mismatch"):
+            return False
+        return h[3] >= EXPLAINED and h[4] > self.threshold
+
+    # ------------------------------------------------------------------ per tick
+    def update(self, t: float, prev_state: np.ndarray, prev_cmd: np.ndarray,
+               state: np.ndarray, disturbance: np.ndarray) -> int | None:
+        """Add the tick at time ``t`` (state ``state`` reached from ``prev_state`` under
+        ``prev_cmd``, with the controller's disturbance estimate ``disturbance``); returns
+        the thruster newly declared failed, else ``None``."""
+        f = self.delivered(prev_cmd)
+        x0 = np.asarray(prev_state, float)
+        self._dist.append(np.array(disturbance, dtype=float))
+        ref = self._ref if self._ref is not None else self._dist[0]
+        pred = rk4_single(x0, f, self._p, ref, self.dt, 4)
+        tau = self._m * (np.asarray(state[3:6], float) - pred[3:6]) / self.dt
+        entry = (tau * self._wt, f, self._d * x0[3:6] * self._wt)
+        if len(self.faulty) >= 4:
+            return None
+        if self._ref is None:
+            if float(np.linalg.norm(entry[0])) <= self.threshold:
+                return None  # quiet
+            self._ref = ref.copy()  # a suspicion: freeze the reference from before it
             self._res.clear()
-            return pair[1]
-        if best is None:
+            self._suspect_ticks = 0
+            self._streak = None
+        self._res.append(entry)
+        self._suspect_ticks += 1
+        if len(self._res) < MIN_TICKS:
             return None
-        frac, i, kind, par, miss = best
-        if frac < EXPLAINED or frac < mism + MARGIN or miss <= self.threshold:
+        R = np.array([r for r, _, _ in self._res])
+        F = np.array([c for _, c, _ in self._res])
+        Dn = np.array([d for _, _, d in self._res])
+        h = self.diagnose(R, F, Dn)
+        self.last_hypothesis = None if h is None else h[:3]
+        if not self._qualifies(h):
+            self._streak = None
+            quiet = float(np.max(np.linalg.norm(R, axis=1))) <= self.threshold
+            if quiet and len(self._res) >= self.n or self._suspect_ticks >= RELEASE * self.n:
+                self._ref = None  # nothing there, or nothing a fault explains: drop it
+                self._res.clear()
             return None
-        if i in self.failed:
-            # the failed thruster's value was off (fitted while the observer took up part
-            # of the fault): re-fitted, not a new fault
-            self.failed[i] = 0.0 if abs(par) < ZERO_BAND else float(
-                np.clip(par, self.vessel.thrust_min, self.vessel.thrust_max))
+        key = (h[0], h[1])
+        count = self._streak[1] + 1 if self._streak and self._streak[0] == key else 1
+        self._streak = (key, count)
+        more = bool(self.faulty) or h[0] == "refit"
+        if count < (CONFIRM_MORE if more else CONFIRM) or (more and len(self._res) < self.n):
+            return None
+        kind, thr, par = h[0], h[1], h[2]
+        vmin, vmax = self.vessel.thrust_min, self.vessel.thrust_max
+        new = None
+        if kind == "refit":
+            self.failed[thr[0]] = 0.0 if abs(par) < ZERO_BAND else float(np.clip(par, vmin, vmax))
             self.refits += 1
-            self._res.clear()
-            return None
-        # the window may straddle the onset: what the thruster delivers now, and how (stuck
-        # or reduced), from the latest LATEST ticks alone
-        b = self._B[:, i] * self._wt
-        proj = R[-LATEST:] @ b / float(b @ b)
-        fi = F[-LATEST:, i]
-        v = float(np.mean(proj + fi))
-        err_s = float(np.sum((proj + fi - v) ** 2))
-        ff = float(fi @ fi)
-        g = 1.0 + (float(proj @ fi) / ff if ff > 1e-9 else 0.0)
-        err_r = float(np.sum((proj + fi - g * fi) ** 2))
-        kind, par = ("stuck", v) if err_s <= err_r or ff <= 1e-9 else ("reduced", g)
-        if kind == "stuck":
-            self.failed[i] = 0.0 if abs(par) < ZERO_BAND else float(
-                np.clip(par, self.vessel.thrust_min, self.vessel.thrust_max))
         else:
-            self.gains[i] = float(np.clip(par, 0.0, 1.0))
-            if self.gains[i] < LOST_GAIN:  # delivers (almost) nothing: lost
-                del self.gains[i]
-                self.failed[i] = 0.0
-        self.detected_at[i] = float(t)
+            for i in thr:
+                if kind == "stuck":
+                    self.failed[i] = float(np.clip(par, vmin, vmax))
+                elif kind == "reduced":
+                    self.gains[i] = float(np.clip(par, 0.0, 1.0))
+                else:  # lost, pair
+                    self.failed[i] = 0.0
+                self.detected_at[i] = float(t)
+            new = thr[0]
+        # the reference the controller's estimate restarts from; the window starts anew
+        self.reference = self._ref.copy()
+        self.diagnoses += 1
+        self._dist.clear()
+        self._dist.append(self.reference.copy())
+        self._ref = None
         self._res.clear()
-        return i
+        self._streak = None
+        return new
