@@ -78,9 +78,11 @@ class FaultsConfig:
     thrust_mismatch: float = 0.3  # -, plant thrust factor 1 - thrust_mismatch
     # --- handling (docs/faults.md, "Handling") ---
     handling: bool = True  # detect, reconfigure, slow down and abort (False: never)
-    # N: a thruster whose delivered thrust differs from the command by more than this
-    # (the least-squares estimate over detect_window_s) is declared failed
-    detect_threshold_n: float = 0.5
+    # N: a residual above this (and above 3 x the quiet residual's RMS) starts a diagnosis;
+    # a thruster whose delivered thrust differs from the command by more than this on
+    # average over it is declared failed (docs/faults.md, "Handling"). Small, so that a
+    # thruster the approach uses lightly (0.2-0.3 N) is still diagnosed within ~1 s
+    detect_threshold_n: float = 0.15
     detect_window_s: float = 1.0  # s
     # s: after an abort the vessel brakes and holds for this long, then the episode ends
     abort_hold_s: float = 5.0

@@ -5,7 +5,8 @@ the previous state and the command, with a *reference* disturbance; the residual
 ``tau = M (nu - nu_pred) / dt`` is what the model did not explain. The reference is the
 controller's disturbance estimate of ``LAG`` ticks before (older than a fault's first
 effect) while the residual is quiet, and it is **frozen** from the first tick whose
-residual exceeds ``detect_threshold_n`` (a *suspicion*): from then on the disturbance
+residual exceeds ``detect_threshold_n`` and ``SUSPECT_K`` times the RMS of the quiet ticks'
+residual (the noise of the navigation estimate: docs/navigation.md) (a *suspicion*): from then on the disturbance
 observer's growing absorption of the fault (docs/mppi.md) cannot bias the fit. The
 suspicion's ticks (at most ``detect_window_s``) are the diagnosis window; over it the
 detector compares hypotheses, least-squares fits with forces and moment weighed per newton
@@ -25,7 +26,9 @@ The hypotheses are ranked by the Bayesian information criterion
 ``N log(SS / N + s0^2) + k log N`` (``N`` residual numbers, ``SS`` the sum of squared
 residuals left, ``k`` parameters, ``s0 = NOISE_FLOOR`` a floor so that an exact fit does not
 win by rounding): a fitted stuck value wins over *lost* only when it explains the window
-clearly better, which a value near zero does not. The best hypothesis must explain
+clearly better, which a value near zero does not: a thruster's *stuck* hypothesis replaces
+its *lost* one only when the fitted ``v`` is beyond ``ZERO_BAND`` and ``STUCK_T`` standard
+errors from zero (the spread of the thrust it delivered over the window). The best hypothesis must explain
 ``EXPLAINED`` of the window's residual energy, a *reduced* one also ``MARGIN`` more than
 the mismatch (a single thruster's share and a whole-plant thrust mismatch look alike when
 one thruster does all the work), and the thrust not delivered must average more than
@@ -52,10 +55,13 @@ EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis m
 MARGIN = 0.15  # -, and a reduced thruster this much more than the mismatch hypothesis
 ZERO_BAND = 0.5  # N, a fitted stuck value this close to zero is taken as zero
 LOST_GAIN = 0.25  # -, a reduced thruster delivering less than this share is taken as lost
+STUCK_T = 3.0  # -, standard errors a fitted stuck value must be from zero (else: lost)
 NOISE_FLOOR = 0.05  # N (per thruster), the residual's floor in the information criterion
 MIN_TICKS = 4  # ticks of a suspicion before it is diagnosed
 CONFIRM = 3  # consecutive ticks the same first fault must be the best hypothesis
 CONFIRM_MORE = 6  # the same, for a fault while another is known (or a re-fit)
+SUSPECT_K = 3.0  # -, a suspicion needs this many times the quiet residual's RMS too
+NOISE_TAU = 100  # ticks, the time constant of that RMS (updated on quiet ticks)
 RELEASE = 3  # windows a suspicion no fault explains is kept before it is dropped
 ALPHA_MAX = 0.5  # -, the mismatch hypothesis' thrust factor bound (a plant +-50 %)
 BETA_MAX = 1.0  # -, its damping factor bound
@@ -100,6 +106,7 @@ class ThrusterFaultDetector:
         self._ref: np.ndarray | None = None  # frozen reference during a suspicion
         self._suspect_ticks = 0
         self._streak: tuple | None = None  # (hypothesis key, consecutive ticks)
+        self._ms = 0.0  # mean square of the residual's norm on quiet ticks [N^2]
         self.reference: np.ndarray | None = None  # after a diagnosis: reset the estimate to
         self.failed: dict[int, float] = {}  # stuck thruster -> delivered thrust [N]
         self.gains: dict[int, float] = {}  # reduced thruster -> delivered fraction
@@ -171,14 +178,21 @@ class ThrusterFaultDetector:
                              float(np.mean(np.abs(v - fi)))))
                 continue
             ss_l = perp + bb * float(np.sum((proj + fi) ** 2))
-            hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.mean(np.abs(fi)))))
-            hyps.append(("stuck", (i,), v, ss_s, 1, float(np.mean(np.abs(v - fi)))))
+            # lost unless the stuck value is clearly not zero: beyond the zero band and
+            # STUCK_T standard errors (of the thrust it delivers, over the window's ticks)
+            n = len(fi)
+            var = max(float(np.sum((proj + fi - v) ** 2)) / max(n - 1, 1), NOISE_FLOOR ** 2)
+            if abs(v) > ZERO_BAND and n * v * v > STUCK_T ** 2 * var:
+                hyps.append(("stuck", (i,), v, ss_s, 1, float(np.mean(np.abs(v - fi)))))
+            else:
+                hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.mean(np.abs(fi)))))
             ff = float(fi @ fi)
             if ff > 1e-9:
                 g1 = float(proj @ fi) / ff
                 ss_r = perp + bb * float(np.sum((proj - g1 * fi) ** 2))
-                hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
-                             float(np.mean(np.abs(g1 * fi)))))
+                if 1.0 + g1 >= LOST_GAIN:  # less: the lost hypothesis stands for it
+                        hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
+                                 float(np.mean(np.abs(g1 * fi)))))
         live = [i for i in range(4) if i not in self.failed and i not in self.gains]
         for a in range(len(live)):
             for c in range(a + 1, len(live)):
@@ -218,7 +232,9 @@ class ThrusterFaultDetector:
         if len(self.faulty) >= 4:
             return None
         if self._ref is None:
-            if float(np.linalg.norm(entry[0])) <= self.threshold:
+            norm = float(np.linalg.norm(entry[0]))
+            if norm <= max(self.threshold, SUSPECT_K * math.sqrt(self._ms)):
+                self._ms += (norm * norm - self._ms) / NOISE_TAU
                 return None  # quiet
             self._ref = ref.copy()  # a suspicion: freeze the reference from before it
             self._res.clear()

@@ -1,0 +1,166 @@
+"""The thruster fault detector's diagnosis rule on synthetic residual windows, and its
+reference freeze against an observer that absorbs the fault (docs/faults.md, "Handling")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mppidock.config import VesselParams
+from mppidock.faults.detect import CONFIRM_MORE, ThrusterFaultDetector
+from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
+
+DT = 0.1
+V = VesselParams()
+
+
+def _detector(threshold=0.15):
+    return ThrusterFaultDetector(V, DT, threshold, 1.0)
+
+
+def _window(det, along, thruster, F):
+    """A weighted residual window whose component along thruster ``thruster``'s column is
+    ``along`` (n,) [N], nothing else."""
+    b = det._Bw[:, thruster]
+    R = np.outer(along, b)
+    return R, F, np.zeros_like(R)
+
+
+def _commands(n, rng, active=(0, 1, 2, 3), lo=3.0, hi=5.0):
+    F = np.zeros((n, 4))
+    for i in active:
+        F[:, i] = rng.uniform(lo, hi, n)
+    return F
+
+
+def test_lost_beats_a_stuck_value_that_explains_little_more():
+    # a lost thruster (missing -f) with a residual offset of ~0.6 N along it, as noise: a
+    # stuck value of 0.6 N (beyond the zero band) explains slightly more, one parameter more
+    det = _detector()
+    rng = np.random.default_rng(3)
+    n = 10
+    F = _commands(n, rng)
+    e = rng.normal(0.0, 1.5, n)
+    e += 0.6 - e.mean()
+    R, F, Dn = _window(det, -F[:, 1] + e, 1, F)
+    kind, thr, par, explained, _ = det.diagnose(R, F, Dn)
+    assert (kind, thr, par) == ("lost", (1,), 0.0)
+    # the stuck fit (v = 0.6 N) does explain more: the rule, not the fit, chose
+    total = float(np.sum(R * R))
+    b = det._Bw[:, 1]
+    stuck = 1.0 - float(np.sum((R - np.outer(0.6 - F[:, 1], b)) ** 2)) / total
+    assert 0.8 < explained < stuck
+
+
+def test_a_clearly_stuck_value_is_fitted():
+    det = _detector()
+    rng = np.random.default_rng(4)
+    F = _commands(10, rng)
+    R, F, Dn = _window(det, 3.0 - F[:, 2] + rng.normal(0.0, 0.05, 10), 2, F)
+    kind, thr, par, _, _ = det.diagnose(R, F, Dn)
+    assert kind == "stuck" and thr == (2,) and par == pytest.approx(3.0, abs=0.1)
+
+
+@pytest.mark.parametrize("lost", [0, 1, 2, 3])
+def test_the_thruster_named_is_the_one_lost(lost):
+    # every thruster commanded: only the lost one's column explains the residual
+    det = _detector()
+    rng = np.random.default_rng(10 + lost)
+    F = _commands(8, rng, lo=-5.0, hi=5.0)
+    R, F, Dn = _window(det, -F[:, lost] + rng.normal(0.0, 0.1, 8), lost, F)
+    kind, thr, _, _, _ = det.diagnose(R, F, Dn)
+    assert (kind, thr) == ("lost", (lost,))
+
+
+def test_a_whole_plant_thrust_mismatch_is_not_one_reduced_thruster():
+    # only thruster 0 works and the residual is 23 % of its thrust: a share of that one
+    # thruster and a plant with less thrust explain it alike; no fault is declared
+    det = _detector()
+    rng = np.random.default_rng(5)
+    F = _commands(10, rng, active=(0,))
+    R, F, Dn = _window(det, -0.23 * F[:, 0], 0, F)
+    assert det.diagnose(R, F, Dn)[0] == "mismatch"
+
+
+def _observer_step(d, x_prev, f_prev, x, p, gain=0.05):
+    """The controller's disturbance observer (docs/mppi.md): the prediction error's force,
+    in the world frame, integrated with ``gain`` per tick."""
+    pred = rk4_single(x_prev, f_prev, p, d, DT, 4)
+    m = np.array([V.m11, V.m22, V.m33])
+    tau = m * (x[3:6] - pred[3:6]) / DT
+    c, s = math.cos(x[2]), math.sin(x[2])
+    d = d.copy()
+    d[2] += gain * (c * tau[0] - s * tau[1])
+    d[3] += gain * (s * tau[0] + c * tau[1])
+    d[4] += gain * tau[2]
+    return d
+
+
+def _closed_run(det, lost, onset=2.0, steps=120, seed=0, second=None):
+    """A synthetic run with an observer that absorbs the fault; after a diagnosis the
+    observer restarts from the detector's reference (as the onboard does)."""
+    p = param_vector(V)
+    rng = np.random.default_rng(seed)
+    x = np.zeros(6)
+    d = np.zeros(5)
+    hits = []
+    for k in range(steps):
+        t = (k + 1) * DT
+        cmd = np.clip(2.0 + 1.5 * np.sin(0.07 * k + np.arange(4))
+                      + 0.2 * rng.standard_normal(4), -6, 6)
+        cmd = det.delivered(cmd) if det.failed else cmd
+        applied = cmd.copy()
+        if k * DT >= onset:
+            applied[lost] = 0.0
+        if second is not None and k * DT >= second[1]:
+            applied[second[0]] = 0.0
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        d = _observer_step(d, x, det.delivered(cmd), x_new, p)
+        seen = det.diagnoses
+        hit = det.update(t, x, cmd, x_new, d)
+        if det.diagnoses != seen:
+            d = det.reference.copy()
+        if hit is not None:
+            hits.append((hit, t))
+        x = x_new
+    return hits
+
+
+@pytest.mark.parametrize("lost", [0, 2])
+def test_an_absorbing_observer_does_not_bias_the_diagnosis(lost):
+    det = _detector()
+    hits = _closed_run(det, lost)
+    assert len(hits) == 1 and hits[0][0] == lost and hits[0][1] - 2.0 <= 1.0
+    assert det.failed == {lost: 0.0} and det.refits == 0
+    assert not det.gains
+
+
+def test_a_second_fault_needs_consistent_evidence():
+    det = _detector()
+    hits = _closed_run(det, 0, second=(3, 6.0), steps=140)
+    assert [h for h, _ in hits] == [0, 3]
+    # the first within CONFIRM ticks of a short window, the second only over a full one
+    assert hits[0][1] - 2.0 < (det.n - 2) * DT <= hits[1][1] - 6.0 <= 2.0
+    assert sorted(det.failed) == [0, 3]
+
+
+def test_a_residual_burst_is_not_a_second_fault():
+    # after thruster 0 is diagnosed, a short burst that looks like thruster 3 missing
+    # (fewer ticks than the confirmation asks) is no second fault
+    det = _detector()
+    p = param_vector(V)
+    x = np.zeros(6)
+    det.failed[0] = 0.0
+    det.detected_at[0] = 0.0
+    for k in range(60):
+        cmd = np.array([0.0, 2.0, 2.0, 2.0 + math.sin(0.3 * k)])
+        applied = cmd.copy()
+        applied[0] = 0.0
+        if 20 <= k < 20 + CONFIRM_MORE - 1:
+            applied[3] = 0.0
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        assert det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5)) is None
+        x = x_new
+    assert det.failed == {0: 0.0}
