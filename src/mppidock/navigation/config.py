@@ -72,6 +72,12 @@ class NavigationConfig:
     dock_relative_radius: float = 15.0  # m from the estimated dock center
     dock_fix_sigma: float = 0.05  # m, std of the LiDAR pose fix per axis
     dock_fix_sigma_deg: float = 1.0  # deg
+    # --- the local frame (docs/navigation.md, "Local frame") ---
+    # s: the controller and the perception work in a frame that takes up each GNSS
+    # correction's position jump and lets it in over this time constant (the filter's motion
+    # passes at once), so that scans and the dock track are not shaken by the 1 Hz fixes'
+    # noise; 0: the filter's estimate itself
+    local_tau_s: float = 60.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -93,3 +99,4 @@ class NavigationConfig:
         _number("dock_relative_radius", self.dock_relative_radius, 0.0, open_lo=True)
         _number("dock_fix_sigma", self.dock_fix_sigma, 0.0, open_lo=True)
         _number("dock_fix_sigma_deg", self.dock_fix_sigma_deg, 0.0, open_lo=True)
+        _number("local_tau_s", self.local_tau_s, 0.0, 1e5)

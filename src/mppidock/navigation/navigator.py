@@ -67,6 +67,9 @@ class Navigator:
         self._psi_err: list[float] = []
         self.anchor: np.ndarray | None = None  # frozen dock pose of the dock-relative mode
         self.fixes = 0  # dock-relative pose fixes fused
+        # m: world (x, y) of the filter's estimate minus the local frame's (GNSS corrections
+        # not yet let in: docs/navigation.md, "Local frame")
+        self.offset = np.zeros(2)
         self.t = 0.0
         self._t_filter = 0.0
         self._n_filter = 0
@@ -77,6 +80,7 @@ class Navigator:
         self.ekf = NavEKF(self.ekf.vessel, self.config, self.dt)
         self._pos_err, self._psi_err = [], []
         self.anchor, self.fixes = None, 0
+        self.offset = np.zeros(2)
         self._t_filter, self._n_filter = 0.0, 0
         reading = self.sensors.sample(0, state)
         # the first fix (the GNSS and the compass sample at t = 0, outages aside)
@@ -89,7 +93,14 @@ class Navigator:
         self._fuse(reading, skip_gnss=True, skip_compass=True)
         self.t = 0.0
         self._record(state)
-        return self.ekf.state
+        return self.local_state
+
+    @property
+    def local_state(self) -> np.ndarray:
+        """``(6,)`` the estimate in the local frame: the filter's, less :attr:`offset`."""
+        x = self.ekf.state
+        x[:2] -= self.offset
+        return x
 
     def step(self, k: int, thrust: np.ndarray, state: np.ndarray) -> np.ndarray:
         """Tick ``k``: predict over the last period under ``thrust`` (the command, as the
@@ -104,13 +115,17 @@ class Navigator:
         self._n_filter += 1
         self.t = reading.t
         self._record(state)
-        return self.ekf.state
+        tau = self.config.local_tau_s
+        self.offset *= math.exp(-self.dt / tau) if tau > 0 else 0.0
+        return self.local_state
 
     def _fuse(self, r: NavReading, *, skip_gnss: bool = False,
               skip_compass: bool = False) -> None:
         e = self.ekf
         if r.gnss is not None and not skip_gnss:
+            before = e.x[:2].copy()
             e.update_gnss(r.gnss, r.t)
+            self.offset += e.x[:2] - before  # the jump: let in over local_tau_s
         if r.compass is not None and not skip_compass:
             e.update_compass(r.compass)
         if r.gyro is not None:
@@ -137,7 +152,7 @@ class Navigator:
         if tracked.status == "none" or not np.all(np.isfinite(tracked.center)):
             self.anchor = None
             return
-        pos = self.ekf.x[:2]
+        pos = self.ekf.x[:2] - self.offset  # in the local frame, as the track
         d = math.hypot(tracked.center[0] - pos[0], tracked.center[1] - pos[1])
         pose_t = np.array([tracked.center[0], tracked.center[1], tracked.theta], dtype=float)
         if d > 1.5 * c.dock_relative_radius:
@@ -154,8 +169,10 @@ class Navigator:
                         dtype=float)
         if not np.all(np.isfinite(seen)):
             return
-        # the vessel's pose in the dock frame from this scan alone, put on the anchor
+        # the vessel's pose in the dock frame from this scan alone, put on the anchor (the
+        # scan, the track and so the fix are in the local frame: the filter's is offset)
         fix = compose(self.anchor, compose(invert(seen), np.asarray(scan_pose, dtype=float)))
+        fix[:2] += self.offset
         self.ekf.update_pose(fix)
         self.fixes += 1
 

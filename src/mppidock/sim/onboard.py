@@ -77,12 +77,14 @@ class Onboard:
             self.nav.sensors.faults = self.injected
 
     def _clear(self) -> None:
-        self.est: np.ndarray | None = None  # the filter's (6,) state
+        # the navigation estimate (6,) in its local frame (docs/navigation.md, "Local frame")
+        self.est: np.ndarray | None = None
         self._prev: tuple | None = None  # (state the controller saw, command) of last tick
         self.t_scan = 0.0  # time of the last scan perceived
         self.abort_at: float | None = None
         self.abort_reason: str | None = None
         self.slowed_s = 0.0  # time spent braking for a LiDAR blackout
+        self.trim: np.ndarray | None = None  # (4,) added to the controller's command [N]
         self.braking = False
 
     # ------------------------------------------------------------------ the loop's calls
@@ -113,7 +115,7 @@ class Onboard:
         if self.nav is not None:
             self.nav.dock_reading(scan.pose, estimate,
                                   getattr(perception, "last_measurement", None))
-            self.est = self.nav.ekf.state
+            self.est = self.nav.local_state
 
     def lidar_lost(self, t: float) -> bool:
         return t - self.t_scan > self.fcfg.lidar_lost_s
@@ -133,10 +135,54 @@ class Onboard:
                 self.slowed_s += self.dt
             applied = getattr(controller, "applied", None)
             if applied is not None:
-                applied(state, out)
+                applied(state, self._virtual(out))
             self.braking = True
             return out
-        return cmd
+        if self.trim is None:
+            return cmd
+        out = np.asarray(cmd, float) + self.trim
+        for i, v in self.detector.failed.items():
+            out[i] = v  # stuck: what it delivers whatever it is told
+        return out
+
+    # ------------------------------------------------------------------ stuck thrusters
+    def _stuck(self) -> dict[int, float]:
+        return {i: v for i, v in self.detector.failed.items() if v != 0.0}
+
+    def _update_trim(self) -> None:
+        """The constant thrust of the live thrusters that cancels the stuck ones' push
+        (bounded least squares, ``B (trim + stuck) ~ 0``); ``None`` with none stuck."""
+        if not self._stuck():
+            self.trim = None
+            return
+        f, _ = self._allocate(np.zeros(3))
+        trim = f.copy()
+        for i in self.detector.failed:
+            trim[i] = 0.0
+        self.trim = trim
+
+    def _controller_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The per-thruster limits the controller plans within: a stuck thruster as lost
+        (its push is cancelled by :attr:`trim`, added to every command), the others
+        less their trim."""
+        lo, hi = self._limits()
+        for i in self.detector.failed:
+            lo[i] = hi[i] = 0.0
+        if self.trim is not None:
+            live = lo < hi
+            lo[live] -= self.trim[live]
+            hi[live] -= self.trim[live]
+        return lo, hi
+
+    def _virtual(self, out: np.ndarray) -> np.ndarray:
+        """A command applied to the plant as the controller plans it (trim taken off, a
+        stuck thruster at zero)."""
+        if self.trim is None:
+            return out
+        v = np.asarray(out, float) - self.trim
+        for i in self.detector.failed:
+            v[i] = 0.0
+        return v
 
     def _limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-thruster limits as the detector knows the thrusters [N]."""
@@ -198,8 +244,10 @@ class Onboard:
                 # the observer had absorbed part of the fault: restart it from the
                 # detector's reference, from before the fault (docs/faults.md)
                 controller.disturbance = self.detector.reference.copy()
+            if self.detector.diagnoses != seen_diagnoses:
+                self._update_trim()
             if self.detector.faulty and hasattr(controller, "thrust_limits"):
-                controller.thrust_limits = self._limits()  # new, or a value re-fitted
+                controller.thrust_limits = self._controller_limits()  # new, or re-fitted
             failed = self.detector.faulty
             if len(failed) >= 2:
                 self._abort(t, f"thrusters {failed[0]} and {failed[1]} failed: two thrusters "
