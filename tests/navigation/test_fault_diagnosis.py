@@ -164,3 +164,27 @@ def test_a_residual_burst_is_not_a_second_fault():
         assert det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5)) is None
         x = x_new
     assert det.failed == {0: 0.0}
+
+
+def test_a_stuck_thruster_is_cancelled_by_the_others_trim():
+    # thruster 0 stuck at 5.03 N (seed 9's draw) while the vessel holds near the berth:
+    # after the diagnosis the port surge thruster carries the opposite push, so the
+    # vessel does not spin (without the trim the narrow sampling there never found it)
+    import dataclasses
+
+    from mppidock.config import load_config
+    from mppidock.faults.config import with_faults
+    from mppidock.sim.episode import EpisodeSpec, run_episode
+
+    cfg = with_faults(load_config("default"), ["thruster-stuck@1.0"])
+    cfg = dataclasses.replace(cfg, faults=dataclasses.replace(cfg.faults, thruster=0))
+    spec = EpisodeSpec(config=cfg, start=(9.6, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=9,
+                       duration=6.0)
+    r = run_episode(spec)
+    f = r.metrics["faults"]
+    assert f["injected"][0]["value"] == pytest.approx(5.0257, abs=1e-3)
+    assert f["thrusters_failed"]["0"] == pytest.approx(5.03, abs=0.3)
+    late = r.log["t"] >= f["fault_detected_at_s"] + 1.5
+    assert late.sum() >= 10
+    assert np.mean(r.log["f1"][late]) < -3.5
+    assert np.max(np.abs(r.log["r"][r.log["t"] >= 5.0])) < 0.03  # rad/s: it has stopped
