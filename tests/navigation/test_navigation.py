@@ -225,3 +225,34 @@ def test_every_outcome_has_a_summary_marker():
     from mppidock.sim.metrics import OUTCOMES
 
     assert set(OUTCOMES) <= set(OUTCOME_MARKERS)  # summary.png marks every outcome
+
+
+def _tick_steps(local_tau_s, ticks=600, seed=2):
+    """Per-tick position steps [m] of the filter's estimate and of the local frame, for a
+    vessel at rest under the realistic sensors (1 m GNSS noise at 1 Hz)."""
+    from mppidock.navigation.navigator import Navigator
+
+    cfg = dataclasses.replace(load_config("realistic").navigation, local_tau_s=local_tau_s)
+    nav = Navigator(cfg, VesselParams(), DT, np.random.default_rng(seed))
+    truth = np.zeros(6)
+    nav.reset(truth)
+    ekf, local = [nav.ekf.x[:2].copy()], [nav.local_state[:2]]
+    for k in range(1, ticks):
+        x = nav.step(k, np.zeros(4), truth)
+        ekf.append(nav.ekf.x[:2].copy())
+        local.append(x[:2])
+    step = lambda a: np.linalg.norm(np.diff(np.asarray(a)[100:], axis=0), axis=1)  # noqa: E731
+    return step(ekf), step(local), nav
+
+
+def test_local_frame_takes_up_the_gnss_jumps():
+    ekf, local, nav = _tick_steps(60.0)
+    # the filter jumps at every 1 Hz fix (up to ~0.2 m a tick); the local frame moves by
+    # what follows the fix (the filter's velocity and current), a fraction of that
+    assert np.max(ekf) > 0.1
+    assert np.max(local) < 0.25 * np.max(ekf)
+    # and it is the filter's estimate less the offset not yet let in
+    assert np.allclose(nav.local_state[:2], nav.ekf.x[:2] - nav.offset)
+    # local_tau_s = 0: the filter's estimate itself
+    ekf0, local0, nav0 = _tick_steps(0.0)
+    assert np.allclose(local0, ekf0) and not np.any(nav0.offset)
