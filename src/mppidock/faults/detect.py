@@ -33,8 +33,9 @@ errors from zero (the spread of the thrust it delivered over the window). The be
 the mismatch (a single thruster's share and a whole-plant thrust mismatch look alike when
 one thruster does all the work), and the thrust not delivered must average more than
 ``detect_threshold_n``. It is declared after it has been the best for ``CONFIRM``
-consecutive ticks (``CONFIRM_MORE`` once a fault is known, and then only over a full
-window: a second fault ends the docking, so it needs more evidence). After a diagnosis the
+consecutive ticks (``CONFIRM_MORE`` once a fault is known, for a pair or a re-fit, and
+then only over a full window and with more than ``SECOND_MIN_N`` not delivered: a second
+fault ends the docking, so it needs more evidence). After a diagnosis the
 window is cleared and :attr:`reference` is what the controller's disturbance estimate
 should be reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration").
 A suspicion that no fault explains within ``RELEASE`` windows is dropped (the reference
@@ -62,6 +63,10 @@ CONFIRM = 3  # consecutive ticks the same first fault must be the best hypothesi
 CONFIRM_MORE = 6  # the same, for a fault while another is known (or a re-fit)
 SUSPECT_K = 3.0  # -, a suspicion needs this many times the quiet residual's RMS too
 NOISE_TAU = 100  # ticks, the time constant of that RMS (updated on quiet ticks)
+# N: the thrust a second fault, a pair or a re-fit must leave undelivered on average (a
+# stale reference or a plant mismatch near the berth, where the commands are tenths of a
+# newton, looked like both surge thrusters lost)
+SECOND_MIN_N = 1.0
 RELEASE = 3  # windows a suspicion no fault explains is kept before it is dropped
 ALPHA_MAX = 0.5  # -, the mismatch hypothesis' thrust factor bound (a plant +-50 %)
 BETA_MAX = 1.0  # -, its damping factor bound
@@ -259,7 +264,10 @@ class ThrusterFaultDetector:
         key = (h[0], h[1])
         count = self._streak[1] + 1 if self._streak and self._streak[0] == key else 1
         self._streak = (key, count)
-        more = bool(self.faulty) or h[0] == "refit"
+        more = bool(self.faulty) or h[0] in ("refit", "pair")
+        if more and h[4] <= max(self.threshold, SECOND_MIN_N):
+            self._streak = None  # too little thrust missing to end the docking on
+            return None
         if count < (CONFIRM_MORE if more else CONFIRM) or (more and len(self._res) < self.n):
             return None
         kind, thr, par = h[0], h[1], h[2]
