@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mppidock.config import VesselParams
-from mppidock.faults.detect import CONFIRM_MORE, ThrusterFaultDetector
+from mppidock.faults.detect import ThrusterFaultDetector
 from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
 
 DT = 0.1
@@ -147,8 +147,8 @@ def test_a_second_fault_needs_consistent_evidence():
 
 
 def test_a_residual_burst_is_not_a_second_fault():
-    # after thruster 0 is diagnosed, a short burst that looks like thruster 3 missing
-    # (fewer ticks than the confirmation asks) is no second fault
+    # after thruster 0 is diagnosed, a burst that looks like thruster 3 missing for fewer
+    # ticks than a window (and than the confirmation asks) is no second fault
     det = _detector()
     p = param_vector(V)
     x = np.zeros(6)
@@ -158,7 +158,7 @@ def test_a_residual_burst_is_not_a_second_fault():
         cmd = np.array([0.0, 2.0, 2.0, 2.0 + math.sin(0.3 * k)])
         applied = cmd.copy()
         applied[0] = 0.0
-        if 20 <= k < 20 + CONFIRM_MORE - 1:
+        if 20 <= k < 27:  # 7 ticks: lost-like from the 4th, 4 ticks in a row
             applied[3] = 0.0
         x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
         assert det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5)) is None
