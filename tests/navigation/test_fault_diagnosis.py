@@ -10,7 +10,7 @@ import pytest
 
 from mppidock.config import VesselParams
 from mppidock.faults.detect import ThrusterFaultDetector
-from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
+from mppidock.vessel.model import param_vector, rk4_single
 
 DT = 0.1
 V = VesselParams()
