@@ -7,8 +7,8 @@ controller's disturbance estimate of ``n + MIN_TICKS`` ticks before (older than 
 first effect) while the residual is quiet, and it is **frozen** from the first tick whose
 residual exceeds ``detect_threshold_n`` and ``SUSPECT_K`` times the RMS of the quiet ticks'
 residual (the noise of the navigation estimate: docs/navigation.md), a *suspicion*: from
-then on the disturbance observer's growing absorption of the fault (docs/mppi.md) cannot bias the fit. The
-suspicion's ticks (at most ``detect_window_s``) are the diagnosis window; over it the
+then on the disturbance observer's growing absorption of the fault (docs/mppi.md) cannot
+bias the fit. The suspicion's ticks (at most ``detect_window_s``) are the diagnosis window; over it the
 detector compares hypotheses, least-squares fits with forces and moment weighed per newton
 of thrust (``b_i`` thruster ``i``'s column of ``B``, ``f_i`` its command per tick):
 
@@ -29,8 +29,8 @@ win by rounding): a fitted stuck value wins over *lost* only when it explains th
 clearly better, which a value near zero does not: a thruster's *stuck* hypothesis replaces
 its *lost* one only when the fitted ``v`` is beyond ``ZERO_BAND`` and ``STUCK_T`` standard
 errors from zero (the spread of the thrust it delivered over the window). The best
-hypothesis must explain ``EXPLAINED`` of the window's residual energy, a *reduced* one also ``MARGIN`` more than
-the mismatch (a single thruster's share and a whole-plant thrust mismatch look alike when
+hypothesis must explain ``EXPLAINED`` of the window's residual energy, a *reduced* one
+also ``MARGIN`` more than the mismatch (a single thruster's share and a whole-plant thrust mismatch look alike when
 one thruster does all the work), and the thrust not delivered must average more than
 ``detect_threshold_n``. It is declared after it has been the best for ``CONFIRM``
 consecutive ticks (``CONFIRM_MORE`` once a fault is known, for a pair or a re-fit, and
