@@ -8,9 +8,10 @@ first effect) while the residual is quiet, and it is **frozen** from the first t
 residual exceeds ``detect_threshold_n`` and ``SUSPECT_K`` times the RMS of the quiet ticks'
 residual (the noise of the navigation estimate: docs/navigation.md), a *suspicion*: from
 then on the disturbance observer's growing absorption of the fault (docs/mppi.md) cannot
-bias the fit. The suspicion's ticks (at most ``detect_window_s``) are the diagnosis window; over it the
-detector compares hypotheses, least-squares fits with forces and moment weighed per newton
-of thrust (``b_i`` thruster ``i``'s column of ``B``, ``f_i`` its command per tick):
+bias the fit. The suspicion's ticks (at most ``detect_window_s``) are the diagnosis
+window; over it the detector compares hypotheses, least-squares fits with forces and
+moment weighed per newton of thrust (``b_i`` thruster ``i``'s column of ``B``, ``f_i`` its
+command per tick):
 
 * *none*: ``tau_k = 0`` (no parameter: the residual is noise);
 * *lost* ``i``: ``tau_k = -b_i f_ik`` (no parameter);
@@ -25,21 +26,21 @@ of thrust (``b_i`` thruster ``i``'s column of ``B``, ``f_i`` its command per tic
 The hypotheses are ranked by the Bayesian information criterion
 ``N log(SS / N + s0^2) + k log N`` (``N`` residual numbers, ``SS`` the sum of squared
 residuals left, ``k`` parameters, ``s0 = NOISE_FLOOR`` a floor so that an exact fit does not
-win by rounding): a fitted stuck value wins over *lost* only when it explains the window
-clearly better, which a value near zero does not: a thruster's *stuck* hypothesis replaces
-its *lost* one only when the fitted ``v`` is beyond ``ZERO_BAND`` and ``STUCK_T`` standard
-errors from zero (the spread of the thrust it delivered over the window). The best
-hypothesis must explain ``EXPLAINED`` of the window's residual energy, a *reduced* one
-also ``MARGIN`` more than the mismatch (a single thruster's share and a whole-plant thrust mismatch look alike when
-one thruster does all the work), and the thrust not delivered must average more than
+win by rounding). A thruster's *stuck* hypothesis replaces its *lost* one only when the
+fitted ``v`` is beyond ``ZERO_BAND`` and ``STUCK_T`` standard errors from zero (the spread
+of the thrust it delivered over the window): a stuck value that explains the window only a
+little better than zero is taken as zero. The best hypothesis must explain ``EXPLAINED``
+of the window's residual energy, a *reduced* one also ``MARGIN`` more than the mismatch (a
+single thruster's share and a whole-plant thrust mismatch look alike when one thruster
+does all the work), and the thrust not delivered must average more than
 ``detect_threshold_n``. It is declared after it has been the best for ``CONFIRM``
 consecutive ticks (``CONFIRM_MORE`` once a fault is known, for a pair or a re-fit, and
 then only over a full window and with more than ``SECOND_MIN_N`` not delivered: a second
-fault ends the docking, so it needs more evidence). After a diagnosis the
-window is cleared and :attr:`reference` is what the controller's disturbance estimate
-should be reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration").
-A suspicion that no fault explains within ``RELEASE`` windows is dropped (the reference
-follows the controller's estimate again).
+fault ends the docking, so it needs more evidence). After a diagnosis the window is
+cleared and :attr:`reference` is what the controller's disturbance estimate should be
+reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration"). A suspicion that
+no fault explains within ``RELEASE`` windows is dropped (the reference follows the
+controller's estimate again).
 """
 
 from __future__ import annotations
