@@ -141,8 +141,8 @@ def test_a_second_fault_needs_consistent_evidence():
     det = _detector()
     hits = _closed_run(det, 0, second=(3, 6.0), steps=140)
     assert [h for h, _ in hits] == [0, 3]
-    # the first within CONFIRM ticks of a short window, the second only over a full one
-    assert hits[0][1] - 2.0 < (det.n - 2) * DT <= hits[1][1] - 6.0 <= 2.0
+    # the first on a short window, the second only over a full one (and confirmed)
+    assert hits[0][1] - 2.0 <= 1.2 and (det.n - 1) * DT <= hits[1][1] - 6.0 <= 3.0
     assert sorted(det.failed) == [0, 3]
 
 
@@ -188,3 +188,16 @@ def test_a_stuck_thruster_is_cancelled_by_the_others_trim():
     assert late.sum() >= 10
     assert np.mean(r.log["f1"][late]) < -3.5
     assert np.max(np.abs(r.log["r"][r.log["t"] >= 5.0])) < 0.03  # rad/s: it has stopped
+
+
+def test_a_stale_reference_under_a_plant_mismatch_is_no_fault():
+    # near the berth: commands of tenths of a newton, a plant 30 % heavier (-0.23 B f) and
+    # the reference off by a constant body force while the observer follows the mismatch;
+    # the mismatch hypothesis (with its constant) explains it, no thruster is named
+    det = _detector()
+    rng = np.random.default_rng(8)
+    n = 10
+    F = np.column_stack([0.3 + 0.02 * rng.standard_normal(n), 0.3 + 0.02 * rng.standard_normal(n),
+                         0.4 + 0.02 * rng.standard_normal(n), -0.1 + 0.02 * rng.standard_normal(n)])
+    R = -0.23 * (F @ det._Bw.T) + np.array([0.25, 0.35, -0.2])
+    assert det.diagnose(R, F, np.zeros_like(R))[0] == "mismatch"

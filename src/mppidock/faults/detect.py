@@ -19,9 +19,11 @@ command per tick):
 * *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a share ``g`` (one parameter);
 * *re-fit* of a thruster already declared stuck: its value fitted again (one parameter);
 * *pair* ``i, j`` lost at once: ``tau_k = -(b_i f_ik + b_j f_jk)`` (no parameter);
-* *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k)``, a plant
-  heavier or more damped, or with other thrust, than the model (two parameters shared by
-  all axes, within ``|alpha| <= ALPHA_MAX``, ``|beta| <= BETA_MAX``).
+* *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k) + c``, a
+  plant heavier or more damped, or with other thrust, than the model (two parameters
+  shared by all axes, within ``|alpha| <= ALPHA_MAX``, ``|beta| <= BETA_MAX``), and a
+  constant body force ``c`` (three parameters: what the reference is off by while the
+  observer follows such a mismatch).
 
 The hypotheses are ranked by the Bayesian information criterion
 ``N log(SS / N + s0^2) + k log N`` (``N`` residual numbers, ``SS`` the sum of squared
@@ -56,6 +58,7 @@ from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
 EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
 MARGIN = 0.15  # -, and a reduced thruster this much more than the mismatch hypothesis
 ZERO_BAND = 0.5  # N, a fitted stuck value this close to zero is taken as zero
+REDUCED_MAX = 0.9  # -, a share above this is no reduced thruster
 LOST_GAIN = 0.25  # -, a reduced thruster delivering less than this share is taken as lost
 STUCK_T = 3.0  # -, standard errors a fitted stuck value must be from zero (else: lost)
 NOISE_FLOOR = 0.05  # N (per thruster), the residual's floor in the information criterion
@@ -154,20 +157,29 @@ class ThrusterFaultDetector:
             return N * math.log(max(ss, 0.0) / N + floor) + k * math.log(N)
 
         hyps = [("none", (), 0.0, total, 0, 0.0)]  # (kind, thrusters, par, SS, k, missing)
-        # the nuisance, bounded: alpha B f + beta D nu
+        # the nuisance, bounded: alpha B f + beta D nu + c (c a constant body force: what
+        # the reference disturbance is off by while the observer follows a mismatch)
         Bf = F @ self._Bw.T
         Dn = np.asarray(Dn, float)
-        A = np.column_stack([Bf.ravel(), Dn.ravel()])
+        n_t = R.shape[0]
+        ones = np.kron(np.ones((n_t, 1)), np.eye(3))  # (3 n, 3): the constant per axis
+        A = np.column_stack([Bf.ravel(), Dn.ravel(), ones])
         coef, *_ = np.linalg.lstsq(A, R.ravel(), rcond=None)
         alpha, beta = float(coef[0]), float(coef[1])
         if abs(alpha) > ALPHA_MAX or abs(beta) > BETA_MAX:
             alpha = float(np.clip(alpha, -ALPHA_MAX, ALPHA_MAX))
-            dd = float(Dn.ravel() @ Dn.ravel())
-            beta = (float(Dn.ravel() @ (R.ravel() - alpha * Bf.ravel())) / dd
-                    if dd > 1e-12 else 0.0)
-            beta = float(np.clip(beta, -BETA_MAX, BETA_MAX))
-        ss_mis = float(np.sum((R - alpha * Bf - beta * Dn) ** 2))
-        hyps.append(("mismatch", (), alpha, ss_mis, 2, 0.0))
+            rest = R.ravel() - alpha * Bf.ravel()
+            c2, *_ = np.linalg.lstsq(A[:, 1:], rest, rcond=None)
+            beta = float(np.clip(c2[0], -BETA_MAX, BETA_MAX))
+        left = (R.ravel() - alpha * Bf.ravel() - beta * Dn.ravel()).reshape(n_t, 3)
+        hyps.append(("mismatch", (), alpha, float(np.sum((left - left.mean(axis=0)) ** 2)),
+                     5, 0.0))
+        # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
+        A2 = A[:, :2]
+        c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
+        a2 = float(np.clip(c2[0], -ALPHA_MAX, ALPHA_MAX))
+        b2 = float(np.clip(c2[1], -BETA_MAX, BETA_MAX))
+        ss_mis = float(np.sum((R - a2 * Bf - b2 * Dn) ** 2))
         for i in range(4):
             if i in self.gains:
                 continue
@@ -196,7 +208,9 @@ class ThrusterFaultDetector:
             if ff > 1e-9:
                 g1 = float(proj @ fi) / ff
                 ss_r = perp + bb * float(np.sum((proj - g1 * fi) ** 2))
-                if 1.0 + g1 >= LOST_GAIN:  # less: the lost hypothesis stands for it
+                # below LOST_GAIN the lost hypothesis stands for it; above REDUCED_MAX it
+                # delivers (about) what it is told
+                if LOST_GAIN <= 1.0 + g1 <= REDUCED_MAX:
                         hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
                                  float(np.mean(np.abs(g1 * fi)))))
         live = [i for i in range(4) if i not in self.failed and i not in self.gains]
