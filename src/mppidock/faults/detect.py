@@ -22,8 +22,8 @@ command per tick):
 * *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k) + c``, a
   plant heavier or more damped, or with other thrust, than the model (two parameters
   shared by all axes, within ``|alpha| <= ALPHA_MAX``, ``|beta| <= BETA_MAX``), and a
-  constant body force ``c`` (three parameters: what the reference is off by while the
-  observer follows such a mismatch).
+  constant body force ``c`` (three parameters, ``|c| <= OFFSET_MAX`` per axis: what the
+  reference is off by while the observer follows such a mismatch).
 
 The hypotheses are ranked by the Bayesian information criterion
 ``N log(SS / N + s0^2) + k log N`` (``N`` residual numbers, ``SS`` the sum of squared
@@ -74,6 +74,9 @@ SECOND_MIN_N = 1.0
 RELEASE = 3  # windows a suspicion no fault explains is kept before it is dropped
 ALPHA_MAX = 0.5  # -, the mismatch hypothesis' thrust factor bound (a plant +-50 %)
 BETA_MAX = 1.0  # -, its damping factor bound
+# N (weighted, per axis): its constant's bound (a stuck thruster's push must not pass for a
+# stale reference; the reference was off by 0.2-0.45 N under a 30 % plant mismatch)
+OFFSET_MAX = 0.5
 
 
 class ThrusterFaultDetector:
@@ -172,8 +175,9 @@ class ThrusterFaultDetector:
             c2, *_ = np.linalg.lstsq(A[:, 1:], rest, rcond=None)
             beta = float(np.clip(c2[0], -BETA_MAX, BETA_MAX))
         left = (R.ravel() - alpha * Bf.ravel() - beta * Dn.ravel()).reshape(n_t, 3)
-        hyps.append(("mismatch", (), alpha, float(np.sum((left - left.mean(axis=0)) ** 2)),
-                     5, 0.0))
+        # the constant is a stale reference's error, not a thruster's push: bounded
+        c = np.clip(left.mean(axis=0), -OFFSET_MAX, OFFSET_MAX)
+        hyps.append(("mismatch", (), alpha, float(np.sum((left - c) ** 2)), 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
         A2 = A[:, :2]
         c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
