@@ -201,3 +201,20 @@ def test_a_stale_reference_under_a_plant_mismatch_is_no_fault():
                          0.4 + 0.02 * rng.standard_normal(n), -0.1 + 0.02 * rng.standard_normal(n)])
     R = -0.23 * (F @ det._Bw.T) + np.array([0.25, 0.35, -0.2])
     assert det.diagnose(R, F, np.zeros_like(R))[0] == "mismatch"
+
+
+def test_a_large_stuck_push_is_no_stale_reference():
+    # thruster 0 stuck at 5.8 N while the controller, fighting it, moves every command
+    # together, with the reference a little off: the mismatch's bounded constant cannot
+    # pass the push for a stale reference; the stuck thruster is named
+    det = _detector()
+    n = 10
+    s = np.linspace(0.0, 1.0, n)
+    f0 = 0.3 - 5.0 * s
+    # the others move with it so that B f = 2 b_0 f_0 + constant: a plant with half the
+    # thrust (alpha = -0.5) plus a constant would explain the window exactly
+    F = np.column_stack([f0, f0 + 0.7, 0.5 * f0 + 0.5, -0.5 * f0 + 0.8])
+    b = det._Bw[:, 0]
+    R = np.outer(5.8 - F[:, 0], b) + np.array([0.2, -0.1, 0.1])
+    kind, thr, par, _, _ = det.diagnose(R, F, np.zeros_like(R))
+    assert (kind, thr) == ("stuck", (0,)) and par == pytest.approx(5.8, abs=0.3)
