@@ -2,8 +2,8 @@
 
 Stages (paper "Point Cloud Generation", "Clustering and Dock Identification"): drop returns
 that are not finite or lie beyond ``d_max``; polar -> Cartesian in the vessel frame, then the
-world frame through the scan pose; DBSCAN (scikit-learn) on the centroids of a 0.2 m voxel
-grid of the points (a few hundred voxels instead of up to 3600 points: DBSCAN's cost follows
+world frame through the scan pose; DBSCAN (:func:`dbscan`, compiled; the same labels as
+scikit-learn's) on the centroids of a 0.2 m voxel grid of the points (a few hundred voxels instead of up to 3600 points: DBSCAN's cost follows
 the area the returns cover, not the beam count); merge clusters whose union still fits the
 dock's footprint (grazing walls break into pieces or become DBSCAN noise; the merge puts them
 back together).
@@ -15,8 +15,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-from sklearn.cluster import DBSCAN
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
@@ -123,6 +123,97 @@ def voxel_grid(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray,
     return np.column_stack([cx, cy]), counts, inverse
 
 
+@numba.njit(cache=True)
+def _dbscan(points, eps, min_samples, grid):  # pragma: no cover - compiled
+    n = points.shape[0]
+    labels = np.full(n, -1, dtype=np.int64)
+    if n == 0:
+        return labels
+    # neighbours through a grid of eps cells: only the 3 x 3 cells around a point's own
+    # can hold points within eps; points sorted by cell, each cell a contiguous run
+    inv = 1.0 / eps
+    ix = np.empty(n, dtype=np.int64)
+    iy = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        if grid:
+            ix[i] = int(math.floor(points[i, 0] * inv))
+            iy[i] = int(math.floor(points[i, 1] * inv))
+        else:  # too many cells for int64 keys: one cell, every pair tested
+            ix[i] = 0
+            iy[i] = 0
+    x0, y0 = ix.min(), iy.min()
+    ny = iy.max() - y0 + 3
+    key = (ix - x0 + 1) * ny + (iy - y0 + 1)
+    order = np.argsort(key, kind="mergesort")
+    skey = key[order]
+    eps2 = eps * eps
+    # neighbourhoods (a point is its own neighbour, as in scikit-learn), CSR layout
+    start = np.zeros(n + 1, dtype=np.int64)
+    buf = np.empty(16 * n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        start[i] = m
+        for dxc in range(-1, 2):
+            for dyc in range(-1, 2):
+                k = key[i] + dxc * ny + dyc
+                lo = np.searchsorted(skey, k, side="left")
+                hi = np.searchsorted(skey, k, side="right")
+                for q in range(lo, hi):
+                    j = order[q]
+                    dx = points[j, 0] - points[i, 0]
+                    dy = points[j, 1] - points[i, 1]
+                    if dx * dx + dy * dy <= eps2:
+                        if m >= buf.shape[0]:
+                            grown = np.empty(2 * buf.shape[0], dtype=np.int64)
+                            grown[:m] = buf[:m]
+                            buf = grown
+                        buf[m] = j
+                        m += 1
+    start[n] = m
+    core = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        core[i] = start[i + 1] - start[i] >= min_samples
+    # scikit-learn's dbscan_inner: clusters numbered in the order of their lowest-index
+    # core point, grown depth-first through core points; a border point joins the first
+    # cluster that reaches it (so the labels do not depend on the neighbours' order)
+    stack = np.empty(m + 1, dtype=np.int64)
+    label = 0
+    for s in range(n):
+        if labels[s] != -1 or not core[s]:
+            continue
+        top = 0
+        i = s
+        while True:
+            if labels[i] == -1:
+                labels[i] = label
+                if core[i]:
+                    for q in range(start[i], start[i + 1]):
+                        v = buf[q]
+                        if labels[v] == -1:
+                            stack[top] = v
+                            top += 1
+            if top == 0:
+                break
+            top -= 1
+            i = stack[top]
+        label += 1
+    return labels
+
+
+def dbscan(points: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
+    """``(V,)`` DBSCAN labels of ``(V, 2)`` points (``-1`` = noise), as
+    ``sklearn.cluster.DBSCAN(eps, min_samples=min_samples).fit_predict`` gives them: a point
+    with ``min_samples`` points within ``eps`` (itself included, distances ``<= eps``) is a
+    core point, clusters are the connected core points (numbered in the order of their
+    lowest-index core point) and the non-core points within ``eps`` of one (the first such
+    cluster). Compiled, with a grid of ``eps`` cells for the neighbour search: scikit-learn's
+    per-call argument checks alone took ~45 % of its DBSCAN time on the few hundred voxels
+    of a scan (``tests/perception/test_dbscan.py`` checks the labels against it)."""
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    grid = p.shape[0] > 0 and float(np.max(np.ptp(p, axis=0))) / eps < 1.0e6
+    return _dbscan(p, float(eps), int(min_samples), bool(grid))
+
+
 def cluster_points(points: np.ndarray, config: PerceptionConfig) -> np.ndarray:
     """``(M,)`` DBSCAN labels of ``(M, 2)`` points (``-1`` = noise).
 
@@ -133,13 +224,7 @@ def cluster_points(points: np.ndarray, config: PerceptionConfig) -> np.ndarray:
     if points.shape[0] == 0:
         return np.zeros(0, dtype=int)
     cent, _, inverse = voxel_grid(points, config.voxel_size)
-    # brute force is the cheapest neighbour search for the couple of hundred voxels of a
-    # dock view; beyond that (a harbour's quay and boats: ~500 voxels) it took ~170 ms per
-    # scan on one thread where a k-d tree takes ~5 ms (same neighbourhoods, same labels)
-    algorithm = "brute" if cent.shape[0] <= 200 else "kd_tree"
-    db = DBSCAN(eps=config.dbscan_eps, min_samples=config.dbscan_min_samples,
-                algorithm=algorithm)
-    vlab = db.fit_predict(cent)
+    vlab = dbscan(cent, config.dbscan_eps, config.dbscan_min_samples)
     return vlab[inverse]
 
 
@@ -288,5 +373,5 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
 
 
 __all__ = ["ScanPoints", "split_oversized", "check_scan", "scan_points", "voxel_grid",
-           "cluster_points",
+           "dbscan", "cluster_points",
            "candidate_groups", "dock_diameter"]
