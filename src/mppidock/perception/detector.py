@@ -15,7 +15,7 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
-from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.lines import Line, cut_long_lines, extract_lines, join_collinear
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
@@ -28,6 +28,7 @@ from mppidock.perception.segmentation import (
     candidate_groups,
     check_scan,
     cluster_points,
+    dock_diameter,
     scan_points,
     split_oversized,
 )
@@ -173,6 +174,9 @@ def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | Non
         return None
     sigma, _ = sigma_from_residuals(local_residuals(pts.ranges), config.noise_min_samples)
     eff, scale = adapted(config, sigma)
+    # before the spray filter: it takes out the returns with no neighbours, the very ones
+    # that frame the most missing beams (measured after it, 50 % dropout read as ~35 %)
+    dropout = estimate_dropout(pts.ranges, sigma, config.dropout_min_samples)
     lone = isolated(pts.ranges, sigma if math.isfinite(sigma) else config.range_sigma)
     n_lone = int(lone.sum())
     if pts.world.shape[0] >= config.noise_min_samples and \
@@ -183,7 +187,6 @@ def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | Non
         pts = dataclasses.replace(pts, world=pts.world[keep], vessel=pts.vessel[keep],
                                   beam=pts.beam[keep], ranges=ranges)
     stride = max(1, -(-pts.world.shape[0] // config.max_score_beams))
-    dropout = estimate_dropout(pts.ranges, sigma, config.dropout_min_samples)
     if dropout < config.dropout_floor:
         dropout = 0.0
     return ScanContext(
@@ -252,17 +255,31 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     stride, angles, ranges, returns = ctx.stride, ctx.angles, ctx.ranges, ctx.returns
     max_range = ctx.max_range
     half_t = dock.wall_thickness / 2
-    scored: list[tuple[Hypothesis, list[Line], int]] = []
+    max_len = max(dock.width, dock.depth) + dock.wall_thickness + config.length_tol
+    scored: list[tuple[Hypothesis, list[Line], list[int]]] = []
+    # each examined group's wall lines (as fitted, not shifted), the points they index, thin
+    examined: list[tuple[list[Line], np.ndarray, int]] = []
+    small: list[np.ndarray] = []  # groups too small to be examined alone
+
+    def _score(h: Hypothesis) -> None:
+        score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
+                         max_range, stride, ctx.dropout)
+        h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+
     for g in groups:
         if g.size < config.min_support or _spread(pts.world[g]) < config.min_group_spread:
+            small.append(g)
             continue  # too few returns to reach min_support, or too small to be the dock
         most = max((h.n_walls for h, _, _ in scored), default=0)
         if most == 3 and prior is None:
             break  # a full U is explained; the remaining (smaller) groups are clutter
         thin = max(1, -(-g.size // config.max_fit_points))
-        lines = extract_lines(pts.world[g[::thin]], pts.origin, config, rng)
+        q = pts.world[g[::thin]]
+        lines = extract_lines(q, pts.origin, config, rng)
         if not lines:
             continue
+        lines = _wall_candidates(q, lines, max_len, pts.origin, config)
+        examined.append((lines, q, thin))
         center_lines = [ln.shifted(half_t) for ln in lines]
         # richest readings first; a stage with an accepted reading ends the group
         for kinds in STAGES:
@@ -270,14 +287,15 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                 break  # one-wall readings rank below the 2-wall reading already found
             found = False
             for h in enumerate_hypotheses(center_lines, dock, config, kinds):
-                score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock,
-                                 config, max_range, stride, ctx.dropout)
-                h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+                _score(h)
                 if _accepted(h, config):
-                    scored.append((h, center_lines, thin))
+                    scored.append((h, center_lines, [thin] * len(center_lines)))
                     found = True
             if found:
                 break
+    if (prior is not None or max((h.n_walls for h, _, _ in scored), default=0) < 3) \
+            and len(examined) + len(small) > 1:
+        scored += _across_groups(pts, examined, small, dock, config, half_t, max_len, _score)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -322,19 +340,105 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     return est
 
 
+def _wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
+                     config: PerceptionConfig) -> list[Line]:
+    """The fitted lines plus the parts of over-long ones (``lines.cut_long_lines``) and the
+    joins of collinear pieces (``lines.join_collinear``): wall candidates of the U."""
+    return join_collinear(q, cut_long_lines(q, lines, max_len, origin, config), max_len,
+                          origin, config)
+
+
+def _across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, int]],
+                   small: list[np.ndarray], dock: DockConfig, config: PerceptionConfig,
+                   half_t: float, max_len: float, score
+                   ) -> list[tuple[Hypothesis, list[Line], list[int]]]:
+    """Readings whose walls lie in two different candidate groups (docs/perception.md,
+    "Walls split across groups").
+
+    DBSCAN joins a wall to whatever stands within ``dbscan_eps`` of it: a boat moored beside
+    a side wall, a quay just behind the back wall. That cluster can be dock-sized but too
+    large to merge with the berth's other walls, which then form a group of their own, and
+    no group holds two walls of the U. Here the wall lines of every pair of groups near
+    enough to be parts of one U (some wall end of one within the dock diagonal plus
+    ``merge_margin`` of a wall end of the other; groups too small to be examined alone
+    contribute their lines too) are read together, with the joins of collinear pieces from
+    both (one wall split between the groups): the U readings (``full``, then ``pair`` and
+    ``L``) that use a wall of each group, or a joined one, are scored on the whole scan by
+    the same ray consistency as every reading, and kept when accepted and when each of
+    their walls is supported where its returns are (:func:`_walls_supported`).
+    """
+    xrng = np.random.default_rng(config.ransac_seed + 2)  # the earlier draws stay as they were
+    sets = list(examined)
+    for g in small:
+        if g.size < config.line_min_inliers:
+            continue
+        thin = max(1, -(-g.size // config.max_fit_points))
+        q = pts.world[g[::thin]]
+        lines = extract_lines(q, pts.origin, config, xrng)
+        if lines:
+            sets.append((_wall_candidates(q, lines, max_len, pts.origin, config), q, thin))
+    sets = [([ln for ln in lines if ln.length <= max_len], q, thin) for lines, q, thin in sets]
+    sets = [st for st in sets if st[0]]
+    if len(sets) < 2:
+        return []
+    limit = dock_diameter(dock) + config.merge_margin
+    ends = [np.vstack([ln.ends for ln in lines]) for lines, _, _ in sets]
+    out: list[tuple[Hypothesis, list[Line], list[int]]] = []
+    for a in range(len(sets)):
+        for b in range(a + 1, len(sets)):
+            gap = np.min(np.hypot(*(ends[a][:, None, :] - ends[b][None, :, :]).T))
+            if gap > limit:
+                continue  # no wall of one is near a wall of the other: not one U
+            (la, qa, ta), (lb, qb, tb) = sets[a], sets[b]
+            na = qa.shape[0]
+            qab = np.vstack([qa, qb])
+            lab = la + [dataclasses.replace(ln, index=ln.index + na) for ln in lb]
+            joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config)[
+                len(lab):] if ln.index.min() < na <= ln.index.max()]
+            raw = lab + joined
+            src = [0] * len(la) + [1] * len(lb) + [2] * len(joined)
+            lines = [ln.shifted(half_t) for ln in raw]
+            thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined)
+            for kinds in STAGES[:-1]:
+                found = False
+                for h in enumerate_hypotheses(lines, dock, config, kinds):
+                    used = {src[k] for k, _ in h.roles}
+                    if used == {0} or used == {1}:
+                        continue  # read within one group already
+                    score(h)
+                    if _accepted(h, config) and _walls_supported(h, lines, thins):
+                        out.append((h, lines, thins))
+                        found = True
+                if found:
+                    break
+    return out
+
+
+_WALL_OF_LABEL = {"side_starboard": 0, "side_port": 1, "back": 2}  # ufit model wall order
+
+
+def _walls_supported(h: Hypothesis, lines: list[Line], thins: list[int]) -> bool:
+    """Every wall the reading is built from is where its own returns are: the model wall
+    gets at least half as many supporting beams as the line it stands for has returns (a
+    stretch of a quay beside the berth, collinear with where a deeper berth's back wall
+    would be, lies beyond the model wall's ends and supports nothing)."""
+    return all(h.wall_support[_WALL_OF_LABEL[label]] >= 0.5 * lines[k].count * thins[k]
+               for k, label in h.roles)
+
+
 def _berth_list(berths: list[Hypothesis]) -> tuple:
     return tuple((h.center.copy(), float(wrap_angle(h.theta))) for h in berths)
 
 
-def _estimate_from(h: Hypothesis, lines: list[Line], thin: int, alts: list[Hypothesis],
-                   dock: DockConfig, stamp: float) -> DockEstimate:
+def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
+                   alts: list[Hypothesis], dock: DockConfig, stamp: float) -> DockEstimate:
     walls, normals, labels, counts = [], [], [], []
     for k, label in sorted(h.roles, key=lambda r: r[1]):
         ln = lines[k]
         walls.append(ln.ends.reshape(4))
         normals.append([ln.normal[0], ln.normal[1], ln.offset])
         labels.append(label)
-        counts.append(ln.count * thin)  # points the fit stands for
+        counts.append(ln.count * thin[k])  # points the fit stands for
     agree = h.support / max(h.n_pred, 1)
     seen = int(np.sum(h.wall_support >= 10))
     quality = float(np.clip(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0, 1.0))

@@ -268,4 +268,83 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     return out
 
 
-__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines"]
+def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
+                   config: PerceptionConfig, min_gap: float = 0.2) -> list[Line]:
+    """``lines`` and, for each line longer than ``max_len`` [m], its parts on either side of
+    its widest gap along the line (docs/perception.md, "Walls continued by something
+    else").
+
+    A wall's line picks up whatever lies within the inlier band beyond its end, across any
+    gap narrower than ``line_max_gap``: the end face of a boat moored beside the berth, a
+    quay's face just behind a side wall. The line is then longer than any wall of the U and
+    no reading may use it. Cut where its returns leave the widest gap (at least ``min_gap``
+    and 3 times the median spacing of its returns, so a wall's own beam spacing, wide at a
+    grazing view, is not taken for one), each part with ``line_min_inliers`` returns and
+    ``line_min_length`` is a wall candidate of its own (refit by TLS, at most two cuts
+    deep); the long line stays in the list (no reading uses it).
+    """
+    out = list(lines)
+    todo = [(ln, 0) for ln in lines if ln.length > max_len]
+    while todo:
+        ln, depth = todo.pop()
+        q = points[ln.index]
+        t = q @ ln.direction
+        order = np.argsort(t, kind="stable")
+        gaps = np.diff(t[order])
+        if gaps.size < 2:
+            continue
+        k = int(np.argmax(gaps))
+        if gaps[k] < max(min_gap, 3.0 * float(np.median(gaps))):
+            continue
+        for part in (order[:k + 1], order[k + 1:]):
+            if part.size < config.line_min_inliers:
+                continue
+            new = _make_line(q[part], ln.index[part], origin)
+            if new is None or new.length < config.line_min_length:
+                continue
+            out.append(new)
+            if new.length > max_len and depth < 1:
+                todo.append((new, depth + 1))
+    return out
+
+
+def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
+                   config: PerceptionConfig) -> list[Line]:
+    """``lines`` and one line through each pair of them that are pieces of one straight
+    wall (docs/perception.md, "Walls seen in pieces").
+
+    Something in front of a wall (a boat moored beside the berth, seen between the sensor
+    and the side wall) hides part of it: the wall's returns fall apart into collinear runs
+    split at the shadow, each shorter than the wall. Two lines are joined when they are
+    parallel within ``parallel_tol``, each one's midpoint within ``ransac_threshold`` of the
+    other's line, and together no longer than ``max_len`` [m] (a wall of the U); the joined
+    line is the TLS fit of both runs' returns. The pieces stay in the list.
+    """
+    out = list(lines)
+    n = len(lines)
+    for i in range(n):
+        li = lines[i]
+        if li.length > max_len:
+            continue
+        for j in range(i + 1, n):
+            lj = lines[j]
+            if lj.length > max_len:
+                continue
+            da = (li.angle - lj.angle + math.pi / 2) % math.pi - math.pi / 2
+            if abs(da) > config.parallel_tol:
+                continue
+            if abs(float(li.normal @ lj.midpoint) - li.offset) > config.ransac_threshold or \
+                    abs(float(lj.normal @ li.midpoint) - lj.offset) > config.ransac_threshold:
+                continue
+            t = np.concatenate([li.ends @ li.direction, lj.ends @ li.direction])
+            if float(t.max() - t.min()) > max_len:
+                continue
+            idx = np.unique(np.concatenate([li.index, lj.index]))
+            new = _make_line(points[idx], idx, origin)
+            if new is not None:
+                out.append(new)
+    return out
+
+
+__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines", "cut_long_lines",
+           "join_collinear"]

@@ -16,9 +16,9 @@ Noise
     3 sd of it (corrected for the truncation), leave out the triplets that straddle a corner,
     an edge or a spray return.
 Dropout
-    A beam between two returns of one surface (their ranges within 1 m + 4 sigma of each
-    other) would have returned too; the fraction of such beams that have no return (``inf``)
-    is the scan's dropout rate.
+    A beam between two returns of one surface (at most 4 beams apart, their ranges within
+    1 m + 4 sigma of each other) would have returned too; the fraction of such beams that
+    have no return (``inf``) is the scan's dropout rate.
 """
 
 from __future__ import annotations
@@ -92,18 +92,39 @@ def estimate_noise(ranges: np.ndarray, min_samples: int = 50) -> tuple[float, in
 
 def estimate_dropout(ranges: np.ndarray, sigma: float, min_samples: int = 50) -> float:
     """Fraction of beams with no return (``inf``) between two returns of one surface
-    (``0`` when fewer than ``min_samples`` such beams)."""
+    (``0`` when fewer than ``min_samples`` such beams).
+
+    Two returns ``k`` beams apart (``k`` = 2 to ``_MAX_STEP + 1``) whose ranges are within
+    1 m + 4 sigma of each other are taken as one surface; each of the ``k - 1`` beams between
+    them would have returned from it (or from something nearer) and is a sample: missing or
+    not (a NaN beam, unknown, is none). Every beam drops out independently, so each offset's samples are unbiased and
+    together they give several times the samples of the adjacent triplets alone (a far berth
+    at 50 % dropout shows ~40 returns)."""
     r = np.asarray(ranges, dtype=float)
     if r.shape[0] < 3:
         return 0.0
-    a, b, c = r[:-2], r[1:-1], r[2:]
     s = sigma if math.isfinite(sigma) else 0.0
+    tol = 1.0 + 4.0 * s
+    n = miss = 0
+    # running counts of lost (inf) and unknown (NaN: no sample) beams
+    lost = np.concatenate([[0], np.cumsum(np.isinf(r))])
+    unknown = np.concatenate([[0], np.cumsum(np.isnan(r))])
     with np.errstate(invalid="ignore"):
-        pair = np.isfinite(a) & np.isfinite(c) & (np.abs(a - c) < 1.0 + 4.0 * s)
-    n = int(pair.sum())
+        for k in range(2, _MAX_STEP + 2):
+            if r.shape[0] <= k:
+                break
+            a, c = r[:-k], r[k:]
+            pair = np.isfinite(a) & np.isfinite(c) & (np.abs(a - c) < tol)
+            if not np.any(pair):
+                continue
+            # beams strictly between each pair: i + 1 .. i + k - 1
+            m = (lost[k:k + pair.shape[0]] - lost[1:1 + pair.shape[0]])[pair]
+            u = (unknown[k:k + pair.shape[0]] - unknown[1:1 + pair.shape[0]])[pair]
+            n += int(pair.sum()) * (k - 1) - int(u.sum())
+            miss += int(m.sum())
     if n < min_samples:
         return 0.0
-    return float(np.sum(pair & np.isinf(b)) / n)
+    return float(miss / n)
 
 
 def isolated(ranges: np.ndarray, sigma: float, reach: int = 2) -> np.ndarray:
