@@ -274,11 +274,12 @@ def test_spray_near_the_berth_is_left_out():
     assert c < 0.2 and o < 3.0
 
 
-def _pocket_drive(config: PerceptionConfig) -> tuple[int, int]:
+def _pocket_drive(config: PerceptionConfig) -> tuple[int, int, int]:
     """Harbour seed 990236870's opening: the berth at (10, -5), a quay 0.7 m behind it, a
     1.0 x 3.4 m boat against the quay at y = 1.5 (its west face 3.4 m long, its north face
     1.0 m, both as a U's walls would be), seen from the north-west over a 4 s drive. Returns
-    (scans whose estimate is the boat's pocket, scans whose estimate is the berth)."""
+    (scans whose tracked estimate is the boat's pocket, scans whose tracked estimate is the
+    berth, scans whose single-scan detection or one of its alternatives is the pocket)."""
     from mppidock.world.geometry import Box
 
     dock = DockConfig()
@@ -287,23 +288,33 @@ def _pocket_drive(config: PerceptionConfig) -> tuple[int, int]:
     lidar = Lidar(World(dock=dock, obstacles=obstacles), LidarConfig())
     tracker = DockPerception(nominal(dock), config)
     rng = np.random.default_rng(3)
-    pocket = right = 0
+    pocket = right = listed = 0
     for k in range(20):
         f = k / 19
         pose = np.array([0.23 + f * 2.9, 12.93 - f * 2.4, -1.16 + f * 0.46])
-        e = tracker.update(lidar.scan(pose, 0.2 * k, rng))
+        scan = lidar.scan(pose, 0.2 * k, rng)
+        e = tracker.update(scan)
         if e.status != "none":
-            pocket += float(np.hypot(e.center[0] - 13.5, e.center[1] - 1.2)) < 1.0
+            pocket += _is_pocket(e.center)
             right += float(np.hypot(e.center[0] - 10.0, e.center[1] + 5.0)) < 0.5
-    return pocket, right
+        d = detect_dock(scan, nominal(dock), config)
+        if d.status != "none":
+            listed += _is_pocket(d.center) or any(_is_pocket(c) for c, _ in d.hypotheses)
+    return pocket, right, listed
+
+
+def _is_pocket(center) -> bool:
+    return float(np.hypot(center[0] - 13.5, center[1] - 1.2)) < 1.0
 
 
 def test_boat_against_the_quay_is_not_a_berth():
     """The boat's west and north faces and the quay behind them read as a U opening into
     the quay (its open water the quay itself); the quay seen going on beside the boat rules
     that reading out (ufit.crosses_structure) and the tracker holds the true berth. Without
-    the rule (structure_min_returns beyond any scan) the pocket is the estimate throughout."""
-    pocket, right = _pocket_drive(PerceptionConfig())
-    assert pocket == 0 and right >= 10
-    pocket_off, _ = _pocket_drive(PerceptionConfig(structure_min_returns=10 ** 6))
-    assert pocket_off >= 15
+    the rule (structure_min_returns beyond any scan) the pocket is a reading of many scans:
+    the estimate itself before the berth's walls were read across candidate groups, an
+    alternative reading since."""
+    pocket, right, listed = _pocket_drive(PerceptionConfig())
+    assert pocket == 0 and listed == 0 and right >= 10
+    _, _, listed_off = _pocket_drive(PerceptionConfig(structure_min_returns=10 ** 6))
+    assert listed_off >= 5  # 8 of the 20 scans

@@ -407,11 +407,44 @@ def _across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray,
                         continue  # read within one group already
                     score(h)
                     if _accepted(h, config) and _walls_supported(h, lines, thins):
+                        if h.kind == "pair":
+                            h = _place_pair(h, pts, dock, config, score)
                         out.append((h, lines, thins))
                         found = True
                 if found:
                     break
     return out
+
+
+def _place_pair(h: Hypothesis, pts: ScanPoints, dock: DockConfig, config: PerceptionConfig,
+                score) -> Hypothesis:
+    """A side pair's position along the berth's axis from the back wall's returns.
+
+    The pair alone fixes the axis and the lateral position; along the axis the extents put
+    it (``ufit._anchors``), and a side wall's line reaches as far as whatever stands in its
+    inlier band beyond its end (a quay 0.2 m behind the back wall). When at least
+    ``line_min_inliers`` returns lie between the side walls within ``score_range_tol`` of the
+    back wall's face the sensor sees (the inner face from in front of it), the reading is
+    moved along its axis so that their median lies on that face, and kept when it then
+    scores at least as well."""
+    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
+    c, s = math.cos(h.theta), math.sin(h.theta)
+    d = pts.world - h.center
+    x = c * d[:, 0] + s * d[:, 1]
+    y = -s * d[:, 0] + c * d[:, 1]
+    so = pts.origin - h.center
+    face = hd - ht if c * so[0] + s * so[1] < hd else hd + ht
+    sel = (np.abs(y) < hw - ht - config.structure_margin) & \
+        (np.abs(x - face) < config.score_range_tol)
+    if int(sel.sum()) < config.line_min_inliers:
+        return h
+    shift = float(np.median(x[sel]) - face)
+    moved = Hypothesis(center=h.center + shift * np.array([c, s]), theta=h.theta,
+                       roles=h.roles, kind=h.kind, covariance=h.covariance)
+    score(moved)
+    if moved.score >= h.score and _accepted(moved, config):
+        return moved
+    return h
 
 
 _WALL_OF_LABEL = {"side_starboard": 0, "side_port": 1, "back": 2}  # ufit model wall order

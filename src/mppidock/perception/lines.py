@@ -287,8 +287,14 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
     todo = [(ln, 0) for ln in lines if ln.length > max_len]
     while todo:
         ln, depth = todo.pop()
-        q = points[ln.index]
-        t = q @ ln.direction
+        # the returns in the line's band between its ends (its ends reach into corners whose
+        # returns its fit leaves out: refine_lines)
+        te = ln.ends @ ln.direction
+        t_all = points @ ln.direction
+        band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < config.ransac_threshold)
+                              & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
+        q = points[band]
+        t = t_all[band]
         order = np.argsort(t, kind="stable")
         gaps = np.diff(t[order])
         if gaps.size < 2:
@@ -299,7 +305,7 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
         for part in (order[:k + 1], order[k + 1:]):
             if part.size < config.line_min_inliers:
                 continue
-            new = _make_line(q[part], ln.index[part], origin)
+            new = _make_line(q[part], band[part], origin)
             if new is None or new.length < config.line_min_length:
                 continue
             out.append(new)
