@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
+import numba
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
@@ -51,21 +53,21 @@ class Line:
     index: np.ndarray
     spread: float = 0.0
 
-    @property
+    @cached_property
     def direction(self) -> np.ndarray:
         """``(2,)`` unit direction ``(-ny, nx)``."""
         return np.array([-self.normal[1], self.normal[0]])
 
-    @property
+    @cached_property
     def length(self) -> float:
         """Segment length [m]."""
         return float(np.hypot(*(self.ends[1] - self.ends[0])))
 
-    @property
+    @cached_property
     def midpoint(self) -> np.ndarray:
         return 0.5 * (self.ends[0] + self.ends[1])
 
-    @property
+    @cached_property
     def angle(self) -> float:
         """Direction angle [rad] in ``[0, pi)``."""
         return math.atan2(self.normal[0], -self.normal[1]) % math.pi
@@ -97,6 +99,21 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     n = np.array([-math.sin(phi), math.cos(phi)])
     res = q @ n
     return n, float(n @ mean), float(math.sqrt(max(res @ res / len(points), 0.0)))
+
+
+@numba.njit(cache=True)
+def _inlier_counts(points, normals, offsets, thr):  # pragma: no cover - compiled
+    """``(H,)`` number of ``(M, 2)`` points within ``thr`` of each line ``n . p = d``: one
+    pass, no ``(M, H)`` temporaries (``(|points @ normals.T - offsets| < thr).sum(0)``)."""
+    out = np.zeros(normals.shape[0], dtype=np.int64)
+    for j in range(normals.shape[0]):
+        nx, ny, dj = normals[j, 0], normals[j, 1], offsets[j]
+        c = 0
+        for i in range(points.shape[0]):
+            if abs(points[i, 0] * nx + points[i, 1] * ny - dj) < thr:
+                c += 1
+        out[j] = c
+    return out
 
 
 def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
@@ -160,7 +177,7 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
             sub = q[np.linspace(0, m - 1, config.ransac_score_points).astype(np.int64)]
         else:
             sub = q
-        score = (np.abs(sub @ n.T - d) < thr).sum(axis=0)
+        score = _inlier_counts(sub, n, d, thr)
         score[~valid] = -1
         best = int(np.argmax(score))
         if score[best] * (m / sub.shape[0]) < config.line_min_inliers:

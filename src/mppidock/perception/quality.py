@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
@@ -97,34 +98,40 @@ def estimate_dropout(ranges: np.ndarray, sigma: float, min_samples: int = 50) ->
     Two returns ``k`` beams apart (``k`` = 2 to ``_MAX_STEP + 1``) whose ranges are within
     1 m + 4 sigma of each other are taken as one surface; each of the ``k - 1`` beams between
     them would have returned from it (or from something nearer) and is a sample: missing or
-    not (a NaN beam, unknown, is none). Every beam drops out independently, so each offset's samples are unbiased and
-    together they give several times the samples of the adjacent triplets alone (a far berth
-    at 50 % dropout shows ~40 returns)."""
-    r = np.asarray(ranges, dtype=float)
+    not (a NaN beam, unknown, is none). Every beam drops out independently, so each offset's
+    samples are unbiased, and together they give several times the samples of the adjacent
+    triplets alone (a far berth at 50 % dropout shows ~40 returns)."""
+    r = np.ascontiguousarray(ranges, dtype=float)
     if r.shape[0] < 3:
         return 0.0
     s = sigma if math.isfinite(sigma) else 0.0
-    tol = 1.0 + 4.0 * s
-    n = miss = 0
-    # running counts of lost (inf) and unknown (NaN: no sample) beams
-    lost = np.concatenate([[0], np.cumsum(np.isinf(r))])
-    unknown = np.concatenate([[0], np.cumsum(np.isnan(r))])
-    with np.errstate(invalid="ignore"):
-        for k in range(2, _MAX_STEP + 2):
-            if r.shape[0] <= k:
-                break
-            a, c = r[:-k], r[k:]
-            pair = np.isfinite(a) & np.isfinite(c) & (np.abs(a - c) < tol)
-            if not np.any(pair):
-                continue
-            # beams strictly between each pair: i + 1 .. i + k - 1
-            m = (lost[k:k + pair.shape[0]] - lost[1:1 + pair.shape[0]])[pair]
-            u = (unknown[k:k + pair.shape[0]] - unknown[1:1 + pair.shape[0]])[pair]
-            n += int(pair.sum()) * (k - 1) - int(u.sum())
-            miss += int(m.sum())
+    n, miss = _dropout_counts(r, 1.0 + 4.0 * s, _MAX_STEP + 1)
     if n < min_samples:
         return 0.0
     return float(miss / n)
+
+
+@numba.njit(cache=True)
+def _dropout_counts(r, tol, max_k):  # pragma: no cover - compiled
+    """(samples, missing) of :func:`estimate_dropout`: for every pair of returns ``k`` = 2 ..
+    ``max_k`` beams apart within ``tol`` of each other, the beams between them that are not
+    NaN, and of those the ones without a return (``inf``)."""
+    n = 0
+    miss = 0
+    for k in range(2, max_k + 1):
+        for i in range(r.shape[0] - k):
+            a = r[i]
+            c = r[i + k]
+            if not (math.isfinite(a) and math.isfinite(c)) or not abs(a - c) < tol:
+                continue
+            for b in range(i + 1, i + k):
+                v = r[b]
+                if math.isnan(v):
+                    continue
+                n += 1
+                if math.isinf(v):
+                    miss += 1
+    return n, miss
 
 
 def isolated(ranges: np.ndarray, sigma: float, reach: int = 2) -> np.ndarray:

@@ -3,8 +3,9 @@
 Stages (paper "Point Cloud Generation", "Clustering and Dock Identification"): drop returns
 that are not finite or lie beyond ``d_max``; polar -> Cartesian in the vessel frame, then the
 world frame through the scan pose; DBSCAN (:func:`dbscan`, compiled; the same labels as
-scikit-learn's) on the centroids of a 0.2 m voxel grid of the points (a few hundred voxels instead of up to 3600 points: DBSCAN's cost follows
-the area the returns cover, not the beam count); merge clusters whose union still fits the
+scikit-learn's) on the centroids of a 0.2 m voxel grid of the points (a few hundred voxels
+instead of up to 3600 points: DBSCAN's cost follows the area the returns cover, not the beam
+count); merge clusters whose union still fits the
 dock's footprint (grazing walls break into pieces or become DBSCAN noise; the merge puts them
 back together).
 """
