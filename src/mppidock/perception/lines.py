@@ -102,18 +102,37 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
 
 
 @numba.njit(cache=True)
-def _inlier_counts(points, normals, offsets, thr):  # pragma: no cover - compiled
-    """``(H,)`` number of ``(M, 2)`` points within ``thr`` of each line ``n . p = d``: one
-    pass, no ``(M, H)`` temporaries (``(|points @ normals.T - offsets| < thr).sum(0)``)."""
-    out = np.zeros(normals.shape[0], dtype=np.int64)
-    for j in range(normals.shape[0]):
-        nx, ny, dj = normals[j, 0], normals[j, 1], offsets[j]
+def _best_pair_line(q, u, base, span, min_pair, sub, thr):  # pragma: no cover - compiled
+    """The RANSAC round of :func:`extract_lines`, compiled: hypothesis ``k`` is the line
+    through points ``i = floor(u[0, k] m)`` and ``j = i + base[k] + floor(u[1, k] span[k])``
+    (``j = i + floor(u[1, k] m)`` where ``base[k] < 0``), modulo ``m``; pairs closer than
+    ``min_pair`` are invalid. Each is scored by the points of ``sub`` within ``thr`` of it.
+    Returns ``(k, score, nx, ny, d)`` of the first best one (``k = -1``: none valid)."""
+    m = q.shape[0]
+    best = -1
+    top = -1
+    bx = by = bd = 0.0
+    for k in range(u.shape[1]):
+        i = np.int64(u[0, k] * m)
+        step = np.int64(u[1, k] * span[k]) + base[k]
+        if step < 0:
+            step = np.int64(u[1, k] * m)
+        j = (i + step) % m
+        ex = q[j, 0] - q[i, 0]
+        ey = q[j, 1] - q[i, 1]
+        length = np.hypot(ex, ey)
+        if not length >= min_pair:
+            continue
+        nx = -ey / length
+        ny = ex / length
+        d = nx * q[i, 0] + ny * q[i, 1]
         c = 0
-        for i in range(points.shape[0]):
-            if abs(points[i, 0] * nx + points[i, 1] * ny - dj) < thr:
+        for p in range(sub.shape[0]):
+            if abs(sub[p, 0] * nx + sub[p, 1] * ny - d) < thr:
                 c += 1
-        out[j] = c
-    return out
+        if c > top:
+            best, top, bx, by, bd = k, c, nx, ny, d
+    return best, top, bx, by, bd
 
 
 def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
@@ -163,26 +182,17 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         q = points[pool]
         m = q.shape[0]
         u = rng.random((2, h))
-        i = (u[0] * m).astype(np.int64)
-        step = (u[1] * span).astype(np.int64) + base
-        j = (i + np.where(step < 0, (u[1] * m).astype(np.int64), step)) % m
-        e = q[j] - q[i]
-        length = np.hypot(e[:, 0], e[:, 1])
-        valid = length >= config.ransac_min_pair
-        if not np.any(valid):
-            break
-        n = np.column_stack([-e[:, 1], e[:, 0]]) / np.where(valid, length, 1.0)[:, None]
-        d = np.einsum("ij,ij->i", n, q[i])
         if m > config.ransac_score_points:
             sub = q[np.linspace(0, m - 1, config.ransac_score_points).astype(np.int64)]
         else:
             sub = q
-        score = _inlier_counts(sub, n, d, thr)
-        score[~valid] = -1
-        best = int(np.argmax(score))
-        if score[best] * (m / sub.shape[0]) < config.line_min_inliers:
+        best, top, nb0, nb1, db = _best_pair_line(q, u, base, span, config.ransac_min_pair,
+                                                  sub, thr)
+        if best < 0:
+            break  # no pair far enough apart
+        if top * (m / sub.shape[0]) < config.line_min_inliers:
             break  # nothing line-like left
-        nb, db = n[best], d[best]
+        nb = np.array([nb0, nb1])
         inl = np.flatnonzero(np.abs(q @ nb - db) < thr)
         if inl.size < 2:
             break
