@@ -318,3 +318,36 @@ def test_boat_against_the_quay_is_not_a_berth():
     assert pocket == 0 and listed == 0 and right >= 10
     _, _, listed_off = _pocket_drive(PerceptionConfig(structure_min_returns=10 ** 6))
     assert listed_off >= 5  # 8 of the 20 scans
+
+
+@pytest.mark.parametrize("gap,local", [(0.0, (-5.5, -5.8)), (0.0, (-5.5, 5.8)),
+                                       (0.5, (0.9, 4.1))])
+def test_berth_against_a_quay_seen_from_the_side_is_found(gap, local):
+    """Seen from off a corner, one side wall is one cluster with the quay (DBSCAN) and the
+    other a group of its own: no group held two walls, and the single wall reading was
+    4 m off (or, beside the berth, the wall's line ran on into the quay face and was too
+    long for a wall: nothing found). Read across the groups (detector._across_groups), and
+    with the over-long line cut at its gap, the berth is found."""
+    from mppidock.world.geometry import Box
+
+    q = compose(DOCK.pose, (2.05 + gap + 1.0, 0.0, math.pi / 2))
+    quay = Box(float(q[0]), float(q[1]), float(q[2]), 30.0, 2.0)
+    for seed in (1, 2):
+        est = detect_dock(_scan(local, LidarConfig(), seed, heading=0.3, obstacles=(quay,)),
+                          NOMINAL)
+        assert est.status != "none"
+        assert _err(est)[0] < 0.25
+
+
+def test_heavy_dropout_is_measured_before_the_spray_filter():
+    """At 50 % dropout 6 % of the returns have no return within 2 beams, and where there are
+    enough returns the spray filter leaves them out; measured after it, the dropout came
+    out ~35 % and a far berth's missing returns contradicted it (nothing found here).
+    Measured before it, the far view is found."""
+    got = []
+    for seed in range(4):
+        ctx = prepare_scan(_scan((-25.0, -10.0), LidarConfig(dropout=0.5), seed, heading=0.3))
+        got.append(ctx.dropout)
+    assert np.mean(got) == pytest.approx(0.5, abs=0.06)
+    est = detect_dock(_scan((-25.0, -10.0), LidarConfig(dropout=0.5), 1, heading=0.3), NOMINAL)
+    assert est.status != "none" and _err(est)[0] < 0.25
