@@ -135,15 +135,20 @@ def _best_pair_line(q, u, base, span, min_pair, sub, thr):  # pragma: no cover -
     return best, top, bx, by, bd
 
 
-def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
-    """Positions (into ``t``) of the largest run of sorted-adjacent values without a gap."""
-    order = np.argsort(t, kind="stable")
-    ts = t[order]
-    breaks = np.flatnonzero(np.diff(ts) > max_gap)
-    starts = np.concatenate([[0], breaks + 1])
-    stops = np.concatenate([breaks + 1, [ts.size]])
-    k = int(np.argmax(stops - starts))
-    return order[starts[k]:stops[k]]
+@numba.njit(cache=True)
+def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:  # pragma: no cover - compiled
+    """Positions (into ``t``) of the largest run of sorted-adjacent values without a gap
+    (the first of equally long ones)."""
+    order = np.argsort(t, kind="mergesort")  # stable
+    best_start = 0
+    best_len = 0
+    start = 0
+    for q in range(1, t.shape[0] + 1):
+        if q == t.shape[0] or t[order[q]] - t[order[q - 1]] > max_gap:
+            if q - start > best_len:
+                best_start, best_len = start, q - start
+            start = q
+    return order[best_start:best_start + best_len]
 
 
 def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConfig,
@@ -203,7 +208,7 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
                 break
             inl = new
         direction = np.array([-nb[1], nb[0]])
-        run = inl[_largest_run(q[inl] @ direction, config.line_max_gap)]
+        run = inl[_largest_run(np.ascontiguousarray(q[inl] @ direction), config.line_max_gap)]
         if run.size >= 2:
             nb, db, sig = tls_fit(q[run])
         else:

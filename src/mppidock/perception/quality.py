@@ -47,21 +47,29 @@ def local_residuals(ranges: np.ndarray) -> np.ndarray:
     """``(N,)`` absolute residual of each return against the line through its neighbours'
     returns, scaled to the three-consecutive-beams case (sd ``sigma sqrt(3/2)``); NaN where a
     beam has no return or no neighbouring return within 3 beams on either side."""
-    r = np.asarray(ranges, dtype=float)
+    return _local_residuals(np.ascontiguousarray(ranges, dtype=float), _MAX_STEP)
+
+
+@numba.njit(cache=True)
+def _local_residuals(r, max_step):  # pragma: no cover - compiled
     out = np.full(r.shape[0], np.nan)
-    f = np.flatnonzero(np.isfinite(r))
-    if f.size < 3:
-        return out
-    ia, ib, ic = f[:-2], f[1:-1], f[2:]
-    da, dc = ib - ia, ic - ib
-    ok = (da <= _MAX_STEP) & (dc <= _MAX_STEP)
-    da, dc = da[ok].astype(float), dc[ok].astype(float)
-    # interpolated from the neighbours (beams missing between them are skipped); the residual
-    # of independent noise has variance sigma^2 (1 + (da^2 + dc^2) / (da + dc)^2), scaled here
-    # to that of the three-consecutive-beams case (3/2)
-    interp = (dc * r[ia[ok]] + da * r[ic[ok]]) / (da + dc)
-    norm = np.sqrt(1.5 / (1.0 + (da * da + dc * dc) / (da + dc) ** 2))
-    out[ib[ok]] = np.abs(r[ib[ok]] - interp) * norm
+    # consecutive returns (a, b, c), each neighbour at most max_step beams away
+    ia = -1
+    ib = -1
+    for ic in range(r.shape[0]):
+        if not math.isfinite(r[ic]):
+            continue
+        if ia >= 0 and ib - ia <= max_step and ic - ib <= max_step:
+            da = float(ib - ia)
+            dc = float(ic - ib)
+            # interpolated from the neighbours (beams missing between them are skipped); the
+            # residual of independent noise has variance sigma^2 (1 + (da^2 + dc^2) /
+            # (da + dc)^2), scaled here to that of the three-consecutive-beams case (3/2)
+            interp = (dc * r[ia] + da * r[ic]) / (da + dc)
+            s = da + dc
+            norm = math.sqrt(1.5 / (1.0 + (da * da + dc * dc) / (s * s)))
+            out[ib] = abs(r[ib] - interp) * norm
+        ia, ib = ib, ic
     return out
 
 
@@ -138,16 +146,24 @@ def isolated(ranges: np.ndarray, sigma: float, reach: int = 2) -> np.ndarray:
     """``(N,)`` mask of returns with no return of a similar range (within ``0.3 m + 4
     sigma``) on any beam up to ``reach`` beams away on either side: a surface returns on
     neighbouring beams, a spray droplet alone."""
-    r = np.asarray(ranges, dtype=float)
-    fin = np.isfinite(r)
     tol = 0.3 + 4.0 * (sigma if math.isfinite(sigma) else 0.0)
-    near = np.zeros(r.shape[0], dtype=bool)
-    with np.errstate(invalid="ignore"):
-        for k in range(1, reach + 1):
-            d = np.abs(r[k:] - r[:-k]) <= tol
-            near[k:] |= d
-            near[:-k] |= d
-    return fin & ~near
+    return _isolated(np.ascontiguousarray(ranges, dtype=float), tol, int(reach))
+
+
+@numba.njit(cache=True)
+def _isolated(r, tol, reach):  # pragma: no cover - compiled
+    n = r.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        if not math.isfinite(r[i]):
+            continue
+        alone = True
+        for k in range(max(0, i - reach), min(n, i + reach + 1)):
+            if k != i and abs(r[k] - r[i]) <= tol:
+                alone = False
+                break
+        out[i] = alone
+    return out
 
 
 def adapted(config: PerceptionConfig, sigma: float) -> tuple[PerceptionConfig, float]:
