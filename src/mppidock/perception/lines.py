@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
+import numba
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
@@ -51,21 +53,21 @@ class Line:
     index: np.ndarray
     spread: float = 0.0
 
-    @property
+    @cached_property
     def direction(self) -> np.ndarray:
         """``(2,)`` unit direction ``(-ny, nx)``."""
         return np.array([-self.normal[1], self.normal[0]])
 
-    @property
+    @cached_property
     def length(self) -> float:
         """Segment length [m]."""
         return float(np.hypot(*(self.ends[1] - self.ends[0])))
 
-    @property
+    @cached_property
     def midpoint(self) -> np.ndarray:
         return 0.5 * (self.ends[0] + self.ends[1])
 
-    @property
+    @cached_property
     def angle(self) -> float:
         """Direction angle [rad] in ``[0, pi)``."""
         return math.atan2(self.normal[0], -self.normal[1]) % math.pi
@@ -99,15 +101,54 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     return n, float(n @ mean), float(math.sqrt(max(res @ res / len(points), 0.0)))
 
 
-def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
-    """Positions (into ``t``) of the largest run of sorted-adjacent values without a gap."""
-    order = np.argsort(t, kind="stable")
-    ts = t[order]
-    breaks = np.flatnonzero(np.diff(ts) > max_gap)
-    starts = np.concatenate([[0], breaks + 1])
-    stops = np.concatenate([breaks + 1, [ts.size]])
-    k = int(np.argmax(stops - starts))
-    return order[starts[k]:stops[k]]
+@numba.njit(cache=True)
+def _best_pair_line(q, u, base, span, min_pair, sub, thr):  # pragma: no cover - compiled
+    """The RANSAC round of :func:`extract_lines`, compiled: hypothesis ``k`` is the line
+    through points ``i = floor(u[0, k] m)`` and ``j = i + base[k] + floor(u[1, k] span[k])``
+    (``j = i + floor(u[1, k] m)`` where ``base[k] < 0``), modulo ``m``; pairs closer than
+    ``min_pair`` are invalid. Each is scored by the points of ``sub`` within ``thr`` of it.
+    Returns ``(k, score, nx, ny, d)`` of the first best one (``k = -1``: none valid)."""
+    m = q.shape[0]
+    best = -1
+    top = -1
+    bx = by = bd = 0.0
+    for k in range(u.shape[1]):
+        i = np.int64(u[0, k] * m)
+        step = np.int64(u[1, k] * span[k]) + base[k]
+        if step < 0:
+            step = np.int64(u[1, k] * m)
+        j = (i + step) % m
+        ex = q[j, 0] - q[i, 0]
+        ey = q[j, 1] - q[i, 1]
+        length = np.hypot(ex, ey)
+        if not length >= min_pair:
+            continue
+        nx = -ey / length
+        ny = ex / length
+        d = nx * q[i, 0] + ny * q[i, 1]
+        c = 0
+        for p in range(sub.shape[0]):
+            if abs(sub[p, 0] * nx + sub[p, 1] * ny - d) < thr:
+                c += 1
+        if c > top:
+            best, top, bx, by, bd = k, c, nx, ny, d
+    return best, top, bx, by, bd
+
+
+@numba.njit(cache=True)
+def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:  # pragma: no cover - compiled
+    """Positions (into ``t``) of the largest run of sorted-adjacent values without a gap
+    (the first of equally long ones)."""
+    order = np.argsort(t, kind="mergesort")  # stable
+    best_start = 0
+    best_len = 0
+    start = 0
+    for q in range(1, t.shape[0] + 1):
+        if q == t.shape[0] or t[order[q]] - t[order[q - 1]] > max_gap:
+            if q - start > best_len:
+                best_start, best_len = start, q - start
+            start = q
+    return order[best_start:best_start + best_len]
 
 
 def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConfig,
@@ -146,26 +187,17 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         q = points[pool]
         m = q.shape[0]
         u = rng.random((2, h))
-        i = (u[0] * m).astype(np.int64)
-        step = (u[1] * span).astype(np.int64) + base
-        j = (i + np.where(step < 0, (u[1] * m).astype(np.int64), step)) % m
-        e = q[j] - q[i]
-        length = np.hypot(e[:, 0], e[:, 1])
-        valid = length >= config.ransac_min_pair
-        if not np.any(valid):
-            break
-        n = np.column_stack([-e[:, 1], e[:, 0]]) / np.where(valid, length, 1.0)[:, None]
-        d = np.einsum("ij,ij->i", n, q[i])
         if m > config.ransac_score_points:
             sub = q[np.linspace(0, m - 1, config.ransac_score_points).astype(np.int64)]
         else:
             sub = q
-        score = (np.abs(sub @ n.T - d) < thr).sum(axis=0)
-        score[~valid] = -1
-        best = int(np.argmax(score))
-        if score[best] * (m / sub.shape[0]) < config.line_min_inliers:
+        best, top, nb0, nb1, db = _best_pair_line(q, u, base, span, config.ransac_min_pair,
+                                                  sub, thr)
+        if best < 0:
+            break  # no pair far enough apart
+        if top * (m / sub.shape[0]) < config.line_min_inliers:
             break  # nothing line-like left
-        nb, db = n[best], d[best]
+        nb = np.array([nb0, nb1])
         inl = np.flatnonzero(np.abs(q @ nb - db) < thr)
         if inl.size < 2:
             break
@@ -176,7 +208,7 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
                 break
             inl = new
         direction = np.array([-nb[1], nb[0]])
-        run = inl[_largest_run(q[inl] @ direction, config.line_max_gap)]
+        run = inl[_largest_run(np.ascontiguousarray(q[inl] @ direction), config.line_max_gap)]
         if run.size >= 2:
             nb, db, sig = tls_fit(q[run])
         else:
@@ -268,4 +300,89 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     return out
 
 
-__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines"]
+def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
+                   config: PerceptionConfig, min_gap: float = 0.2) -> list[Line]:
+    """``lines`` and, for each line longer than ``max_len`` [m], its parts on either side of
+    its widest gap along the line (docs/perception.md, "Walls continued by something
+    else").
+
+    A wall's line picks up whatever lies within the inlier band beyond its end, across any
+    gap narrower than ``line_max_gap``: the end face of a boat moored beside the berth, a
+    quay's face just behind a side wall. The line is then longer than any wall of the U and
+    no reading may use it. Cut where its returns leave the widest gap (at least ``min_gap``
+    and 3 times the median spacing of its returns, so a wall's own beam spacing, wide at a
+    grazing view, is not taken for one), each part with ``line_min_inliers`` returns and
+    ``line_min_length`` is a wall candidate of its own (refit by TLS, at most two cuts
+    deep); the long line stays in the list (no reading uses it).
+    """
+    out = list(lines)
+    todo = [(ln, 0) for ln in lines if ln.length > max_len]
+    while todo:
+        ln, depth = todo.pop()
+        # the returns in the line's band between its ends (its ends reach into corners whose
+        # returns its fit leaves out: refine_lines)
+        te = ln.ends @ ln.direction
+        t_all = points @ ln.direction
+        band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < config.ransac_threshold)
+                              & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
+        q = points[band]
+        t = t_all[band]
+        order = np.argsort(t, kind="stable")
+        gaps = np.diff(t[order])
+        if gaps.size < 2:
+            continue
+        k = int(np.argmax(gaps))
+        if gaps[k] < max(min_gap, 3.0 * float(np.median(gaps))):
+            continue
+        for part in (order[:k + 1], order[k + 1:]):
+            if part.size < config.line_min_inliers:
+                continue
+            new = _make_line(q[part], band[part], origin)
+            if new is None or new.length < config.line_min_length:
+                continue
+            out.append(new)
+            if new.length > max_len and depth < 1:
+                todo.append((new, depth + 1))
+    return out
+
+
+def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
+                   config: PerceptionConfig) -> list[Line]:
+    """``lines`` and one line through each pair of them that are pieces of one straight
+    wall (docs/perception.md, "Walls seen in pieces").
+
+    Something in front of a wall (a boat moored beside the berth, seen between the sensor
+    and the side wall) hides part of it: the wall's returns fall apart into collinear runs
+    split at the shadow, each shorter than the wall. Two lines are joined when they are
+    parallel within ``parallel_tol``, each one's midpoint within ``ransac_threshold`` of the
+    other's line, and together no longer than ``max_len`` [m] (a wall of the U); the joined
+    line is the TLS fit of both runs' returns. The pieces stay in the list.
+    """
+    out = list(lines)
+    n = len(lines)
+    for i in range(n):
+        li = lines[i]
+        if li.length > max_len:
+            continue
+        for j in range(i + 1, n):
+            lj = lines[j]
+            if lj.length > max_len:
+                continue
+            da = (li.angle - lj.angle + math.pi / 2) % math.pi - math.pi / 2
+            if abs(da) > config.parallel_tol:
+                continue
+            if abs(float(li.normal @ lj.midpoint) - li.offset) > config.ransac_threshold or \
+                    abs(float(lj.normal @ li.midpoint) - lj.offset) > config.ransac_threshold:
+                continue
+            t = np.concatenate([li.ends @ li.direction, lj.ends @ li.direction])
+            if float(t.max() - t.min()) > max_len:
+                continue
+            idx = np.unique(np.concatenate([li.index, lj.index]))
+            new = _make_line(points[idx], idx, origin)
+            if new is not None:
+                out.append(new)
+    return out
+
+
+__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines", "cut_long_lines",
+           "join_collinear"]

@@ -16,9 +16,9 @@ Noise
     3 sd of it (corrected for the truncation), leave out the triplets that straddle a corner,
     an edge or a spray return.
 Dropout
-    A beam between two returns of one surface (their ranges within 1 m + 4 sigma of each
-    other) would have returned too; the fraction of such beams that have no return (``inf``)
-    is the scan's dropout rate.
+    A beam between two returns of one surface (at most 4 beams apart, their ranges within
+    1 m + 4 sigma of each other) would have returned too; the fraction of such beams that
+    have no return (``inf``) is the scan's dropout rate.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
@@ -46,21 +47,29 @@ def local_residuals(ranges: np.ndarray) -> np.ndarray:
     """``(N,)`` absolute residual of each return against the line through its neighbours'
     returns, scaled to the three-consecutive-beams case (sd ``sigma sqrt(3/2)``); NaN where a
     beam has no return or no neighbouring return within 3 beams on either side."""
-    r = np.asarray(ranges, dtype=float)
+    return _local_residuals(np.ascontiguousarray(ranges, dtype=float), _MAX_STEP)
+
+
+@numba.njit(cache=True)
+def _local_residuals(r, max_step):  # pragma: no cover - compiled
     out = np.full(r.shape[0], np.nan)
-    f = np.flatnonzero(np.isfinite(r))
-    if f.size < 3:
-        return out
-    ia, ib, ic = f[:-2], f[1:-1], f[2:]
-    da, dc = ib - ia, ic - ib
-    ok = (da <= _MAX_STEP) & (dc <= _MAX_STEP)
-    da, dc = da[ok].astype(float), dc[ok].astype(float)
-    # interpolated from the neighbours (beams missing between them are skipped); the residual
-    # of independent noise has variance sigma^2 (1 + (da^2 + dc^2) / (da + dc)^2), scaled here
-    # to that of the three-consecutive-beams case (3/2)
-    interp = (dc * r[ia[ok]] + da * r[ic[ok]]) / (da + dc)
-    norm = np.sqrt(1.5 / (1.0 + (da * da + dc * dc) / (da + dc) ** 2))
-    out[ib[ok]] = np.abs(r[ib[ok]] - interp) * norm
+    # consecutive returns (a, b, c), each neighbour at most max_step beams away
+    ia = -1
+    ib = -1
+    for ic in range(r.shape[0]):
+        if not math.isfinite(r[ic]):
+            continue
+        if ia >= 0 and ib - ia <= max_step and ic - ib <= max_step:
+            da = float(ib - ia)
+            dc = float(ic - ib)
+            # interpolated from the neighbours (beams missing between them are skipped); the
+            # residual of independent noise has variance sigma^2 (1 + (da^2 + dc^2) /
+            # (da + dc)^2), scaled here to that of the three-consecutive-beams case (3/2)
+            interp = (dc * r[ia] + da * r[ic]) / (da + dc)
+            s = da + dc
+            norm = math.sqrt(1.5 / (1.0 + (da * da + dc * dc) / (s * s)))
+            out[ib] = abs(r[ib] - interp) * norm
+        ia, ib = ib, ic
     return out
 
 
@@ -92,34 +101,69 @@ def estimate_noise(ranges: np.ndarray, min_samples: int = 50) -> tuple[float, in
 
 def estimate_dropout(ranges: np.ndarray, sigma: float, min_samples: int = 50) -> float:
     """Fraction of beams with no return (``inf``) between two returns of one surface
-    (``0`` when fewer than ``min_samples`` such beams)."""
-    r = np.asarray(ranges, dtype=float)
+    (``0`` when fewer than ``min_samples`` such beams).
+
+    Two returns ``k`` beams apart (``k`` = 2 to ``_MAX_STEP + 1``) whose ranges are within
+    1 m + 4 sigma of each other are taken as one surface; each of the ``k - 1`` beams between
+    them would have returned from it (or from something nearer) and is a sample: missing or
+    not (a NaN beam, unknown, is none). Every beam drops out independently, so each offset's
+    samples are unbiased, and together they give several times the samples of the adjacent
+    triplets alone (a far berth at 50 % dropout shows ~40 returns)."""
+    r = np.ascontiguousarray(ranges, dtype=float)
     if r.shape[0] < 3:
         return 0.0
-    a, b, c = r[:-2], r[1:-1], r[2:]
     s = sigma if math.isfinite(sigma) else 0.0
-    with np.errstate(invalid="ignore"):
-        pair = np.isfinite(a) & np.isfinite(c) & (np.abs(a - c) < 1.0 + 4.0 * s)
-    n = int(pair.sum())
+    n, miss = _dropout_counts(r, 1.0 + 4.0 * s, _MAX_STEP + 1)
     if n < min_samples:
         return 0.0
-    return float(np.sum(pair & np.isinf(b)) / n)
+    return float(miss / n)
+
+
+@numba.njit(cache=True)
+def _dropout_counts(r, tol, max_k):  # pragma: no cover - compiled
+    """(samples, missing) of :func:`estimate_dropout`: for every pair of returns ``k`` = 2 ..
+    ``max_k`` beams apart within ``tol`` of each other, the beams between them that are not
+    NaN, and of those the ones without a return (``inf``)."""
+    n = 0
+    miss = 0
+    for k in range(2, max_k + 1):
+        for i in range(r.shape[0] - k):
+            a = r[i]
+            c = r[i + k]
+            if not (math.isfinite(a) and math.isfinite(c)) or not abs(a - c) < tol:
+                continue
+            for b in range(i + 1, i + k):
+                v = r[b]
+                if math.isnan(v):
+                    continue
+                n += 1
+                if math.isinf(v):
+                    miss += 1
+    return n, miss
 
 
 def isolated(ranges: np.ndarray, sigma: float, reach: int = 2) -> np.ndarray:
     """``(N,)`` mask of returns with no return of a similar range (within ``0.3 m + 4
     sigma``) on any beam up to ``reach`` beams away on either side: a surface returns on
     neighbouring beams, a spray droplet alone."""
-    r = np.asarray(ranges, dtype=float)
-    fin = np.isfinite(r)
     tol = 0.3 + 4.0 * (sigma if math.isfinite(sigma) else 0.0)
-    near = np.zeros(r.shape[0], dtype=bool)
-    with np.errstate(invalid="ignore"):
-        for k in range(1, reach + 1):
-            d = np.abs(r[k:] - r[:-k]) <= tol
-            near[k:] |= d
-            near[:-k] |= d
-    return fin & ~near
+    return _isolated(np.ascontiguousarray(ranges, dtype=float), tol, int(reach))
+
+
+@numba.njit(cache=True)
+def _isolated(r, tol, reach):  # pragma: no cover - compiled
+    n = r.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        if not math.isfinite(r[i]):
+            continue
+        alone = True
+        for k in range(max(0, i - reach), min(n, i + reach + 1)):
+            if k != i and abs(r[k] - r[i]) <= tol:
+                alone = False
+                break
+        out[i] = alone
+    return out
 
 
 def adapted(config: PerceptionConfig, sigma: float) -> tuple[PerceptionConfig, float]:
