@@ -34,6 +34,8 @@ import numba
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.control.field import wall_boxes
+from mppidock.control.kernel import walls_clearance
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.lines import Line
 from mppidock.world.frames import transform_segments, wrap_angle
@@ -121,9 +123,10 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
 
 
 @numba.njit(cache=True)
-def _intruders(points, cx, cy, theta, hd, hw, ht, margin, tol, face_band):
+def _intruders(points, cx, cy, theta, hd, hw, ht, B, margin, tol, face_band):
     """Points inside the U's footprint (its outer faces; grown by ``margin`` beyond the open
-    face) but ``tol`` clear of every wall box: things where the dock's open water should be.
+    face) but ``tol`` clear of every wall box ``B`` (:func:`mppidock.control.field.wall_boxes`
+    as 12 numbers): things where the dock's open water should be.
 
     Returns ``(intruders, blocked)``; ``blocked`` counts the intruders within ``face_band`` of
     the open-face line ``x = -hd`` (dock frame): returns lying across the hypothesised
@@ -141,17 +144,26 @@ def _intruders(points, cx, cy, theta, hd, hw, ht, margin, tol, face_band):
         # moored beside a side wall): only the open face side is grown by the margin
         if x < -hd - margin or x > hd + ht or abs(y) > hw + ht:
             continue
-        # distance to the three axis-aligned wall boxes in the dock frame
-        ex = max(abs(x) - hd, 0.0)
-        d = math.sqrt(ex * ex + max(abs(y + hw) - ht, 0.0) ** 2)
-        d = min(d, math.sqrt(ex * ex + max(abs(y - hw) - ht, 0.0) ** 2))
-        bx = max(abs(x - hd) - ht, 0.0)
-        d = min(d, math.sqrt(bx * bx + max(abs(y) - hw - ht, 0.0) ** 2))
-        if d > tol:
+        # distance to the three wall boxes in the dock frame: the controller's own
+        # point-box distance (control.kernel.walls_clearance; signed, > 0 outside)
+        if walls_clearance(x, y, B) > tol:
             n += 1
             if abs(x + hd) <= face_band:
                 nb += 1
     return n, nb
+
+
+_BOX_CACHE: dict[tuple[float, float, float], tuple] = {}
+
+
+def _wall_box_tuple(dock: DockConfig) -> tuple:
+    """The berth's wall boxes as the 12 numbers the compiled clearance takes (cached per
+    berth size)."""
+    key = (dock.width, dock.depth, dock.wall_thickness)
+    boxes = _BOX_CACHE.get(key)
+    if boxes is None:
+        boxes = _BOX_CACHE[key] = tuple(float(v) for v in wall_boxes(dock).ravel())
+    return boxes
 
 
 @dataclass
@@ -212,8 +224,8 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
         config.score_end_margin, ws)
     t = dock.wall_thickness
     intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
-                           dock.depth / 2, dock.width / 2, t / 2, config.intrude_margin,
-                           config.intrude_tol, config.open_face_band)
+                           dock.depth / 2, dock.width / 2, t / 2, _wall_box_tuple(dock),
+                           config.intrude_margin, config.intrude_tol, config.open_face_band)
     h.n_pred, h.support = int(n_pred) * stride, int(sup) * stride
     h.intruders = int(intr) * stride
     h.blocked = int(blk) * stride
