@@ -310,7 +310,7 @@ def _is_pocket(center) -> bool:
 def test_boat_against_the_quay_is_not_a_berth():
     """The boat's west and north faces and the quay behind them read as a U opening into
     the quay (its open water the quay itself); the quay seen going on beside the boat rules
-    that reading out (ufit.crosses_structure) and the tracker holds the true berth. Without
+    that reading out (uscore.crosses_structure) and the tracker holds the true berth. Without
     the rule (structure_min_returns beyond any scan) the pocket is a reading of many scans:
     the estimate itself before the berth's walls were read across candidate groups, an
     alternative reading since."""

@@ -155,7 +155,7 @@ class PerceptionConfig:
     # readings kept alive by the tracker (the primary + alternatives, each re-scored on every
     # scan; chosen: the four headings of a U whose width equals its depth)
     track_max_modes: int = 4
-    # consecutive scans contradicting the tracked reading (see ufit.contradicted) after which
+    # consecutive scans contradicting the tracked reading (see uscore.contradicted) after which
     # an uncontradicted alternative takes over / an alternative is dropped (chosen: 0.6 s at
     # 5 Hz, as track_reinit_after: one or two odd scans do not move the track)
     track_switch_after: int = 3

@@ -1,7 +1,7 @@
 """Single-scan dock detection (no memory): :func:`detect_dock`.
 
 :func:`prepare_scan` and :func:`score_pose` let the tracker re-score the readings it holds on
-each new scan with the detector's own ray-consistency test (``ufit.score_hypothesis``).
+each new scan with the detector's own ray-consistency test (``uscore.score_hypothesis``).
 """
 
 from __future__ import annotations

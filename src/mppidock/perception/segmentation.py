@@ -320,7 +320,7 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
     pieces are the candidates (boats moored close beside the walls).
 
     ``structures``, when given, receives the long structures' lines (world frame): a berth
-    cannot lie across one (``ufit.crosses_structure``).
+    cannot lie across one (``uscore.crosses_structure``).
     """
     from mppidock.perception.lines import extract_lines
 

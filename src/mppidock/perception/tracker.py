@@ -14,9 +14,9 @@ the one reported), and on every scan (robust chain):
   distance (nearest pairs first, inside the gate) and updates those; readings no mode takes
   become new modes;
 * then re-scores every mode's pose on the scan with the detector's ray-consistency test
-  (``ufit.score_hypothesis``, all returns of the scan): a mode the scan contradicts (returns
+  (``uscore.score_hypothesis``, all returns of the scan): a mode the scan contradicts (returns
   across its open face, or beams through its walls / returns in its open water, see
-  ``ufit.contradicted``) collects a strike, one it shows without contradiction a consistent
+  ``uscore.contradicted``) collects a strike, one it shows without contradiction a consistent
   scan;
 * when the primary has been contradicted ``track_switch_after`` scans in a row, the
   uncontradicted mode with the longest consistent history takes over (the readings the track

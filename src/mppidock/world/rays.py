@@ -1,6 +1,6 @@
 """The one ray-segment intersection, for the compiled LiDAR caster
 (:func:`mppidock.sensors.lidar.cast_rays`) and the U fit's scoring
-(:mod:`mppidock.perception.ufit`), which casts the same beams against a hypothesis."""
+(:mod:`mppidock.perception.uscore`), which casts the same beams against a hypothesis."""
 
 from __future__ import annotations
 

@@ -1,0 +1,323 @@
+"""Ray-consistency scoring of the U hypotheses that :mod:`mppidock.perception.ufit` fits, and
+the rules that rule a reading out (docs/perception.md).
+
+Score: the model U is cast along the scan's own beams. A beam whose return agrees with the
+model's range supports it; a beam that goes *through* a model wall (its return is farther
+or absent) contradicts it, and so does a return inside the berth's open water (clear of
+every wall); a shorter return is occlusion and neutral. This tells the open face from the
+back wall, rejects clutter that is not dock-sized, and ranks ambiguous readings (a wall
+seen alone). Returns across the open face (between the side walls' ends) are the
+strongest contradiction: they count ``score_block_weight`` times, and ``max_blocked`` of
+them rule a reading out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from mppidock.config import DockConfig
+from mppidock.control.field import wall_boxes
+from mppidock.control.kernel import walls_clearance
+from mppidock.perception.config import PerceptionConfig
+from mppidock.world.frames import transform_segments
+from mppidock.world.geometry import dock_walls
+from mppidock.world.rays import ray_segment
+
+# ----------------------------------------------------------------------------- model U
+_MODEL_CACHE: dict[tuple[float, float, float], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def model_segments_local(dock: DockConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The nominal U's wall-box edges in the dock frame.
+
+    Returns
+    -------
+    segments : ndarray, shape (12, 4)
+        ``[x0, y0, x1, y1]``, 4 edges per wall box (starboard, port, back).
+    wall : ndarray, shape (12,)
+        Wall index of each edge (0 starboard, 1 port, 2 back).
+    """
+    key = (dock.width, dock.depth, dock.wall_thickness)
+    if key not in _MODEL_CACHE:
+        local = dataclasses.replace(dock, x=0.0, y=0.0, yaw=0.0)  # dimensions only
+        segs = np.vstack([b.edges() for b in dock_walls(local)])
+        _MODEL_CACHE[key] = (np.ascontiguousarray(segs), np.repeat(np.arange(3), 4))
+    return _MODEL_CACHE[key]
+
+
+def place_segments(segs: np.ndarray, center: np.ndarray, theta: float) -> np.ndarray:
+    """``(S, 4)`` segments from the dock frame at ``(center, theta)`` into the world."""
+    return transform_segments(segs, center, theta)
+
+
+@numba.njit(cache=True)
+def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, max_range,
+                  range_tol, pose_tol, cos_floor, end_margin, wall_support):
+    """Cast the beams against the model edges; count support / see-through / occlusion."""
+    n_pred = 0
+    n_sup = 0
+    n_con = 0
+    n_miss = 0
+    dcx, dcy = cx - ox, cy - oy
+    dist = math.sqrt(dcx * dcx + dcy * dcy)
+    half = math.pi
+    bearing = 0.0
+    if dist > radius:
+        half = math.asin(radius / dist) + 0.01
+        bearing = math.atan2(dcy, dcx)
+    for i in range(angles.shape[0]):
+        r = ranges[i]
+        if math.isnan(r):
+            continue
+        a = psi + angles[i]
+        if half < math.pi:
+            da = (a - bearing + math.pi) % (2.0 * math.pi) - math.pi
+            if abs(da) > half:
+                continue
+        dx, dy = math.cos(a), math.sin(a)
+        best = np.inf
+        bj = -1
+        bs = 0.0
+        for j in range(segs.shape[0]):
+            t, s = ray_segment(segs, j, ox, oy, dx, dy)
+            if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
+                best = t
+                bj = j
+                bs = s
+        if bj < 0 or best > max_range:
+            continue
+        ex, ey = segs[bj, 2] - segs[bj, 0], segs[bj, 3] - segs[bj, 1]
+        length = math.sqrt(ex * ex + ey * ey)
+        cosinc = abs(dx * ey - dy * ex) / length
+        tol = range_tol + pose_tol / max(cosinc, cos_floor)
+        n_pred += 1
+        if abs(r - best) <= tol:
+            n_sup += 1
+            wall_support[seg_wall[bj]] += 1
+        elif r > best + tol:
+            if min(bs, 1.0 - bs) * length >= end_margin:
+                if math.isinf(r):
+                    n_miss += 1
+                else:
+                    n_con += 1
+    return n_pred, n_sup, n_con, n_miss
+
+
+@numba.njit(cache=True)
+def _intruders(points, cx, cy, theta, hd, hw, ht, B, margin, tol, face_band):
+    """Points inside the U's footprint (its outer faces; grown by ``margin`` beyond the open
+    face) but ``tol`` clear of every wall box ``B`` (:func:`mppidock.control.field.wall_boxes`
+    as 12 numbers): things where the dock's open water should be.
+
+    Returns ``(intruders, blocked)``; ``blocked`` counts the intruders within ``face_band`` of
+    the open-face line ``x = -hd`` (dock frame): returns lying across the hypothesised
+    entrance, between the side walls' ends (a wall seen there means the berth does not open
+    that way). Every return of the scan is tested, not only the candidate group's.
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    n = 0
+    nb = 0
+    for i in range(points.shape[0]):
+        dx, dy = points[i, 0] - cx, points[i, 1] - cy
+        x = c * dx + s * dy
+        y = -s * dx + c * dy
+        # beyond the walls' outer faces is outside the U (a quay behind the back wall, a boat
+        # moored beside a side wall): only the open face side is grown by the margin
+        if x < -hd - margin or x > hd + ht or abs(y) > hw + ht:
+            continue
+        # distance to the three wall boxes in the dock frame: the controller's own
+        # point-box distance (control.kernel.walls_clearance; signed, > 0 outside)
+        if walls_clearance(x, y, B) > tol:
+            n += 1
+            if abs(x + hd) <= face_band:
+                nb += 1
+    return n, nb
+
+
+_BOX_CACHE: dict[tuple[float, float, float], tuple] = {}
+
+
+def _wall_box_tuple(dock: DockConfig) -> tuple:
+    """The berth's wall boxes as the 12 numbers the compiled clearance takes (cached per
+    berth size)."""
+    key = (dock.width, dock.depth, dock.wall_thickness)
+    boxes = _BOX_CACHE.get(key)
+    if boxes is None:
+        boxes = _BOX_CACHE[key] = tuple(float(v) for v in wall_boxes(dock).ravel())
+    return boxes
+
+
+@dataclass
+class Hypothesis:
+    """One reading of the lines as a U (internal)."""
+
+    center: np.ndarray  # (2,)
+    theta: float
+    roles: tuple[tuple[int, str], ...]  # (line index, label)
+    kind: str  # "full", "pair", "L", "back", "side"
+    covariance: np.ndarray  # (3, 3)
+    n_pred: int = 0
+    support: int = 0
+    # beams through a model wall + returns inside the open water (+ the open-face returns
+    # again, weighted: score_block_weight in all)
+    contra: int = 0
+    intruders: int = 0  # returns inside the footprint, clear of the walls
+    blocked: int = 0  # of which: returns across the open face (between the side walls' ends)
+    wall_support: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
+    score: float = -math.inf  # support - score_contra_weight * contra
+    # a straight structure longer than any wall of the U runs through its open water
+    # (crosses_structure): the berth cannot be there
+    crossed: bool = False
+
+    @property
+    def contra_ratio(self) -> float:
+        return self.contra / max(self.support + self.contra, 1)
+
+    @property
+    def n_walls(self) -> int:
+        return len(self.roles)
+
+
+def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.ndarray,
+                     ranges: np.ndarray, points: np.ndarray, dock: DockConfig,
+                     config: PerceptionConfig, max_range: float, stride: int = 1,
+                     dropout: float = 0.0) -> None:
+    """Fill ``h``'s support / contradiction counts from the scan (in place).
+
+    ``angles`` / ``ranges`` ``(N,)`` are the beams, ``points`` ``(M, 2)`` the returns (world),
+    each possibly every ``stride``-th one; counts are scaled by ``stride``. Contradictions are
+    returns beyond a model wall (the beam went through it) and returns inside the berth's
+    open water. A beam with no return (``inf``) through a model wall is a contradiction only
+    in excess of what the scan's measured ``dropout`` rate explains: ``p / (1 - p)`` missing
+    beams per supporting one are expected of a real wall, ``dropout_excuse`` times that are
+    excused (with no dropout measured, every such beam counts, as open water behind a
+    hypothesised wall should). NaN (unknown) is never evidence.
+    """
+    segs_local, wall = model_segments_local(dock)
+    segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
+    radius = 0.5 * math.hypot(dock.depth + dock.wall_thickness,
+                              dock.width + dock.wall_thickness) + 0.05
+    ws = np.zeros(3, dtype=np.int64)
+    n_pred, sup, con, miss = _score_kernel(
+        float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
+        float(h.center[0]), float(h.center[1]), radius, float(max_range),
+        config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
+        config.score_end_margin, ws)
+    t = dock.wall_thickness
+    intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
+                           dock.depth / 2, dock.width / 2, t / 2, _wall_box_tuple(dock),
+                           config.intrude_margin, config.intrude_tol, config.open_face_band)
+    h.n_pred, h.support = int(n_pred) * stride, int(sup) * stride
+    h.intruders = int(intr) * stride
+    h.blocked = int(blk) * stride
+    # a return across the open face is the strongest evidence against a reading (the berth
+    # cannot open through a wall): it counts score_block_weight contradictions in all
+    extra = int(round((config.score_block_weight - 1.0) * h.blocked))
+    if dropout > 0.0:
+        p = min(dropout, 0.95)
+        miss = max(0, int(miss - math.floor(config.dropout_excuse * p / (1.0 - p) * sup)))
+    h.contra = (int(con) + int(miss)) * stride + h.intruders + extra
+    h.wall_support = ws * stride
+    h.score = float(h.support) - config.score_contra_weight * float(h.contra)
+
+
+def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
+    """The scan rules ``h`` out: its open face is blocked (``max_blocked`` returns or more
+    across it), a long straight structure runs through its open water (``h.crossed``), or
+    ``min_support`` or more contradictions make up more than ``max_contra_ratio`` of its
+    evidence."""
+    if h.blocked >= config.max_blocked or h.crossed:
+        return True
+    return h.contra >= config.min_support and h.contra_ratio > config.max_contra_ratio
+
+
+def crosses_structure(center, theta: float, dock: DockConfig, structures,
+                      config: PerceptionConfig) -> bool:
+    """Whether a long straight structure runs through the open water of the U at
+    ``(center, theta)`` (docs/perception.md, "Quays, moored boats and several berths").
+
+    ``structures`` are ``(line, points)`` pairs: a line (:class:`~mppidock.perception.lines.Line`,
+    world frame) longer than any wall of the U (a quay, a pier) and the scan's returns
+    ``(K, 2)`` within ``ransac_threshold`` of its infinite line. A reading is crossed when a
+    structure's line passes through the berth's open water (the rectangle between the side
+    walls' and before the back wall's inner faces, each ``structure_margin`` further in, from
+    the open face on; a chord at least half the water's width or depth, not a corner) and
+    ``structure_min_returns`` of those returns lie along that chord or within
+    ``structure_extend`` beyond the walls' outer faces where it leaves the water, clear of
+    the walls by ``intrude_tol``: the structure is seen going on right where the berth's
+    water would be. A berth built against a quay has the quay behind its back wall (its line
+    never enters the water); a boat moored against the quay and read as a U has the quay
+    through its "water", seen beside the boat where it is not hidden behind it.
+    """
+    if not structures:
+        return False
+    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
+    m = config.structure_margin
+    x0, x1 = -hd, hd - ht - m
+    y1 = hw - ht - m
+    if x1 <= x0 or y1 <= 0.0:
+        return False
+    c, s = math.cos(theta), math.sin(theta)
+    cx, cy = float(center[0]), float(center[1])
+    # along the line, returns this far beyond where it leaves the water count: the wall
+    # between (2 ht), the margin, and structure_extend beyond the walls' outer faces
+    reach_out = config.structure_extend + 2.0 * ht + m
+    min_chord = 0.5 * min(x1 - x0, 2.0 * y1)
+    reach = 1.0e4  # m, the infinite line as a long segment
+    for ln, pts in structures:
+        if pts.shape[0] < config.structure_min_returns:
+            continue
+        d = ln.direction
+        mid = 0.5 * (ln.ends[0] + ln.ends[1])
+        a, b = mid - reach * d, mid + reach * d
+        ax, ay = c * (a[0] - cx) + s * (a[1] - cy), -s * (a[0] - cx) + c * (a[1] - cy)
+        bx, by = c * (b[0] - cx) + s * (b[1] - cy), -s * (b[0] - cx) + c * (b[1] - cy)
+        span = _clip(ax, ay, bx, by, x0, x1, -y1, y1)
+        if span is None:
+            continue
+        # the chord through the water, in along-line coordinates from mid
+        s0, s1 = -reach + 2.0 * reach * span[0], -reach + 2.0 * reach * span[1]
+        if s1 - s0 < min_chord:
+            continue  # the line only clips a corner of the water: not through the berth
+        t = (pts - mid) @ d
+        near = (t >= s0 - reach_out) & (t <= s1 + reach_out)
+        if int(near.sum()) < config.structure_min_returns:
+            continue
+        dx, dy = pts[near, 0] - cx, pts[near, 1] - cy
+        x = c * dx + s * dy
+        y = -s * dx + c * dy
+        # clear of the three wall boxes (dock frame, axis-aligned) by intrude_tol
+        ex = np.maximum(np.abs(x) - hd, 0.0)
+        dw = np.minimum(np.hypot(ex, np.maximum(np.abs(y + hw) - ht, 0.0)),
+                        np.hypot(ex, np.maximum(np.abs(y - hw) - ht, 0.0)))
+        bx_ = np.maximum(np.abs(x - hd) - ht, 0.0)
+        dw = np.minimum(dw, np.hypot(bx_, np.maximum(np.abs(y) - hw - ht, 0.0)))
+        if int(np.sum(dw > config.intrude_tol)) >= config.structure_min_returns:
+            return True
+    return False
+
+
+def _clip(ax: float, ay: float, bx: float, by: float, x0: float, x1: float, y0: float,
+          y1: float) -> tuple[float, float] | None:
+    """The part ``(t0, t1)`` (fractions of ``a -> b``) of the segment inside the box
+    ``[x0, x1] x [y0, y1]``, or ``None`` when it misses it (Liang-Barsky)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = bx - ax, by - ay
+    for p, q in ((-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)):
+        if p == 0.0:
+            if q < 0.0:
+                return None
+            continue
+        r = q / p
+        if p < 0.0:
+            t0 = max(t0, r)
+        else:
+            t1 = min(t1, r)
+        if t0 > t1:
+            return None
+    return t0, t1
