@@ -326,7 +326,7 @@ def test_berth_against_a_quay_seen_from_the_side_is_found(gap, local):
     """Seen from off a corner, one side wall is one cluster with the quay (DBSCAN) and the
     other a group of its own: no group held two walls, and the single wall reading was
     4 m off (or, beside the berth, the wall's line ran on into the quay face and was too
-    long for a wall: nothing found). Read across the groups (detector._across_groups), and
+    long for a wall: nothing found). Read across the groups (across.across_groups), and
     with the over-long line cut at its gap, the berth is found."""
     from mppidock.world.geometry import Box
 

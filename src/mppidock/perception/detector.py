@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
-from mppidock.perception.lines import Line, cut_long_lines, extract_lines, join_collinear
+from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
@@ -28,7 +29,6 @@ from mppidock.perception.segmentation import (
     candidate_groups,
     check_scan,
     cluster_points,
-    dock_diameter,
     scan_points,
     split_oversized,
 )
@@ -39,6 +39,7 @@ from mppidock.perception.ufit import (
     enumerate_hypotheses,
     score_hypothesis,
 )
+from mppidock.perception.uscore import accepted
 
 _DEFAULT = PerceptionConfig()
 
@@ -130,11 +131,6 @@ def _spread(points: np.ndarray) -> float:
     """Largest extent [m] of ``(M, 2)`` points along x, y and the two diagonals."""
     p = np.column_stack([points, points @ np.array([[0.7071, -0.7071], [0.7071, 0.7071]])])
     return float(np.max(p.max(axis=0) - p.min(axis=0)))
-
-
-def _accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
-    return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
-            and h.blocked < config.max_blocked and not h.crossed)
 
 
 def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
@@ -278,7 +274,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         lines = extract_lines(q, pts.origin, config, rng)
         if not lines:
             continue
-        lines = _wall_candidates(q, lines, max_len, pts.origin, config)
+        lines = wall_candidates(q, lines, max_len, pts.origin, config)
         examined.append((lines, q, thin))
         center_lines = [ln.shifted(half_t) for ln in lines]
         # richest readings first; a stage with an accepted reading ends the group
@@ -288,14 +284,14 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
             found = False
             for h in enumerate_hypotheses(center_lines, dock, config, kinds):
                 _score(h)
-                if _accepted(h, config):
+                if accepted(h, config):
                     scored.append((h, center_lines, [thin] * len(center_lines)))
                     found = True
             if found:
                 break
     if (prior is not None or max((h.n_walls for h, _, _ in scored), default=0) < 3) \
             and len(examined) + len(small) > 1:
-        scored += _across_groups(pts, examined, small, dock, config, half_t, max_len, _score)
+        scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -338,125 +334,6 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if berths:
         est = dataclasses.replace(est, berths=_berth_list(berths))
     return est
-
-
-def _wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
-                     config: PerceptionConfig) -> list[Line]:
-    """The fitted lines plus the parts of over-long ones (``lines.cut_long_lines``) and the
-    joins of collinear pieces (``lines.join_collinear``): wall candidates of the U."""
-    return join_collinear(q, cut_long_lines(q, lines, max_len, origin, config), max_len,
-                          origin, config)
-
-
-def _across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, int]],
-                   small: list[np.ndarray], dock: DockConfig, config: PerceptionConfig,
-                   half_t: float, max_len: float, score
-                   ) -> list[tuple[Hypothesis, list[Line], list[int]]]:
-    """Readings whose walls lie in two different candidate groups (docs/perception.md,
-    "Walls split across groups").
-
-    DBSCAN joins a wall to whatever stands within ``dbscan_eps`` of it: a boat moored beside
-    a side wall, a quay just behind the back wall. That cluster can be dock-sized but too
-    large to merge with the berth's other walls, which then form a group of their own, and
-    no group holds two walls of the U. Here the wall lines of every pair of groups near
-    enough to be parts of one U (some wall end of one within the dock diagonal plus
-    ``merge_margin`` of a wall end of the other; groups too small to be examined alone
-    contribute their lines too) are read together, with the joins of collinear pieces from
-    both (one wall split between the groups): the U readings (``full``, then ``pair`` and
-    ``L``) that use a wall of each group, or a joined one, are scored on the whole scan by
-    the same ray consistency as every reading, and kept when accepted and when each of
-    their walls is supported where its returns are (:func:`_walls_supported`).
-    """
-    xrng = np.random.default_rng(config.ransac_seed + 2)  # the earlier draws stay as they were
-    sets = list(examined)
-    for g in small:
-        if g.size < config.line_min_inliers:
-            continue
-        thin = max(1, -(-g.size // config.max_fit_points))
-        q = pts.world[g[::thin]]
-        lines = extract_lines(q, pts.origin, config, xrng)
-        if lines:
-            sets.append((_wall_candidates(q, lines, max_len, pts.origin, config), q, thin))
-    sets = [([ln for ln in lines if ln.length <= max_len], q, thin) for lines, q, thin in sets]
-    sets = [st for st in sets if st[0]]
-    if len(sets) < 2:
-        return []
-    limit = dock_diameter(dock) + config.merge_margin
-    ends = [np.vstack([ln.ends for ln in lines]) for lines, _, _ in sets]
-    out: list[tuple[Hypothesis, list[Line], list[int]]] = []
-    for a in range(len(sets)):
-        for b in range(a + 1, len(sets)):
-            gap = np.min(np.hypot(*(ends[a][:, None, :] - ends[b][None, :, :]).T))
-            if gap > limit:
-                continue  # no wall of one is near a wall of the other: not one U
-            (la, qa, ta), (lb, qb, tb) = sets[a], sets[b]
-            na = qa.shape[0]
-            qab = np.vstack([qa, qb])
-            lab = la + [dataclasses.replace(ln, index=ln.index + na) for ln in lb]
-            joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config)[
-                len(lab):] if ln.index.min() < na <= ln.index.max()]
-            raw = lab + joined
-            src = [0] * len(la) + [1] * len(lb) + [2] * len(joined)
-            lines = [ln.shifted(half_t) for ln in raw]
-            thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined)
-            for kinds in STAGES[:-1]:
-                found = False
-                for h in enumerate_hypotheses(lines, dock, config, kinds):
-                    used = {src[k] for k, _ in h.roles}
-                    if used == {0} or used == {1}:
-                        continue  # read within one group already
-                    score(h)
-                    if _accepted(h, config) and _walls_supported(h, lines, thins):
-                        if h.kind == "pair":
-                            h = _place_pair(h, pts, dock, config, score)
-                        out.append((h, lines, thins))
-                        found = True
-                if found:
-                    break
-    return out
-
-
-def _place_pair(h: Hypothesis, pts: ScanPoints, dock: DockConfig, config: PerceptionConfig,
-                score) -> Hypothesis:
-    """A side pair's position along the berth's axis from the back wall's returns.
-
-    The pair alone fixes the axis and the lateral position; along the axis the extents put
-    it (``ufit._anchors``), and a side wall's line reaches as far as whatever stands in its
-    inlier band beyond its end (a quay 0.2 m behind the back wall). When at least
-    ``line_min_inliers`` returns lie between the side walls within ``score_range_tol`` of the
-    back wall's face the sensor sees (the inner face from in front of it), the reading is
-    moved along its axis so that their median lies on that face, and kept when it then
-    scores at least as well."""
-    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
-    c, s = math.cos(h.theta), math.sin(h.theta)
-    d = pts.world - h.center
-    x = c * d[:, 0] + s * d[:, 1]
-    y = -s * d[:, 0] + c * d[:, 1]
-    so = pts.origin - h.center
-    face = hd - ht if c * so[0] + s * so[1] < hd else hd + ht
-    sel = (np.abs(y) < hw - ht - config.structure_margin) & \
-        (np.abs(x - face) < config.score_range_tol)
-    if int(sel.sum()) < config.line_min_inliers:
-        return h
-    shift = float(np.median(x[sel]) - face)
-    moved = Hypothesis(center=h.center + shift * np.array([c, s]), theta=h.theta,
-                       roles=h.roles, kind=h.kind, covariance=h.covariance)
-    score(moved)
-    if moved.score >= h.score and _accepted(moved, config):
-        return moved
-    return h
-
-
-_WALL_OF_LABEL = {"side_starboard": 0, "side_port": 1, "back": 2}  # ufit model wall order
-
-
-def _walls_supported(h: Hypothesis, lines: list[Line], thins: list[int]) -> bool:
-    """Every wall the reading is built from is where its own returns are: the model wall
-    gets at least half as many supporting beams as the line it stands for has returns (a
-    stretch of a quay beside the berth, collinear with where a deeper berth's back wall
-    would be, lies beyond the model wall's ends and supports nothing)."""
-    return all(h.wall_support[_WALL_OF_LABEL[label]] >= 0.5 * lines[k].count * thins[k]
-               for k, label in h.roles)
 
 
 def _berth_list(berths: list[Hypothesis]) -> tuple:

@@ -226,6 +226,13 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     h.score = float(h.support) - config.score_contra_weight * float(h.contra)
 
 
+def accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
+    """A scored reading the detector may report: enough support, few enough
+    contradictions, not blocked across its open face, not crossed by a quay."""
+    return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
+            and h.blocked < config.max_blocked and not h.crossed)
+
+
 def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """The scan rules ``h`` out: its open face is blocked (``max_blocked`` returns or more
     across it), a long straight structure runs through its open water (``h.crossed``), or

@@ -1,0 +1,138 @@
+"""Readings whose walls lie in different candidate groups (docs/perception.md, "Walls split
+across groups"): the wall candidates of a group (lines cut where they run on, collinear
+pieces joined), pairs of nearby groups read together, a side pair placed along its axis,
+and the check that each wall of such a reading is supported where its returns are. Used by
+:mod:`mppidock.perception.detector`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from mppidock.config import DockConfig
+from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.lines import Line, cut_long_lines, extract_lines, join_collinear
+from mppidock.perception.segmentation import ScanPoints, dock_diameter
+from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses
+from mppidock.perception.uscore import accepted
+
+
+def wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
+                     config: PerceptionConfig) -> list[Line]:
+    """The fitted lines plus the parts of over-long ones (``lines.cut_long_lines``) and the
+    joins of collinear pieces (``lines.join_collinear``): wall candidates of the U."""
+    return join_collinear(q, cut_long_lines(q, lines, max_len, origin, config), max_len,
+                          origin, config)
+
+
+def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, int]],
+                   small: list[np.ndarray], dock: DockConfig, config: PerceptionConfig,
+                   half_t: float, max_len: float, score
+                   ) -> list[tuple[Hypothesis, list[Line], list[int]]]:
+    """Readings whose walls lie in two different candidate groups (docs/perception.md,
+    "Walls split across groups").
+
+    DBSCAN joins a wall to whatever stands within ``dbscan_eps`` of it: a boat moored beside
+    a side wall, a quay just behind the back wall. That cluster can be dock-sized but too
+    large to merge with the berth's other walls, which then form a group of their own, and
+    no group holds two walls of the U. Here the wall lines of every pair of groups near
+    enough to be parts of one U (some wall end of one within the dock diagonal plus
+    ``merge_margin`` of a wall end of the other; groups too small to be examined alone
+    contribute their lines too) are read together, with the joins of collinear pieces from
+    both (one wall split between the groups): the U readings (``full``, then ``pair`` and
+    ``L``) that use a wall of each group, or a joined one, are scored on the whole scan by
+    the same ray consistency as every reading, and kept when accepted and when each of
+    their walls is supported where its returns are (:func:`walls_supported`).
+    """
+    xrng = np.random.default_rng(config.ransac_seed + 2)  # the earlier draws stay as they were
+    sets = list(examined)
+    for g in small:
+        if g.size < config.line_min_inliers:
+            continue
+        thin = max(1, -(-g.size // config.max_fit_points))
+        q = pts.world[g[::thin]]
+        lines = extract_lines(q, pts.origin, config, xrng)
+        if lines:
+            sets.append((wall_candidates(q, lines, max_len, pts.origin, config), q, thin))
+    sets = [([ln for ln in lines if ln.length <= max_len], q, thin) for lines, q, thin in sets]
+    sets = [st for st in sets if st[0]]
+    if len(sets) < 2:
+        return []
+    limit = dock_diameter(dock) + config.merge_margin
+    ends = [np.vstack([ln.ends for ln in lines]) for lines, _, _ in sets]
+    out: list[tuple[Hypothesis, list[Line], list[int]]] = []
+    for a in range(len(sets)):
+        for b in range(a + 1, len(sets)):
+            gap = np.min(np.hypot(*(ends[a][:, None, :] - ends[b][None, :, :]).T))
+            if gap > limit:
+                continue  # no wall of one is near a wall of the other: not one U
+            (la, qa, ta), (lb, qb, tb) = sets[a], sets[b]
+            na = qa.shape[0]
+            qab = np.vstack([qa, qb])
+            lab = la + [dataclasses.replace(ln, index=ln.index + na) for ln in lb]
+            joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config)[
+                len(lab):] if ln.index.min() < na <= ln.index.max()]
+            raw = lab + joined
+            src = [0] * len(la) + [1] * len(lb) + [2] * len(joined)
+            lines = [ln.shifted(half_t) for ln in raw]
+            thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined)
+            for kinds in STAGES[:-1]:
+                found = False
+                for h in enumerate_hypotheses(lines, dock, config, kinds):
+                    used = {src[k] for k, _ in h.roles}
+                    if used == {0} or used == {1}:
+                        continue  # read within one group already
+                    score(h)
+                    if accepted(h, config) and walls_supported(h, lines, thins):
+                        if h.kind == "pair":
+                            h = _place_pair(h, pts, dock, config, score)
+                        out.append((h, lines, thins))
+                        found = True
+                if found:
+                    break
+    return out
+
+
+def _place_pair(h: Hypothesis, pts: ScanPoints, dock: DockConfig, config: PerceptionConfig,
+                score) -> Hypothesis:
+    """A side pair's position along the berth's axis from the back wall's returns.
+
+    The pair alone fixes the axis and the lateral position; along the axis the extents put
+    it (``ufit._anchors``), and a side wall's line reaches as far as whatever stands in its
+    inlier band beyond its end (a quay 0.2 m behind the back wall). When at least
+    ``line_min_inliers`` returns lie between the side walls within ``score_range_tol`` of the
+    back wall's face the sensor sees (the inner face from in front of it), the reading is
+    moved along its axis so that their median lies on that face, and kept when it then
+    scores at least as well."""
+    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
+    c, s = math.cos(h.theta), math.sin(h.theta)
+    d = pts.world - h.center
+    x = c * d[:, 0] + s * d[:, 1]
+    y = -s * d[:, 0] + c * d[:, 1]
+    so = pts.origin - h.center
+    face = hd - ht if c * so[0] + s * so[1] < hd else hd + ht
+    sel = (np.abs(y) < hw - ht - config.structure_margin) & \
+        (np.abs(x - face) < config.score_range_tol)
+    if int(sel.sum()) < config.line_min_inliers:
+        return h
+    shift = float(np.median(x[sel]) - face)
+    moved = Hypothesis(center=h.center + shift * np.array([c, s]), theta=h.theta,
+                       roles=h.roles, kind=h.kind, covariance=h.covariance)
+    score(moved)
+    if moved.score >= h.score and accepted(moved, config):
+        return moved
+    return h
+
+
+_WALL_OF_LABEL = {"side_starboard": 0, "side_port": 1, "back": 2}  # ufit model wall order
+
+
+def walls_supported(h: Hypothesis, lines: list[Line], thins: list[int]) -> bool:
+    """Every wall the reading is built from is where its own returns are: the model wall
+    gets at least half as many supporting beams as the line it stands for has returns (a
+    stretch of a quay beside the berth, collinear with where a deeper berth's back wall
+    would be, lies beyond the model wall's ends and supports nothing)."""
+    return all(h.wall_support[_WALL_OF_LABEL[label]] >= 0.5 * lines[k].count * thins[k]
+               for k, label in h.roles)
