@@ -179,3 +179,24 @@ def test_an_interrupted_mission_campaign_resumes(tmp_path):
                          quiet=True, resume=True)
     assert again.ran == 2
     assert json.loads((out / "summary.json").read_text())["results"] == whole
+
+
+def test_a_fault_condition_s_mission_file_carries_its_fault(tmp_path):
+    """eval --faults: the replay file of a failed mission names a configuration beside it
+    that holds the added fault (the base preset alone would replay a healthy vessel)."""
+    from mppidock.faults.config import fault_entries
+
+    n = 4
+    seed = _seeds_with(n)
+    out = tmp_path / "camp"
+    entries = fault_entries([ConfigEntry.load("default")], "thruster-loss")
+    outcome = run_campaign(CampaignParams(scenarios=(MISSION,), episodes=n, seed=seed),
+                           entries, out, workers=1, episode_fn=fake_family_episode,
+                           quiet=True)
+    assert outcome.failures
+    for _rec, cmd in outcome.failures:
+        mission = load_mission(shlex.split(cmd)[2])
+        assert mission.config.faults.names == ("thruster-loss",)
+        assert mission.config.vessel == entries[0].config.vessel
+    assert sorted(p.name for p in (out / "missions").glob("*.config.toml")) == [
+        "default+thruster-loss.config.toml"]

@@ -289,15 +289,33 @@ def mission_file(record: dict, out_dir=None) -> Path:
     return (Path(out_dir) if out_dir is not None else Path(".")) / MISSIONS_DIR / name
 
 
+def mission_config_file(record: dict, out_dir=None) -> Path:
+    """Where a campaign keeps the configuration of ``record``'s mission file when
+    ``eval --faults`` added faults to it: ``DIR/missions/<config>.config.toml``."""
+    path = mission_file(record, out_dir)
+    return path.with_name(path.name.rsplit("_", 1)[0] + ".config.toml")
+
+
+def mission_config_text(entry) -> str:
+    """The whole configuration of ``entry`` as TOML (what ``mppidock config`` prints)."""
+    from mppidock.config.toml import to_dict, to_toml
+
+    return to_toml(to_dict(entry.config))
+
+
 def mission_file_text(record: dict, entry) -> str:
     """The mission file that replays ``record`` alone (``mppidock mission FILE``): its drawn
-    harbour, start, seed and phases, the configuration's source (a preset or an absolute
-    TOML path) and the episode's current and wind."""
+    harbour, start, seed and phases, the configuration (its source, a preset or an absolute
+    TOML path; with faults added by ``eval --faults``, the whole configuration in
+    :func:`mission_config_file` beside it) and the episode's current and wind."""
+    from mppidock.evaluation.report import added_faults
     from mppidock.procedure.campaign import draw_mission_tables, mission_toml
 
     tables = draw_mission_tables(int(record["seed"]), entry.config)
     head = []
-    if entry.source != "default":
+    if added_faults(entry):
+        head.append(f"config = {_toml_str(mission_config_file(record).name)}")
+    elif entry.source != "default":
         head.append(f"config = {_toml_str(entry.source)}")
     cs, cd, wf, wd = record.get("disturbance") or (0.0, 0.0, 0.0, 0.0)
     if cs:
@@ -314,6 +332,7 @@ def _toml_str(s: str) -> str:
 def write_mission_files(out_dir, records: Sequence[dict], configs) -> None:
     """Write the mission file of every mission record into ``DIR/missions/`` (each
     atomically; a file already there is left as it is: the same seed draws the same)."""
+    from mppidock.evaluation.report import added_faults
     from mppidock.io import write_text
 
     by_name = {e.name: e for e in configs}
@@ -321,8 +340,13 @@ def write_mission_files(out_dir, records: Sequence[dict], configs) -> None:
         if r.get("scenario") != MISSION:
             continue
         path = mission_file(r, out_dir)
+        entry = by_name[r["config"]]
+        if added_faults(entry):
+            cfg_path = mission_config_file(r, out_dir)
+            if not cfg_path.exists():
+                write_text(cfg_path, mission_config_text(entry))
         if not path.exists():
-            write_text(path, mission_file_text(r, by_name[r["config"]]))
+            write_text(path, mission_file_text(r, entry))
 
 
 def replay_command(record: dict, out_dir=None) -> str:

@@ -225,7 +225,21 @@ def rerun_command(record: dict, entry: ConfigEntry, params: CampaignParams) -> s
         cmd += ["--wind", num(wf), num(wd)]
     if params.hold_after:
         cmd += ["--hold-after", num(params.hold_after)]
-    # eval --faults: the faults the campaign added to the configuration (CONFIG+NAME)
+    for name in added_faults(entry):  # eval --faults (CONFIG+NAME)
+        cmd += ["--fault", name]
+    from mppidock.world.obstacles import describe, obstacles_from_tables
+
+    tables = (record.get("metrics") or {}).get("obstacles") or []
+    own = tables[len(entry.config.world.obstacles):]  # the configuration's come with it
+    for ob in obstacles_from_tables(own, "obstacles"):
+        cmd += ["--obstacle", describe(ob, precise=True)]
+    return shlex.join(cmd)
+
+
+def added_faults(entry: ConfigEntry) -> tuple[str, ...]:
+    """The faults ``eval --faults`` added to ``entry``'s configuration (``CONFIG+NAME``):
+    its fault names beyond those of the source it was loaded from (every one when the
+    source can no longer be read)."""
     from mppidock.config import load_config
 
     faults = tuple(entry.config.faults.names)
@@ -235,15 +249,7 @@ def rerun_command(record: dict, entry: ConfigEntry, params: CampaignParams) -> s
         own_faults = ()
     if faults[:len(own_faults)] == own_faults:
         faults = faults[len(own_faults):]
-    for name in faults:
-        cmd += ["--fault", name]
-    from mppidock.world.obstacles import describe, obstacles_from_tables
-
-    tables = (record.get("metrics") or {}).get("obstacles") or []
-    own = tables[len(entry.config.world.obstacles):]  # the configuration's come with it
-    for ob in obstacles_from_tables(own, "obstacles"):
-        cmd += ["--obstacle", describe(ob, precise=True)]
-    return shlex.join(cmd)
+    return faults
 
 
 def failure_commands(records: Sequence[dict], configs: Sequence[ConfigEntry],
