@@ -4,7 +4,6 @@ keeping tasks (docs/procedure.md, "Missions")."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from mppidock.cli import nonempty
@@ -69,21 +68,12 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / time.strftime("mission-%Y%m%d-%H%M%S")
     check_out_dir("out", out)
     start_work(args)
-    quiet = args.quiet
-
     from mppidock.procedure.request import stderr_reporters
 
-    notice, progress = stderr_reporters(quiet, 20)
-
-    if not quiet:
-        print(f"mppidock mission: {args.mission}: "
-              f"{' -> '.join(p.label() for p in mission.phases)}, seed {mission.seed}",
-              file=sys.stderr)
-    from mppidock.procedure.request import event_line
-
-    result = run_mission(mission, notice=notice, progress=progress,
-                         on_event=None if quiet else
-                         (lambda e: print(event_line(e), file=sys.stderr)))
+    notice, progress, on_event = stderr_reporters(
+        args.quiet, 20, f"mppidock mission: {args.mission}: "
+        f"{' -> '.join(p.label() for p in mission.phases)}, seed {mission.seed}")
+    result = run_mission(mission, notice=notice, progress=progress, on_event=on_event)
     written = write_mission(result, out, args.argv, mission)
     m = result.metrics
     for p in m["phases"]:

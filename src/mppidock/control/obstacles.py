@@ -241,19 +241,7 @@ class ObstacleMap:
             a[:, -b:] = fill
         self.x0 += di * cfg.cell
         self.y0 += dj * cfg.cell
-        occ = self.E >= cfg.occupied_level
-        self.mask = occ
-        ii, jj = np.nonzero(occ)
-        self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
-        self.version += 1
-        if ii.size == 0:
-            self.field = None
-            return True
-        D = np.empty_like(self.E)
-        _distance_field(D, ii.astype(np.int64), jj.astype(np.int64), cfg.cell, cfg.field_cap)
-        self.field = ObstacleField(data=D, x0=self.x0, y0=self.y0, h=cfg.cell,
-                                   cap=cfg.field_cap)
-        return True
+        return self._publish(self.E >= cfg.occupied_level, reuse=False)
 
     def _explain_tol(self, scan, estimate=None) -> tuple[float, float]:
         """``(explain_tol, sigma)``: the range noise ``sigma`` [m] measured on ``scan``
@@ -315,6 +303,12 @@ class ObstacleMap:
                 occ[ii[mine], jj[mine]] = False
         if np.array_equal(occ, self.mask):
             return False
+        return self._publish(occ, reuse=True)
+
+    def _publish(self, occ: np.ndarray, *, reuse: bool) -> bool:
+        """Make the occupied cells ``occ`` the map's: its mask, cell centers, version and
+        distance field (``reuse``: into the current field's buffer). Returns True."""
+        cfg = self.config
         self.mask = occ
         ii, jj = np.nonzero(occ)
         self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
@@ -322,7 +316,7 @@ class ObstacleMap:
         if ii.size == 0:
             self.field = None
             return True
-        D = np.empty_like(self.E) if self.field is None else self.field.data
+        D = (self.field.data if reuse and self.field is not None else np.empty_like(self.E))
         _distance_field(D, ii.astype(np.int64), jj.astype(np.int64), cfg.cell, cfg.field_cap)
         self.field = ObstacleField(data=D, x0=self.x0, y0=self.y0, h=cfg.cell,
                                    cap=cfg.field_cap)

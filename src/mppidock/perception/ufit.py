@@ -14,14 +14,9 @@ wall lines of a candidate group:
   ``width / 2`` or ``depth / 2`` from the center), never the centroid of the points; a
   direction no wall constrains (along the side walls without a back wall; along a back wall
   seen alone) comes from the seen segment's extent, with a large variance;
-* score: the model U is cast along the scan's own beams. A beam whose return agrees with the
-  model's range supports it; a beam that goes *through* a model wall (its return is farther
-  or absent) contradicts it, and so does a return inside the berth's open water (clear of
-  every wall); a shorter return is occlusion and neutral. This tells the open face from the
-  back wall, rejects clutter that is not dock-sized, and ranks ambiguous readings (a wall
-  seen alone). Returns across the open face (between the side walls' ends) are the
-  strongest contradiction: they count ``score_block_weight`` times, and ``max_blocked`` of
-  them rule a reading out.
+* score: each hypothesis is cast along the scan's own beams and scored by ray consistency
+  (support, contradiction, returns in the open water or across the open face):
+  :mod:`mppidock.perception.uscore`.
 
 The model U and the scoring live in :mod:`mppidock.perception.uscore` (re-exported here).
 """

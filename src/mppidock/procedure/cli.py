@@ -101,22 +101,17 @@ def main(args) -> int:
     cfg, preset, db, start, true_pose, disturbance, obstacles, out = build_request(args)
     start_work(args)
     quiet = args.quiet
-
     from mppidock.procedure.request import stderr_reporters
 
-    notice, progress = stderr_reporters(quiet, 10)
-
-    if not quiet:
-        print(f"mppidock run: dock request {args.dock_id!r} of {args.docks} from "
-              f"({start[0]:.2f}, {start[1]:.2f}, {start[2]:.2f}), seed {args.seed}",
-              file=sys.stderr)
+    notice, progress, on_event = stderr_reporters(
+        quiet, 10, f"mppidock run: dock request {args.dock_id!r} of {args.docks} from "
+        f"({start[0]:.2f}, {start[1]:.2f}, {start[2]:.2f}), seed {args.seed}")
     duration = args.duration or 600.0
     result = run_dock_request(cfg, db, args.dock_id, start, seed=args.seed,
                               true_pose=true_pose, disturbance=disturbance,
                               duration=duration, obstacles=obstacles,
                               keep_scene=True, notice=notice, progress=progress,
-                              on_event=None if quiet else
-                              (lambda e: print(event_line(e), file=sys.stderr)))
+                              on_event=on_event)
     out.mkdir(parents=True, exist_ok=True)
     if result.simulated:
         spec = procedure_spec(cfg, db, args.dock_id, start, seed=args.seed,

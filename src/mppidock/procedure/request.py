@@ -135,10 +135,15 @@ def run_dock_request(config, database, dock_id: str, start, *, seed: int = 0,
     return RequestResult(metrics, list(task.events), log, scene)
 
 
-def stderr_reporters(quiet: bool, every_s: int):
-    """``(notice, progress)`` callbacks of a command: a notice line, and the time and position
-    every ``every_s`` simulated seconds, both on stderr and both silent when ``quiet``."""
+def stderr_reporters(quiet: bool, every_s: int, heading: str | None = None):
+    """``(notice, progress, on_event)`` callbacks of a command: a notice line, the time and
+    position every ``every_s`` simulated seconds, and each task event (:func:`event_line`;
+    ``None`` when quiet), all on stderr and silent when ``quiet``; ``heading`` is printed
+    first."""
     import sys
+
+    if heading is not None and not quiet:
+        print(heading, file=sys.stderr)
 
     def notice(message):
         if not quiet:
@@ -148,7 +153,10 @@ def stderr_reporters(quiet: bool, every_s: int):
         if not quiet and int(round(t)) % every_s == 0:
             print(f"  t = {t:6.1f} s  pos ({state[0]:7.2f}, {state[1]:7.2f})", file=sys.stderr)
 
-    return notice, progress
+    def on_event(e):
+        print(event_line(e), file=sys.stderr)
+
+    return notice, progress, (None if quiet else on_event)
 
 
 def event_line(e) -> str:
