@@ -51,6 +51,7 @@ import math
 from collections import deque
 
 import numpy as np
+from scipy.optimize import lsq_linear
 
 from mppidock.config import VesselParams
 from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
@@ -77,6 +78,12 @@ BETA_MAX = 1.0  # -, its damping factor bound
 # N (weighted, per axis): its constant's bound (a stuck thruster's push must not pass for a
 # stale reference; the reference was off by 0.2-0.45 N under a 30 % plant mismatch)
 OFFSET_MAX = 0.5
+# N (weighted, RMS per tick): a fault's own signature over the window must differ this much
+# from the best bounded mismatch fitted to it, else the window cannot tell the fault from a
+# healthy plant that is not the model (under a 30 % heavier plant a thruster near the berth,
+# commanded a steady 1.4-1.6 N, looked stuck at 1.67 N: its signature differed by 0.055 N;
+# a thruster halved while commanded 3 N sines differs by 0.11-0.3 N within 0.4-1 s)
+DISTINCT_N = 0.1
 
 
 class ThrusterFaultDetector:
@@ -146,7 +153,8 @@ class ThrusterFaultDetector:
         """The best hypothesis for a window of weighted residuals ``R`` (n, 3), delivered
         commands ``F`` (n, 4) and weighted damping forces ``Dn`` (n, 3) as known now:
         ``(kind, thrusters, parameter, explained, missing)`` with ``kind`` one of ``none``,
-        ``mismatch``, ``lost``, ``stuck``, ``reduced``, ``refit``, ``pair``; ``None`` for an
+        ``mismatch``, ``lost``, ``stuck``, ``reduced``, ``refit``, ``pair``, ``unresolved`` (a
+        fault the bounded mismatch reproduces too: the window cannot tell); ``None`` for an
         empty residual. Pure: no state is changed."""
         R = np.asarray(R, float)
         F = np.asarray(F, float)
@@ -165,21 +173,10 @@ class ThrusterFaultDetector:
         Bf = F @ self._Bw.T
         Dn = np.asarray(Dn, float)
         n_t = R.shape[0]
-        ones = np.kron(np.ones((n_t, 1)), np.eye(3))  # (3 n, 3): the constant per axis
-        A = np.column_stack([Bf.ravel(), Dn.ravel(), ones])
-        coef, *_ = np.linalg.lstsq(A, R.ravel(), rcond=None)
-        alpha, beta = float(coef[0]), float(coef[1])
-        if abs(alpha) > ALPHA_MAX or abs(beta) > BETA_MAX:
-            alpha = float(np.clip(alpha, -ALPHA_MAX, ALPHA_MAX))
-            rest = R.ravel() - alpha * Bf.ravel()
-            c2, *_ = np.linalg.lstsq(A[:, 1:], rest, rcond=None)
-            beta = float(np.clip(c2[0], -BETA_MAX, BETA_MAX))
-        left = (R.ravel() - alpha * Bf.ravel() - beta * Dn.ravel()).reshape(n_t, 3)
-        # the constant is a stale reference's error, not a thruster's push: bounded
-        c = np.clip(left.mean(axis=0), -OFFSET_MAX, OFFSET_MAX)
-        hyps.append(("mismatch", (), alpha, float(np.sum((left - c) ** 2)), 5, 0.0))
+        alpha, left = self._mismatch_left(R, Bf, Dn)
+        hyps.append(("mismatch", (), alpha, float(np.sum(left ** 2)), 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
-        A2 = A[:, :2]
+        A2 = np.column_stack([Bf.ravel(), Dn.ravel()])
         c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
         a2 = float(np.clip(c2[0], -ALPHA_MAX, ALPHA_MAX))
         b2 = float(np.clip(c2[1], -BETA_MAX, BETA_MAX))
@@ -233,7 +230,45 @@ class ThrusterFaultDetector:
             kind, par = "lost", 0.0
         if kind == "reduced" and explained < 1.0 - ss_mis / total + MARGIN:
             kind = "mismatch"  # a single thruster's share, or the whole plant's thrust
+        if kind not in ("none", "mismatch"):
+            # the fault's own signature over the window: what it says the residual is
+            sig = self._signature(kind, thr, par, F)
+            _, sig_left = self._mismatch_left(sig, Bf, Dn)
+            if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
+                # the (bounded) mismatch reproduces it: the window cannot tell this fault
+                # from a healthy plant that is not the model (commands too small or too
+                # steady on the suspected thruster); wait for more excitation
+                kind = "unresolved"
         return kind, thr, par, explained, miss
+
+    def _mismatch_left(self, X: np.ndarray, Bf: np.ndarray,
+                       Dn: np.ndarray) -> tuple[float, np.ndarray]:
+        """The bounded mismatch hypothesis ``alpha B f + beta D nu + c`` fitted to a window
+        ``X`` (n, 3): ``(alpha, what is left (n, 3))``."""
+        n_t = X.shape[0]
+        ones = np.kron(np.ones((n_t, 1)), np.eye(3))  # (3 n, 3): the constant per axis
+        A = np.column_stack([Bf.ravel(), Dn.ravel(), ones])
+        # bounded least squares (|alpha| <= ALPHA_MAX, |beta| <= BETA_MAX, |c| <= OFFSET_MAX
+        # per axis): a clipped unbounded fit could leave more than no fit at all
+        lim = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
+        coef = lsq_linear(A, X.ravel(), bounds=(-lim, lim)).x
+        left = X - (A @ coef).reshape(n_t, 3)
+        return float(coef[0]), left
+
+    def _signature(self, kind: str, thr: tuple, par: float, F: np.ndarray) -> np.ndarray:
+        """The weighted residual (n, 3) hypothesis ``kind`` of thrusters ``thr`` with
+        parameter ``par`` predicts for delivered commands ``F`` (n, 4)."""
+        sig = np.zeros((F.shape[0], 3))
+        for i in thr:
+            fi = F[:, i]
+            if kind in ("stuck", "refit"):
+                along = par - fi
+            elif kind == "reduced":
+                along = (par - 1.0) * fi
+            else:  # lost, pair
+                along = -fi
+            sig += np.outer(along, self._Bw[:, i])
+        return sig
 
     def _qualifies(self, h: tuple | None) -> bool:
         if h is None or h[0] in ("none", "mismatch"):
