@@ -218,3 +218,23 @@ def test_a_large_stuck_push_is_no_stale_reference():
     R = np.outer(5.8 - F[:, 0], b) + np.array([0.2, -0.1, 0.1])
     kind, thr, par, _, _ = det.diagnose(R, F, np.zeros_like(R))
     assert (kind, thr) == ("stuck", (0,)) and par == pytest.approx(5.8, abs=0.3)
+
+
+def test_a_fault_the_window_cannot_tell_from_a_mismatch_is_not_diagnosed():
+    # near the berth under a heavier plant: thruster 2 commanded a steady ~1.5 N and a
+    # residual exactly 'stuck at 1.67 N' (0.17-0.32 N along it); a bounded mismatch
+    # constant reproduces that signature within 0.1 N, so no thruster is named (before:
+    # 'stuck at 1.67 N', a false diagnosis that pinned a healthy thruster)
+    det = _detector()
+    k = np.arange(6)
+    F = np.column_stack([1.7 + 0.05 * np.sin(k), 1.0 + 0.03 * k,
+                         1.5 - 0.03 * k + 0.02 * np.cos(2 * k), -0.1 + 0.02 * k])
+    b = det._Bw[:, 2]
+    R = np.outer(1.67 - F[:, 2], b)
+    kind, thr, _, explained, _ = det.diagnose(R, F, np.zeros_like(R))
+    assert (kind, thr) == ("unresolved", (2,)) and explained > 0.99
+    # the same fault while its command moves by 1 N: told apart, and named
+    F[:, 2] = 1.5 - 0.2 * k
+    R = np.outer(1.67 - F[:, 2], b)
+    kind, thr, par, _, _ = det.diagnose(R, F, np.zeros_like(R))
+    assert (kind, thr) == ("stuck", (2,)) and par == pytest.approx(1.67, abs=0.01)
