@@ -238,3 +238,15 @@ def test_a_fault_the_window_cannot_tell_from_a_mismatch_is_not_diagnosed():
     R = np.outer(1.67 - F[:, 2], b)
     kind, thr, par, _, _ = det.diagnose(R, F, np.zeros_like(R))
     assert (kind, thr) == ("stuck", (2,)) and par == pytest.approx(1.67, abs=0.01)
+
+
+def test_an_unresolved_window_is_never_declared():
+    # the steady-command window above, tick by tick through update(): 'unresolved' every
+    # tick is no diagnosis, however long it lasts
+    det = _detector()
+    k = np.arange(6)
+    F = np.column_stack([1.7 + 0.05 * np.sin(k), 1.0 + 0.03 * k,
+                         1.5 - 0.03 * k + 0.02 * np.cos(2 * k), -0.1 + 0.02 * k])
+    R = np.outer(1.67 - F[:, 2], det._Bw[:, 2])
+    assert det.diagnose(R, F, np.zeros_like(R))[0] == "unresolved"
+    assert not det._qualifies(det.diagnose(R, F, np.zeros_like(R)))

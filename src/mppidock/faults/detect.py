@@ -271,7 +271,7 @@ class ThrusterFaultDetector:
         return sig
 
     def _qualifies(self, h: tuple | None) -> bool:
-        if h is None or h[0] in ("none", "mismatch"):
+        if h is None or h[0] in ("none", "mismatch", "unresolved"):
             return False
         return h[3] >= EXPLAINED and h[4] > self.threshold
 
