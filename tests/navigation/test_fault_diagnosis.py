@@ -220,33 +220,38 @@ def test_a_large_stuck_push_is_no_stale_reference():
     assert (kind, thr) == ("stuck", (0,)) and par == pytest.approx(5.8, abs=0.3)
 
 
+
+# four ticks near the berth under a 30 % heavier plant (rounded from the episode of seed
+# 880097667, where the detector before this rule took thruster 2 as stuck at 1.67 N): the
+# weighted residual R (0.15-0.2 N), the commands F (thruster 2 a steady 1.45-1.57 N) and
+# the weighted damping forces Dn
+_BERTH_R = np.array([[-0.009, 0.191, 0.125], [-0.003, 0.184, 0.121],
+                     [-0.004, 0.163, 0.155], [-0.034, 0.156, 0.15]])
+_BERTH_F = np.array([[1.558, 1.009, 1.567, -0.24], [1.667, 0.895, 1.522, -0.191],
+                     [1.732, 0.867, 1.449, -0.063], [1.74, 1.009, 1.501, -0.105]])
+_BERTH_DN = np.array([[2.067, 1.285, 0.358], [2.084, 1.26, 0.339],
+                      [2.099, 1.237, 0.324], [2.113, 1.217, 0.301]])
+
+
 def test_a_fault_the_window_cannot_tell_from_a_mismatch_is_not_diagnosed():
-    # near the berth under a heavier plant: thruster 2 commanded a steady ~1.5 N and a
-    # residual exactly 'stuck at 1.67 N' (0.17-0.32 N along it); a bounded mismatch
-    # constant reproduces that signature within 0.1 N, so no thruster is named (before:
-    # 'stuck at 1.67 N', a false diagnosis that pinned a healthy thruster)
+    # 'stuck at 1.67 N' ranks best only by its fewer parameters (it explains 90 %, the
+    # bounded mismatch 99.9 %) and its signature, 0.1-0.2 N along thruster 2, is one the
+    # mismatch's constant reproduces within 0.1 N: unresolved, no thruster named
     det = _detector()
+    kind, thr, par, explained, _ = det.diagnose(_BERTH_R, _BERTH_F, _BERTH_DN)
+    assert (kind, thr) == ("unresolved", (2,)) and par == pytest.approx(1.67, abs=0.01)
+    assert explained < 0.95
+    assert not det._qualifies(det.diagnose(_BERTH_R, _BERTH_F, _BERTH_DN))
+    # a thruster stuck at 1.67 N while its command moves by 1 N: told apart, and named
     k = np.arange(6)
-    F = np.column_stack([1.7 + 0.05 * np.sin(k), 1.0 + 0.03 * k,
-                         1.5 - 0.03 * k + 0.02 * np.cos(2 * k), -0.1 + 0.02 * k])
-    b = det._Bw[:, 2]
-    R = np.outer(1.67 - F[:, 2], b)
-    kind, thr, _, explained, _ = det.diagnose(R, F, np.zeros_like(R))
-    assert (kind, thr) == ("unresolved", (2,)) and explained > 0.99
-    # the same fault while its command moves by 1 N: told apart, and named
-    F[:, 2] = 1.5 - 0.2 * k
-    R = np.outer(1.67 - F[:, 2], b)
+    F = np.column_stack([1.7 + 0.05 * np.sin(k), 1.0 + 0.03 * k, 1.5 - 0.2 * k,
+                         -0.1 + 0.02 * k])
+    R = np.outer(1.67 - F[:, 2], det._Bw[:, 2])
     kind, thr, par, _, _ = det.diagnose(R, F, np.zeros_like(R))
     assert (kind, thr) == ("stuck", (2,)) and par == pytest.approx(1.67, abs=0.01)
-
-
-def test_an_unresolved_window_is_never_declared():
-    # the steady-command window above, tick by tick through update(): 'unresolved' every
-    # tick is no diagnosis, however long it lasts
-    det = _detector()
-    k = np.arange(6)
-    F = np.column_stack([1.7 + 0.05 * np.sin(k), 1.0 + 0.03 * k,
-                         1.5 - 0.03 * k + 0.02 * np.cos(2 * k), -0.1 + 0.02 * k])
-    R = np.outer(1.67 - F[:, 2], det._Bw[:, 2])
-    assert det.diagnose(R, F, np.zeros_like(R))[0] == "unresolved"
-    assert not det._qualifies(det.diagnose(R, F, np.zeros_like(R)))
+    # and a small loss that explains its window exactly (a sway thruster commanded
+    # 0.17-0.36 N) is still a loss, although the mismatch could nearly reproduce it
+    F = _BERTH_F.copy()
+    F[:, 2] = [-0.17, -0.21, -0.26, -0.31]
+    R = np.outer(-F[:, 2], det._Bw[:, 2])
+    assert det.diagnose(R, F, _BERTH_DN)[:2] == ("lost", (2,))

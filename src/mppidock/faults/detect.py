@@ -174,7 +174,8 @@ class ThrusterFaultDetector:
         Dn = np.asarray(Dn, float)
         n_t = R.shape[0]
         alpha, left = self._mismatch_left(R, Bf, Dn)
-        hyps.append(("mismatch", (), alpha, float(np.sum(left ** 2)), 5, 0.0))
+        ss_nuis = float(np.sum(left ** 2))
+        hyps.append(("mismatch", (), alpha, ss_nuis, 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
         A2 = np.column_stack([Bf.ravel(), Dn.ravel()])
         c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
@@ -230,14 +231,14 @@ class ThrusterFaultDetector:
             kind, par = "lost", 0.0
         if kind == "reduced" and explained < 1.0 - ss_mis / total + MARGIN:
             kind = "mismatch"  # a single thruster's share, or the whole plant's thrust
-        if kind not in ("none", "mismatch"):
-            # the fault's own signature over the window: what it says the residual is
+        if kind not in ("none", "mismatch") and ss >= ss_nuis:
+            # the fault wins only by its fewer parameters, and its own signature over the
+            # window is one the (bounded) mismatch reproduces too: the window cannot tell
+            # this fault from a healthy plant that is not the model (commands too small or
+            # too steady on the suspected thruster); wait for more excitation
             sig = self._signature(kind, thr, par, F)
             _, sig_left = self._mismatch_left(sig, Bf, Dn)
             if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
-                # the (bounded) mismatch reproduces it: the window cannot tell this fault
-                # from a healthy plant that is not the model (commands too small or too
-                # steady on the suspected thruster); wait for more excitation
                 kind = "unresolved"
         return kind, thr, par, explained, miss
 
