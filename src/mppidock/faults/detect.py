@@ -35,7 +35,11 @@ little better than zero is taken as zero. The best hypothesis must explain ``EXP
 of the window's residual energy, a *reduced* one also ``MARGIN`` more than the mismatch (a
 single thruster's share and a whole-plant thrust mismatch look alike when one thruster
 does all the work), and the thrust not delivered must average more than
-``detect_threshold_n``. It is declared after it has been the best for ``CONFIRM``
+``detect_threshold_n``. A fault that leaves no less of the window unexplained than the
+bounded mismatch, and whose own signature (the residual it predicts from the commands) that
+mismatch reproduces within ``DISTINCT_N``, is *unresolved*: the window holds too little
+change of the suspected thruster's command to tell the fault from a plant that is not the
+model (docs/faults.md, "Excitation"), and nothing is declared. It is declared after it has been the best for ``CONFIRM``
 consecutive ticks (``CONFIRM_MORE`` once a fault is known, for a pair or a re-fit, and
 then only over a full window and with more than ``SECOND_MIN_N`` not delivered: a second
 fault ends the docking, so it needs more evidence). After a diagnosis the window is
