@@ -39,14 +39,14 @@ does all the work), and the thrust not delivered must average more than
 bounded mismatch, and whose own signature (the residual it predicts from the commands) that
 mismatch reproduces within ``DISTINCT_N``, is *unresolved*: the window holds too little
 change of the suspected thruster's command to tell the fault from a plant that is not the
-model (docs/faults.md, "Excitation"), and nothing is declared. It is declared after it
-has been the best for ``CONFIRM`` consecutive ticks (``CONFIRM_MORE`` once a fault is known, for a pair or a re-fit, and
-then only over a full window and with more than ``SECOND_MIN_N`` not delivered: a second
-fault ends the docking, so it needs more evidence). After a diagnosis the window is
-cleared and :attr:`reference` is what the controller's disturbance estimate should be
-reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration"). A suspicion that
-no fault explains within ``RELEASE`` windows is dropped (the reference follows the
-controller's estimate again).
+model (docs/faults.md, "Excitation"), and nothing is declared. It is declared after it has
+been the best for ``CONFIRM`` consecutive ticks (``CONFIRM_MORE`` once a fault is known, for
+a pair or a re-fit, and then only over a full window and with more than ``SECOND_MIN_N`` not
+delivered: a second fault ends the docking, so it needs more evidence). After a diagnosis
+the window is cleared and :attr:`reference` is what the controller's disturbance estimate
+should be reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration"). A
+suspicion that no fault explains within ``RELEASE`` windows is dropped (the reference
+follows the controller's estimate again).
 """
 
 from __future__ import annotations
