@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.perception.approach import approach_length
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.detector import Prior, detect_dock, prepare_scan, score_pose
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
@@ -58,58 +59,6 @@ _VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^
 _VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
-
-
-def _segment_clear(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """Whether the segment ``a -> b`` misses the open box ``lo < p < hi`` (slab clipping;
-    a segment along an edge or through a corner is clear)."""
-    t0, t1 = 0.0, 1.0
-    d = b - a
-    for k in range(2):
-        if abs(d[k]) < 1e-12:
-            if not (lo[k] < a[k] < hi[k]):
-                return True
-            continue
-        ta, tb = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
-        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
-        if t1 - t0 <= 1e-9:
-            return True
-    return False
-
-
-def approach_length(origin, center, theta: float, dock: DockConfig, margin: float) -> float:
-    """Length [m] of the shortest path from ``origin`` (world, m) to the approach point of
-    the U at ``(center, theta)`` around its outline.
-
-    The outline is the U's outer rectangle grown by ``margin`` [m]; the approach point lies
-    on the dock axis 0.5 m out from that rectangle's open-face side (the path from there into
-    the berth is the same for every reading). The shortest path around a convex obstacle runs
-    through its corners, so it is found on the visibility graph of origin, goal and the four
-    corners. An origin inside the outline (in or at the berth) gets the straight distance.
-    """
-    c, s = math.cos(theta), math.sin(theta)
-    dx, dy = float(origin[0]) - float(center[0]), float(origin[1]) - float(center[1])
-    a = np.array([c * dx + s * dy, -s * dx + c * dy])  # origin in the dock frame
-    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
-    lo = np.array([-hd - margin, -hw - ht - margin])
-    hi = np.array([hd + ht + margin, hw + ht + margin])
-    goal = np.array([lo[0] - 0.5, 0.0])
-    if np.all(a > lo) and np.all(a < hi):
-        return float(np.hypot(*(goal - a)))
-    nodes = [a, goal, lo, np.array([lo[0], hi[1]]), hi, np.array([hi[0], lo[1]])]
-    n = len(nodes)
-    dist = [math.inf] * n
-    dist[0] = 0.0
-    done = [False] * n
-    for _ in range(n):  # Dijkstra on six nodes
-        i = min((k for k in range(n) if not done[k]), key=lambda k: dist[k])
-        if i == 1 or not math.isfinite(dist[i]):
-            break
-        done[i] = True
-        for j in range(n):
-            if not done[j] and _segment_clear(nodes[i], nodes[j], lo, hi):
-                dist[j] = min(dist[j], dist[i] + float(np.hypot(*(nodes[j] - nodes[i]))))
-    return float(dist[1])
 
 
 def _sanitize(cov: np.ndarray) -> np.ndarray:
@@ -123,10 +72,23 @@ def _sanitize(cov: np.ndarray) -> np.ndarray:
     d = np.clip(np.diag(c), _VAR_FLOOR, _VAR_CAP)
     c[np.diag_indices(3)] = d
     # keep it positive definite (the detector's c-theta cross terms are zero, so rarely needed)
+    if _clearly_positive(c):  # then the eigenvalues below are all > 0: nothing to repair
+        return c
     w, v = np.linalg.eigh(c)
     if w.min() <= 0:
         c = (v * np.maximum(w, 1e-12)) @ v.T
     return c
+
+
+def _clearly_positive(c: np.ndarray) -> bool:
+    """Whether the symmetric ``c`` is positive definite by a margin no rounding of an
+    eigenvalue solver can cross: every Gershgorin disc (diagonal minus the row's absolute
+    off-diagonal sum) lies above ``1e-10`` times the largest absolute row sum, a bound on
+    the spectral norm (solver errors are ~1e-15 of it)."""
+    rows = np.abs(c).tolist()
+    norm = max(sum(r) for r in rows)
+    return all(2.0 * c_ii - sum(r) > 1e-10 * norm
+               for c_ii, r in zip(np.diag(c).tolist(), rows))
 
 
 @dataclass(eq=False)
@@ -171,6 +133,7 @@ class DockPerception:
                  prior=None, prior_sigma=None) -> None:
         self.dock = dock
         self.config = config
+        self._q_rate: tuple = (None, None)  # (config, process noise per second) for _q
         self.prior: Prior | None = None
         if prior is not None:
             if prior_sigma is None:
@@ -273,7 +236,10 @@ class DockPerception:
     # ---------------------------------------------------------------- internals
     def _q(self, dt: float) -> np.ndarray:
         c = self.config
-        return np.diag([c.track_q_pos ** 2, c.track_q_pos ** 2, c.track_q_theta ** 2]) * dt
+        if self._q_rate[0] is not c:  # the process noise per second, made once per config
+            self._q_rate = (c, np.diag([c.track_q_pos ** 2, c.track_q_pos ** 2,
+                                        c.track_q_theta ** 2]))
+        return self._q_rate[1] * dt
 
     def _propagate(self, t: float) -> None:
         q = self._q(max(0.0, t - self._t_p))
@@ -282,22 +248,24 @@ class DockPerception:
         self._t_p = max(self._t_p, t)
 
     def _new_mode(self, center, theta: float, meas: DockEstimate, t: float,
-                  unambiguous: bool) -> _Mode:
+                  unambiguous: bool, r: np.ndarray) -> _Mode:
+        """A mode at ``(center, theta)`` from ``meas``; ``r`` its sanitized covariance."""
         return _Mode(x=np.array([center[0], center[1], theta], dtype=float),
-                     p=_sanitize(meas.covariance), last=meas, t_update=t,
+                     p=r.copy(), last=meas, t_update=t,
                      full=meas.status == "full", confirmed=unambiguous)
 
     def _init(self, meas: DockEstimate, t: float) -> None:
         """Start over from ``meas``: its primary reading is the primary mode, its
         alternatives the other modes."""
         unambiguous = len(meas.hypotheses) == 0
-        self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous)]
+        r = _sanitize(meas.covariance)
+        self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous, r)]
         if unambiguous:  # an unambiguous reading overrules what was refuted before
             self._refuted = [x for x in self._refuted if not self._modes[0].same_pose(x)]
         for c, th in meas.hypotheses:
             if len(self._modes) >= self.config.track_max_modes:
                 break
-            m = self._new_mode(c, float(th), meas, t, False)
+            m = self._new_mode(c, float(th), meas, t, False, r)
             if not self._is_refuted(m):
                 self._modes.append(m)
         if not unambiguous and len(self._modes) > 1 and self._is_refuted(self._modes[0]):
@@ -374,7 +342,7 @@ class DockPerception:
         if cfg.method == "robust":
             for i, (c, th) in enumerate(readings):
                 if i not in taken_r:
-                    m = self._new_mode(c, th, meas, t, i == 0 and unambiguous)
+                    m = self._new_mode(c, th, meas, t, i == 0 and unambiguous, r)
                     if m.confirmed or not self._is_refuted(m):
                         self._modes.append(m)
 
