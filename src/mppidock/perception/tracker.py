@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,63 +51,12 @@ from mppidock.config import DockConfig
 from mppidock.perception.approach import approach_length
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.detector import Prior, detect_dock, prepare_scan, score_pose
-from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
+from mppidock.perception.estimate import DockEstimate, entry_point
+from mppidock.perception.modes import Mode, sanitize, wrap_scalar
 from mppidock.perception.ufit import contradicted
 
-_VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
-_VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
-
-
-def _sanitize(cov: np.ndarray) -> np.ndarray:
-    """A symmetric positive-definite copy of a measurement covariance."""
-    c = np.array(cov, dtype=float)
-    if not np.all(np.isfinite(c)):
-        c = np.where(np.isfinite(c), c, 0.0)
-        bad = ~np.isfinite(np.diag(np.asarray(cov, float)))
-        c[np.diag_indices(3)] = np.where(bad, _VAR_CAP, np.diag(c))
-    c = 0.5 * (c + c.T)
-    d = np.clip(np.diag(c), _VAR_FLOOR, _VAR_CAP)
-    c[np.diag_indices(3)] = d
-    # keep it positive definite (the detector's c-theta cross terms are zero, so rarely needed)
-    if _clearly_positive(c):  # then the eigenvalues below are all > 0: nothing to repair
-        return c
-    w, v = np.linalg.eigh(c)
-    if w.min() <= 0:
-        c = (v * np.maximum(w, 1e-12)) @ v.T
-    return c
-
-
-def _clearly_positive(c: np.ndarray) -> bool:
-    """Whether the symmetric ``c`` is positive definite by a margin no rounding of an
-    eigenvalue solver can cross: every Gershgorin disc (diagonal minus the row's absolute
-    off-diagonal sum) lies above ``1e-10`` times the largest absolute row sum, a bound on
-    the spectral norm (solver errors are ~1e-15 of it)."""
-    rows = np.abs(c).tolist()
-    norm = max(sum(r) for r in rows)
-    return all(2.0 * c_ii - sum(r) > 1e-10 * norm
-               for c_ii, r in zip(np.diag(c).tolist(), rows))
-
-
-@dataclass(eq=False)
-class _Mode:
-    """One reading of the dock kept alive: its filter and its evidence."""
-
-    x: np.ndarray  # (3,) cx, cy, theta
-    p: np.ndarray  # (3, 3)
-    last: DockEstimate  # last measurement fused into it (walls, labels, quality)
-    t_update: float  # stamp of that measurement
-    full: bool = False  # a full measurement has been fused
-    confirmed: bool = False  # an unambiguous measurement has been fused
-    consistent: int = 0  # scans that showed it without contradicting it
-    strikes: int = 0  # consecutive scans that contradicted it
-
-    def same(self, other: _Mode) -> bool:
-        return self.same_pose(other.x)
-
-    def same_pose(self, x: np.ndarray) -> bool:
-        return same_reading(self.x, float(self.x[2]), x, float(x[2]))
 
 
 class DockPerception:
@@ -150,7 +98,7 @@ class DockPerception:
 
     def reset(self) -> None:
         """Forget the track."""
-        self._modes: list[_Mode] = []  # [0] is the primary
+        self._modes: list[Mode] = []  # [0] is the primary
         # poses of readings the scans refuted (dropped after track_switch_after contradicting
         # scans): the dock does not move, so an ambiguous scan does not bring them back once
         # the view that refuted them is lost (that made the track flip between two readings)
@@ -248,9 +196,9 @@ class DockPerception:
         self._t_p = max(self._t_p, t)
 
     def _new_mode(self, center, theta: float, meas: DockEstimate, t: float,
-                  unambiguous: bool, r: np.ndarray) -> _Mode:
+                  unambiguous: bool, r: np.ndarray) -> Mode:
         """A mode at ``(center, theta)`` from ``meas``; ``r`` its sanitized covariance."""
-        return _Mode(x=np.array([center[0], center[1], theta], dtype=float),
+        return Mode(x=np.array([center[0], center[1], theta], dtype=float),
                      p=r.copy(), last=meas, t_update=t,
                      full=meas.status == "full", confirmed=unambiguous)
 
@@ -258,7 +206,7 @@ class DockPerception:
         """Start over from ``meas``: its primary reading is the primary mode, its
         alternatives the other modes."""
         unambiguous = len(meas.hypotheses) == 0
-        r = _sanitize(meas.covariance)
+        r = sanitize(meas.covariance)
         self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous, r)]
         if unambiguous:  # an unambiguous reading overrules what was refuted before
             self._refuted = [x for x in self._refuted if not self._modes[0].same_pose(x)]
@@ -290,14 +238,14 @@ class DockPerception:
         """Associate the readings with the modes and update them (or re-start the track
         from ``meas``)."""
         cfg = self.config
-        r = _sanitize(meas.covariance)
+        r = sanitize(meas.covariance)
         readings = ((np.asarray(meas.center, float), float(meas.theta)),) + tuple(
             (np.asarray(c, float), float(th)) for c, th in meas.hypotheses)
         pairs = []
         s_inv = [np.linalg.inv(m.p + r) for m in self._modes]
         for i, (c, th) in enumerate(readings):
             for j, m in enumerate(self._modes):
-                y = np.array([c[0] - m.x[0], c[1] - m.x[1], float(wrap_angle(th - m.x[2]))])
+                y = np.array([c[0] - m.x[0], c[1] - m.x[1], wrap_scalar(float(th - m.x[2]))])
                 d2 = float(y @ s_inv[j] @ y)
                 if d2 <= cfg.track_gate_chi2:
                     pairs.append((d2, i, j, y))
@@ -309,16 +257,8 @@ class DockPerception:
                 continue
             taken_r[i] = j
             taken_m.add(j)
-            m = self._modes[j]
-            k = m.p @ s_inv[j]
-            m.x = m.x + k @ y
-            m.x[2] = float(wrap_angle(m.x[2]))
-            p = (np.eye(3) - k) @ m.p
-            m.p = 0.5 * (p + p.T)
-            m.last, m.t_update = meas, t
-            m.full = m.full or meas.status == "full"
             # the primary reading of a scan without alternatives is unambiguous
-            m.confirmed = m.confirmed or (i == 0 and len(readings) == 1)
+            self._modes[j].correct(y, s_inv[j], meas, t, i == 0 and len(readings) == 1)
         unambiguous = len(readings) == 1
         if 0 in taken_m:
             self._rejects = 0
@@ -374,11 +314,11 @@ class DockPerception:
         rest = sorted(keep[1:], key=lambda m: (-m.consistent, m.strikes))
         self._modes = [keep[0]] + rest[:max(0, cfg.track_max_modes - 1)]
 
-    def _approach(self, m: _Mode, origin: np.ndarray) -> float:
+    def _approach(self, m: Mode, origin: np.ndarray) -> float:
         return approach_length(origin, m.x[:2], float(m.x[2]), self.dock,
                                self.config.track_approach_margin)
 
-    def _is_refuted(self, m: _Mode) -> bool:
+    def _is_refuted(self, m: Mode) -> bool:
         """Whether ``m``'s pose was refuted before, or earlier views contradict it (then it
         is remembered as refuted)."""
         if any(m.same_pose(x) for x in self._refuted):
@@ -390,13 +330,13 @@ class DockPerception:
                 return True
         return False
 
-    def _refute(self, m: _Mode) -> None:
+    def _refute(self, m: Mode) -> None:
         """Remember ``m``'s pose as refuted (the newest ``_MAX_REFUTED`` are kept)."""
         if not any(m.same_pose(x) for x in self._refuted):
             self._refuted.append(m.x.copy())
             del self._refuted[:-_MAX_REFUTED]
 
-    def _promote(self, m: _Mode) -> None:
+    def _promote(self, m: Mode) -> None:
         """Make the live mode ``m`` the primary."""
         self._modes.remove(m)
         self._modes.insert(0, m)

@@ -1,0 +1,89 @@
+"""The tracker's modes: one reading of the dock kept alive, its Kalman filter and evidence.
+
+:class:`~mppidock.perception.tracker.DockPerception` keeps up to ``track_max_modes`` of these
+(docs/perception.md, tracking); this module holds the per-mode state, the filter's
+measurement update and the clean-up of a measurement covariance before it is used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mppidock.perception.estimate import DockEstimate, same_reading
+# scalar wrap_angle, the same numbers as the array one (world/frames.py) at a fraction of
+# its cost on one angle
+from mppidock.world.frames import _wrap_angle_scalar as wrap_scalar
+
+_VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
+_VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
+_EYE = np.eye(3)
+
+
+def sanitize(cov: np.ndarray) -> np.ndarray:
+    """A symmetric positive-definite copy of a measurement covariance."""
+    c = np.array(cov, dtype=float)
+    if not np.all(np.isfinite(c)):
+        c = np.where(np.isfinite(c), c, 0.0)
+        bad = ~np.isfinite(np.diag(np.asarray(cov, float)))
+        c[np.diag_indices(3)] = np.where(bad, _VAR_CAP, np.diag(c))
+    c = 0.5 * (c + c.T)
+    d = np.clip(np.diag(c), _VAR_FLOOR, _VAR_CAP)
+    c[np.diag_indices(3)] = d
+    # keep it positive definite (the detector's c-theta cross terms are zero, so rarely needed)
+    if _clearly_positive(c):  # then the eigenvalues below are all > 0: nothing to repair
+        return c
+    w, v = np.linalg.eigh(c)
+    if w.min() <= 0:
+        c = (v * np.maximum(w, 1e-12)) @ v.T
+    return c
+
+
+def _clearly_positive(c: np.ndarray) -> bool:
+    """Whether the symmetric 3x3 ``c`` is positive definite by a margin no rounding of an
+    eigenvalue solver can cross: every Gershgorin disc (diagonal minus the row's absolute
+    off-diagonal sum) lies above ``1e-10`` times the largest absolute row sum, a bound on
+    the spectral norm (solver errors are ~1e-15 of it)."""
+    rows = c.tolist()
+    sums = [abs(a) + abs(b) + abs(e) for a, b, e in rows]
+    bound = 1e-10 * max(sums)
+    return all(2.0 * rows[i][i] - sums[i] > bound for i in range(3))
+
+
+@dataclass(eq=False)
+class Mode:
+    """One reading of the dock kept alive: its filter and its evidence."""
+
+    x: np.ndarray  # (3,) cx, cy, theta
+    p: np.ndarray  # (3, 3)
+    last: DockEstimate  # last measurement fused into it (walls, labels, quality)
+    t_update: float  # stamp of that measurement
+    full: bool = False  # a full measurement has been fused
+    confirmed: bool = False  # an unambiguous measurement has been fused
+    consistent: int = 0  # scans that showed it without contradicting it
+    strikes: int = 0  # consecutive scans that contradicted it
+
+    def same(self, other: Mode) -> bool:
+        return self.same_pose(other.x)
+
+    def same_pose(self, x: np.ndarray) -> bool:
+        return same_reading(self.x, float(self.x[2]), x, float(x[2]))
+
+    def correct(self, y: np.ndarray, s_inv: np.ndarray, meas: DockEstimate, t: float,
+                unambiguous: bool) -> None:
+        """Kalman measurement update with innovation ``y`` (heading wrapped) and inverse
+        innovation covariance ``s_inv`` from ``meas`` at stamp ``t`` [s]; ``unambiguous``:
+        the reading was the only one of its scan."""
+        k = self.p @ s_inv
+        self.x = self.x + k @ y
+        self.x[2] = wrap_scalar(float(self.x[2]))
+        p = (_EYE - k) @ self.p
+        self.p = 0.5 * (p + p.T)
+        self.last, self.t_update = meas, t
+        self.full = self.full or meas.status == "full"
+        self.confirmed = self.confirmed or unambiguous
+
+
+__all__ = ["Mode", "sanitize"]
