@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mppidock.perception.estimate import DockEstimate, same_reading
-# scalar wrap_angle, the same numbers as the array one (world/frames.py) at a fraction of
-# its cost on one angle
 from mppidock.world.frames import _wrap_angle_scalar as wrap_scalar
+
+# wrap_scalar: wrap_angle on one float, the same numbers (world/frames.py) at a fraction of
+# the array version's cost
 
 _VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
 _VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
