@@ -44,109 +44,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.perception.approach import approach_length
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.detector import Prior, detect_dock, prepare_scan, score_pose
-from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
+from mppidock.perception.estimate import DockEstimate, entry_point
+from mppidock.perception.modes import Mode, sanitize, wrap_scalar
 from mppidock.perception.ufit import contradicted
 
-_VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
-_VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
-
-
-def _segment_clear(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """Whether the segment ``a -> b`` misses the open box ``lo < p < hi`` (slab clipping;
-    a segment along an edge or through a corner is clear)."""
-    t0, t1 = 0.0, 1.0
-    d = b - a
-    for k in range(2):
-        if abs(d[k]) < 1e-12:
-            if not (lo[k] < a[k] < hi[k]):
-                return True
-            continue
-        ta, tb = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
-        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
-        if t1 - t0 <= 1e-9:
-            return True
-    return False
-
-
-def approach_length(origin, center, theta: float, dock: DockConfig, margin: float) -> float:
-    """Length [m] of the shortest path from ``origin`` (world, m) to the approach point of
-    the U at ``(center, theta)`` around its outline.
-
-    The outline is the U's outer rectangle grown by ``margin`` [m]; the approach point lies
-    on the dock axis 0.5 m out from that rectangle's open-face side (the path from there into
-    the berth is the same for every reading). The shortest path around a convex obstacle runs
-    through its corners, so it is found on the visibility graph of origin, goal and the four
-    corners. An origin inside the outline (in or at the berth) gets the straight distance.
-    """
-    c, s = math.cos(theta), math.sin(theta)
-    dx, dy = float(origin[0]) - float(center[0]), float(origin[1]) - float(center[1])
-    a = np.array([c * dx + s * dy, -s * dx + c * dy])  # origin in the dock frame
-    hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
-    lo = np.array([-hd - margin, -hw - ht - margin])
-    hi = np.array([hd + ht + margin, hw + ht + margin])
-    goal = np.array([lo[0] - 0.5, 0.0])
-    if np.all(a > lo) and np.all(a < hi):
-        return float(np.hypot(*(goal - a)))
-    nodes = [a, goal, lo, np.array([lo[0], hi[1]]), hi, np.array([hi[0], lo[1]])]
-    n = len(nodes)
-    dist = [math.inf] * n
-    dist[0] = 0.0
-    done = [False] * n
-    for _ in range(n):  # Dijkstra on six nodes
-        i = min((k for k in range(n) if not done[k]), key=lambda k: dist[k])
-        if i == 1 or not math.isfinite(dist[i]):
-            break
-        done[i] = True
-        for j in range(n):
-            if not done[j] and _segment_clear(nodes[i], nodes[j], lo, hi):
-                dist[j] = min(dist[j], dist[i] + float(np.hypot(*(nodes[j] - nodes[i]))))
-    return float(dist[1])
-
-
-def _sanitize(cov: np.ndarray) -> np.ndarray:
-    """A symmetric positive-definite copy of a measurement covariance."""
-    c = np.array(cov, dtype=float)
-    if not np.all(np.isfinite(c)):
-        c = np.where(np.isfinite(c), c, 0.0)
-        bad = ~np.isfinite(np.diag(np.asarray(cov, float)))
-        c[np.diag_indices(3)] = np.where(bad, _VAR_CAP, np.diag(c))
-    c = 0.5 * (c + c.T)
-    d = np.clip(np.diag(c), _VAR_FLOOR, _VAR_CAP)
-    c[np.diag_indices(3)] = d
-    # keep it positive definite (the detector's c-theta cross terms are zero, so rarely needed)
-    w, v = np.linalg.eigh(c)
-    if w.min() <= 0:
-        c = (v * np.maximum(w, 1e-12)) @ v.T
-    return c
-
-
-@dataclass(eq=False)
-class _Mode:
-    """One reading of the dock kept alive: its filter and its evidence."""
-
-    x: np.ndarray  # (3,) cx, cy, theta
-    p: np.ndarray  # (3, 3)
-    last: DockEstimate  # last measurement fused into it (walls, labels, quality)
-    t_update: float  # stamp of that measurement
-    full: bool = False  # a full measurement has been fused
-    confirmed: bool = False  # an unambiguous measurement has been fused
-    consistent: int = 0  # scans that showed it without contradicting it
-    strikes: int = 0  # consecutive scans that contradicted it
-
-    def same(self, other: _Mode) -> bool:
-        return self.same_pose(other.x)
-
-    def same_pose(self, x: np.ndarray) -> bool:
-        return same_reading(self.x, float(self.x[2]), x, float(x[2]))
 
 
 class DockPerception:
@@ -171,6 +81,7 @@ class DockPerception:
                  prior=None, prior_sigma=None) -> None:
         self.dock = dock
         self.config = config
+        self._q_rate: tuple = (None, None)  # (config, process noise per second) for _q
         self.prior: Prior | None = None
         if prior is not None:
             if prior_sigma is None:
@@ -187,7 +98,7 @@ class DockPerception:
 
     def reset(self) -> None:
         """Forget the track."""
-        self._modes: list[_Mode] = []  # [0] is the primary
+        self._modes: list[Mode] = []  # [0] is the primary
         # poses of readings the scans refuted (dropped after track_switch_after contradicting
         # scans): the dock does not move, so an ambiguous scan does not bring them back once
         # the view that refuted them is lost (that made the track flip between two readings)
@@ -273,7 +184,10 @@ class DockPerception:
     # ---------------------------------------------------------------- internals
     def _q(self, dt: float) -> np.ndarray:
         c = self.config
-        return np.diag([c.track_q_pos ** 2, c.track_q_pos ** 2, c.track_q_theta ** 2]) * dt
+        if self._q_rate[0] is not c:  # the process noise per second, made once per config
+            self._q_rate = (c, np.diag([c.track_q_pos ** 2, c.track_q_pos ** 2,
+                                        c.track_q_theta ** 2]))
+        return self._q_rate[1] * dt
 
     def _propagate(self, t: float) -> None:
         q = self._q(max(0.0, t - self._t_p))
@@ -282,22 +196,24 @@ class DockPerception:
         self._t_p = max(self._t_p, t)
 
     def _new_mode(self, center, theta: float, meas: DockEstimate, t: float,
-                  unambiguous: bool) -> _Mode:
-        return _Mode(x=np.array([center[0], center[1], theta], dtype=float),
-                     p=_sanitize(meas.covariance), last=meas, t_update=t,
+                  unambiguous: bool, r: np.ndarray) -> Mode:
+        """A mode at ``(center, theta)`` from ``meas``; ``r`` its sanitized covariance."""
+        return Mode(x=np.array([center[0], center[1], theta], dtype=float),
+                     p=r.copy(), last=meas, t_update=t,
                      full=meas.status == "full", confirmed=unambiguous)
 
     def _init(self, meas: DockEstimate, t: float) -> None:
         """Start over from ``meas``: its primary reading is the primary mode, its
         alternatives the other modes."""
         unambiguous = len(meas.hypotheses) == 0
-        self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous)]
+        r = sanitize(meas.covariance)
+        self._modes = [self._new_mode(meas.center, meas.theta, meas, t, unambiguous, r)]
         if unambiguous:  # an unambiguous reading overrules what was refuted before
             self._refuted = [x for x in self._refuted if not self._modes[0].same_pose(x)]
         for c, th in meas.hypotheses:
             if len(self._modes) >= self.config.track_max_modes:
                 break
-            m = self._new_mode(c, float(th), meas, t, False)
+            m = self._new_mode(c, float(th), meas, t, False, r)
             if not self._is_refuted(m):
                 self._modes.append(m)
         if not unambiguous and len(self._modes) > 1 and self._is_refuted(self._modes[0]):
@@ -322,14 +238,14 @@ class DockPerception:
         """Associate the readings with the modes and update them (or re-start the track
         from ``meas``)."""
         cfg = self.config
-        r = _sanitize(meas.covariance)
+        r = sanitize(meas.covariance)
         readings = ((np.asarray(meas.center, float), float(meas.theta)),) + tuple(
             (np.asarray(c, float), float(th)) for c, th in meas.hypotheses)
         pairs = []
         s_inv = [np.linalg.inv(m.p + r) for m in self._modes]
         for i, (c, th) in enumerate(readings):
             for j, m in enumerate(self._modes):
-                y = np.array([c[0] - m.x[0], c[1] - m.x[1], float(wrap_angle(th - m.x[2]))])
+                y = np.array([c[0] - m.x[0], c[1] - m.x[1], wrap_scalar(float(th - m.x[2]))])
                 d2 = float(y @ s_inv[j] @ y)
                 if d2 <= cfg.track_gate_chi2:
                     pairs.append((d2, i, j, y))
@@ -341,16 +257,8 @@ class DockPerception:
                 continue
             taken_r[i] = j
             taken_m.add(j)
-            m = self._modes[j]
-            k = m.p @ s_inv[j]
-            m.x = m.x + k @ y
-            m.x[2] = float(wrap_angle(m.x[2]))
-            p = (np.eye(3) - k) @ m.p
-            m.p = 0.5 * (p + p.T)
-            m.last, m.t_update = meas, t
-            m.full = m.full or meas.status == "full"
             # the primary reading of a scan without alternatives is unambiguous
-            m.confirmed = m.confirmed or (i == 0 and len(readings) == 1)
+            self._modes[j].correct(y, s_inv[j], meas, t, i == 0 and len(readings) == 1)
         unambiguous = len(readings) == 1
         if 0 in taken_m:
             self._rejects = 0
@@ -374,7 +282,7 @@ class DockPerception:
         if cfg.method == "robust":
             for i, (c, th) in enumerate(readings):
                 if i not in taken_r:
-                    m = self._new_mode(c, th, meas, t, i == 0 and unambiguous)
+                    m = self._new_mode(c, th, meas, t, i == 0 and unambiguous, r)
                     if m.confirmed or not self._is_refuted(m):
                         self._modes.append(m)
 
@@ -406,11 +314,11 @@ class DockPerception:
         rest = sorted(keep[1:], key=lambda m: (-m.consistent, m.strikes))
         self._modes = [keep[0]] + rest[:max(0, cfg.track_max_modes - 1)]
 
-    def _approach(self, m: _Mode, origin: np.ndarray) -> float:
+    def _approach(self, m: Mode, origin: np.ndarray) -> float:
         return approach_length(origin, m.x[:2], float(m.x[2]), self.dock,
                                self.config.track_approach_margin)
 
-    def _is_refuted(self, m: _Mode) -> bool:
+    def _is_refuted(self, m: Mode) -> bool:
         """Whether ``m``'s pose was refuted before, or earlier views contradict it (then it
         is remembered as refuted)."""
         if any(m.same_pose(x) for x in self._refuted):
@@ -422,13 +330,13 @@ class DockPerception:
                 return True
         return False
 
-    def _refute(self, m: _Mode) -> None:
+    def _refute(self, m: Mode) -> None:
         """Remember ``m``'s pose as refuted (the newest ``_MAX_REFUTED`` are kept)."""
         if not any(m.same_pose(x) for x in self._refuted):
             self._refuted.append(m.x.copy())
             del self._refuted[:-_MAX_REFUTED]
 
-    def _promote(self, m: _Mode) -> None:
+    def _promote(self, m: Mode) -> None:
         """Make the live mode ``m`` the primary."""
         self._modes.remove(m)
         self._modes.insert(0, m)
