@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mppidock.perception.estimate import DockEstimate, same_reading
-from mppidock.world.frames import _wrap_angle_scalar as wrap_scalar
+from mppidock.world.frames import wrap_angle_scalar as wrap_scalar
 
 # wrap_scalar: wrap_angle on one float, the same numbers (world/frames.py) at a fraction of
 # the array version's cost

@@ -28,6 +28,9 @@ def _wrap_angle_scalar(a: float) -> float:
     return w
 
 
+# The scalar wrap for Python callers on one angle (a float; no numpy call overhead).
+wrap_angle_scalar = _wrap_angle_scalar
+
 _JIT = {}
 
 
