@@ -239,12 +239,11 @@ class Onboard:
         if self.abort_at is None:
             seen_diagnoses = self.detector.diagnoses
             new = self.detector.update(t, seen, cmd, now, dist)
-            if (self.detector.diagnoses != seen_diagnoses
-                    and getattr(controller, "disturbance", None) is not None):
-                # the observer had absorbed part of the fault: restart it from the
-                # detector's reference, from before the fault (docs/faults.md)
-                controller.disturbance = self.detector.reference.copy()
             if self.detector.diagnoses != seen_diagnoses:
+                if getattr(controller, "disturbance", None) is not None:
+                    # the observer had absorbed part of the fault: restart it from the
+                    # detector's reference, from before the fault (docs/faults.md)
+                    controller.disturbance = self.detector.reference.copy()
                 self._update_trim()
             if self.detector.faulty and hasattr(controller, "thrust_limits"):
                 controller.thrust_limits = self._controller_limits()  # new, or re-fitted
