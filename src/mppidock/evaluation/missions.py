@@ -284,16 +284,23 @@ def mission_file(record: dict, out_dir=None) -> Path:
     """Where a campaign keeps the mission file of ``record``:
     ``DIR/missions/<config>_<index>.toml`` (``out_dir`` ``None``: relative to the
     campaign folder)."""
-    safe = re.sub(r"[^A-Za-z0-9_.+-]", "_", str(record["config"]))
-    name = f"{safe}_{int(record['index']):03d}.toml"
-    return (Path(out_dir) if out_dir is not None else Path(".")) / MISSIONS_DIR / name
+    name = f"{_safe_config(record)}_{int(record['index']):03d}.toml"
+    return _missions_dir(out_dir) / name
+
+
+def _safe_config(record: dict) -> str:
+    """``record``'s configuration name as a file name (odd characters become ``_``)."""
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", str(record["config"]))
+
+
+def _missions_dir(out_dir) -> Path:
+    return (Path(out_dir) if out_dir is not None else Path(".")) / MISSIONS_DIR
 
 
 def mission_config_file(record: dict, out_dir=None) -> Path:
     """Where a campaign keeps the configuration of ``record``'s mission file when
     ``eval --faults`` added faults to it: ``DIR/missions/<config>.config.toml``."""
-    path = mission_file(record, out_dir)
-    return path.with_name(path.name.rsplit("_", 1)[0] + ".config.toml")
+    return _missions_dir(out_dir) / f"{_safe_config(record)}.config.toml"
 
 
 def mission_config_text(entry) -> str:
