@@ -20,6 +20,7 @@ from mppidock.vessel.model import (
     saturate,
     wrap_angle,
 )
+from mppidock.world.frames import wrap_angle_scalar
 from mppidock.world.geometry import World
 
 
@@ -174,7 +175,7 @@ class Simulator:
             When stepping after a collision (call :meth:`reset`).
         """
         cmd = np.asarray(thrust, dtype=float).reshape(-1)
-        if cmd.shape != (N_THRUST,) or not np.all(np.isfinite(cmd)):
+        if cmd.shape != (N_THRUST,) or not np.isfinite(cmd).all():
             raise ValueError(f"thrust must be {N_THRUST} finite numbers [N], got {cmd.tolist()}")
         if self.collided:
             raise RuntimeError("the episode ended in a collision; call reset() first")
@@ -184,7 +185,16 @@ class Simulator:
         lag = self.plant.thruster_lag_s
         rate = self.plant.thrust_rate_limit
         applied_sum = np.zeros(N_THRUST)
-        for _ in range(self.plant.substeps):
+        n = self.plant.substeps
+        if lag <= 0.0 and rate <= 0.0:
+            # Ideal thrusters: the command holds over every sub-step, so one compiled call
+            # integrates them all (the numbers of the sub-step loop below, one call each).
+            self.thrust = cmd
+            for _ in range(n):
+                applied_sum += cmd
+            x = self._advance(x, cmd, self._p, self._w, self.dt, n)
+            n = 0
+        for _ in range(n):
             if lag > 0.0:
                 # Exact first-order response over a sub-step to a constant command.
                 target = cmd + (self.thrust - cmd) * math.exp(-h / lag)
@@ -197,7 +207,7 @@ class Simulator:
             applied_sum += self.thrust
             x = self._advance(x, self.thrust, self._p, self._w, h, 1)
         x = x.copy()
-        x[2] = wrap_angle(x[2])
+        x[2] = wrap_angle_scalar(float(x[2]))  # wrap_angle's numbers, as a scalar
         self.state = x
         self.steps += 1
         self.t = self.steps * self.dt

@@ -193,7 +193,9 @@ def _as_batch(name: str, arr, width: int) -> np.ndarray:
 
 def saturate(f: np.ndarray, params: VesselParams) -> np.ndarray:
     """Clip thrusts to ``[thrust_min, thrust_max]`` (returns a new array)."""
-    return np.clip(f, params.thrust_min, params.thrust_max)
+    # np.minimum / np.maximum: np.clip's numbers (NaN propagates in both), without its
+    # Python-level dispatch (a few microseconds on every simulator step).
+    return np.minimum(np.maximum(f, params.thrust_min), params.thrust_max)
 
 
 def state_derivative(

@@ -145,7 +145,7 @@ class CollisionChecker:
         """Least signed distance [m] between the hull at ``pose`` and any obstacle
         (``inf`` in an empty world)."""
         pose = np.asarray(pose, dtype=float)
-        if pose.shape[-1] < 3 or not np.all(np.isfinite(pose[:3])):
+        if pose.shape[-1] < 3 or not np.isfinite(pose[:3]).all():
             raise ValueError(f"pose must be finite (x, y, psi), got {pose!r}")
         hull = _hull_corners(float(pose[0]), float(pose[1]), float(pose[2]),
                              self.params.length / 2, self.params.beam / 2)
