@@ -39,6 +39,22 @@ from mppidock.envs.slots import _NoController, _NoPerception, _one_thread, _True
 from mppidock.errors import ParameterError, ParameterUnavailable
 
 
+def _clip_velocity(state: np.ndarray) -> np.ndarray:
+    """The observation's ``velocity``: body velocities ``state[3:6]`` within the space's
+    bounds, as float32 (``np.minimum``/``np.maximum``: the numbers of ``np.clip`` on finite
+    values, without its Python-level dispatch on every step)."""
+    return np.minimum(np.maximum(state[3:6], -VELOCITY_BOUND),
+                      VELOCITY_BOUND).astype(np.float32)
+
+
+def _clip_pose(rel: np.ndarray) -> np.ndarray:
+    """The observation's ``dock_pose``: a vessel-frame pose ``(x, y, yaw)`` within the
+    space's bounds (``+-POSE_BOUND`` m, yaw ``[-pi, pi]``), as float32."""
+    pose = np.minimum(np.maximum(rel, -POSE_BOUND), POSE_BOUND)
+    pose[2] = min(max(pose[2], -math.pi), math.pi)
+    return pose.astype(np.float32)
+
+
 class DockingEnv(RenderMixin, gym.Env):
     """``mppidock/Docking-v0``: dock a fully actuated surface vessel into a U-shaped berth
     seen only through its 2D LiDAR.
@@ -278,7 +294,7 @@ class DockingEnv(RenderMixin, gym.Env):
                                  got=np.shape(action))
         if np.isnan(a).any():
             raise ParameterError("action", "{action} contains NaN: {got}", got=a.tolist())
-        clipped = np.clip(a, self._low, self._high)
+        clipped = np.minimum(np.maximum(a, self._low), self._high)
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped_total += n_clipped
         if self.action_scale == "unit":
@@ -330,16 +346,15 @@ class DockingEnv(RenderMixin, gym.Env):
 
         est = self.loop.estimate
         status = STATUS_CODE[est.status]
-        if status and not np.all(np.isfinite(est.pose)):
+        if status and not np.isfinite(est.pose).all():
             status = 0  # defensive: a detected dock without a finite pose reads as none
         if status:
             rel = relative(obs.state[:3], est.pose)
-            pose = np.clip(rel, -POSE_BOUND, POSE_BOUND)
-            pose[2] = min(max(pose[2], -math.pi), math.pi)
+            pose = _clip_pose(rel)
             age = min(max(obs.t - est.stamp, 0.0), AGE_BOUND)
         else:
-            pose, age = np.zeros(3), 0.0
-        return {"dock_status": np.int64(status), "dock_pose": pose.astype(np.float32),
+            pose, age = np.zeros(3, np.float32), 0.0
+        return {"dock_status": np.int64(status), "dock_pose": pose,
                 "dock_age": np.array([age], dtype=np.float32)}
 
     def _lidar_sectors(self) -> np.ndarray:
@@ -355,7 +370,7 @@ class DockingEnv(RenderMixin, gym.Env):
         return self._sectors.copy()
 
     def _observation(self, obs) -> dict:
-        vel = np.clip(obs.state[3:6], -VELOCITY_BOUND, VELOCITY_BOUND).astype(np.float32)
+        vel = _clip_velocity(obs.state)
         out = {"velocity": vel, **(self._dock_part(obs) if self.perception else {}),
                "last_command": self._action.astype(np.float32)}
         if self.uses_lidar:
@@ -363,12 +378,10 @@ class DockingEnv(RenderMixin, gym.Env):
         return out
 
     def _info(self, obs, reward_terms: dict, n_clipped: int) -> dict:
-        from mppidock.sim.metrics import dock_errors
-
         loop = self.loop
         est = loop.estimate
-        seen = est.status != "none" and bool(np.all(np.isfinite(est.pose)))
-        e = dock_errors(obs.state, loop.dock_pose)
+        seen = est.status != "none" and bool(np.isfinite(est.pose).all())
+        e = loop.errors(obs)
         d = loop.spec.disturbance
         info = {
             "t": float(obs.t), "tick": int(loop.index), "seed": int(self._seed),
@@ -416,9 +429,6 @@ class DockingStateEnv(DockingEnv):
     def _observation(self, obs) -> dict:
         from mppidock.world.frames import relative
 
-        rel = np.clip(relative(obs.state[:3], self.loop.dock_pose), -POSE_BOUND, POSE_BOUND)
-        rel[2] = min(max(rel[2], -math.pi), math.pi)
-        return {"velocity": np.clip(obs.state[3:6], -VELOCITY_BOUND,
-                                    VELOCITY_BOUND).astype(np.float32),
-                "dock_pose": rel.astype(np.float32),
+        return {"velocity": _clip_velocity(obs.state),
+                "dock_pose": _clip_pose(relative(obs.state[:3], self.loop.dock_pose)),
                 "last_command": self._action.astype(np.float32)}

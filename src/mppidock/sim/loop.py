@@ -30,6 +30,7 @@ import numpy as np
 
 from mppidock.sim.metrics import (
     LOG_COLUMNS,
+    DockErrors,
     EpisodeMetrics,
     LoopTiming,
     SuccessMonitor,
@@ -162,6 +163,7 @@ class DockingLoop:
         self._t_perc = self._t_ctrl = self._t_sim = 0.0
         self._n_scans = 0
         self._min_obstacle = float("inf")
+        self._errors_of = None  # (observation, its DockErrors): errors()'s last answer
 
     @property
     def done(self) -> bool:
@@ -255,6 +257,15 @@ class DockingLoop:
             self._min_obstacle = min(self._min_obstacle,
                                      self._obstacle_checker.clearance(state[:3]))
 
+    def errors(self, obs: Observation | None = None) -> DockErrors:
+        """:func:`~mppidock.sim.metrics.dock_errors` of ``obs`` (default the current
+        observation) against the true dock: for the success criteria and metrics only.
+        Remembered for the last observation asked (a driver and the next tick share it)."""
+        obs = self.observation if obs is None else obs
+        if self._errors_of is None or self._errors_of[0] is not obs:
+            self._errors_of = (obs, dock_errors(obs.state, self.dock_pose))
+        return self._errors_of[1]
+
     def _check_running(self) -> None:
         if self.observation is None:
             raise RuntimeError("call reset() before stepping the loop")
@@ -340,7 +351,7 @@ class DockingLoop:
                 raise ValueError("target steers the controller; give thrust or target, "
                                  "not both")
             cmd = np.array(thrust, dtype=float).reshape(-1)
-            if cmd.shape != (4,) or not np.all(np.isfinite(cmd)):
+            if cmd.shape != (4,) or not np.isfinite(cmd).all():
                 raise ValueError(f"thrust must be 4 finite numbers [N], got {cmd.tolist()}")
         if target is not None:
             from mppidock.control.mppi import dock_pose
@@ -362,7 +373,7 @@ class DockingLoop:
                     cmd = onboard.command(obs.t, seen, cmd, self.controller)
                 self._t_ctrl += time.perf_counter() - tb
                 mppi = getattr(self.controller, "last", None)
-            e = dock_errors(obs.state, self.dock_pose)
+            e = self.errors(obs)
             phase = getattr(self.controller, "phase", None) if thrust is None else None
             self._rows.append(log_row(obs, cmd, estimate, e, mppi, phase))
             tick = Tick(self._index, obs.t, obs.state, cmd, estimate, mppi, e, self.last_scan)
@@ -382,8 +393,7 @@ class DockingLoop:
             self.observation, self._perceived = new, False
             if new.collided:
                 self._collided = True
-                self._rows.append(log_row(new, cmd, estimate,
-                                          dock_errors(new.state, self.dock_pose)))
+                self._rows.append(log_row(new, cmd, estimate, self.errors(new)))
                 self.monitor.collided()
                 return self._finish("docked" if self.monitor.docked else "collided",
                                     tick=tick, observation=new)
