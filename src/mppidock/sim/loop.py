@@ -94,52 +94,23 @@ class DockingLoop:
                  rollouts_kept: int = 0, backend_options: dict | None = None,
                  observers: Sequence[Observer] = (), warm_up: WarmUp | None = PROCESS_WARM_UP,
                  notice: Callable[[str], None] | None = None, scans: bool = True) -> None:
+        from mppidock.sim.parts import build_parts
         from mppidock.sim.seeding import episode_streams
-        from mppidock.sim.simulator import Simulator
 
         check_spec(spec)
         if warm_up is not None and notice is not None:
             warm_up.announce(notice)  # before the simulator's and controller's kernels load
         self.spec = spec
         cfg = self.config = spec.config
-        dock_cfg = spec.dock_config()
-        self.dock_pose: np.ndarray = dock_cfg.pose  # (3,) true dock, for the criteria only
-        streams = episode_streams(spec.seed)
-        self.world = spec.world()
-        self._obstacle_checker = None  # hull clearance to the obstacles only (a metric)
-        if self.world.obstacles:
-            from mppidock.world.collision import CollisionChecker
-
-            self._obstacle_checker = CollisionChecker(self.world, cfg.vessel,
-                                                      obstacles_only=True)
-        from mppidock.sim.onboard import build_onboard
-
-        # navigation from sensors, injected faults and their handling (None when all off:
-        # docs/navigation.md, docs/faults.md)
-        self.onboard = build_onboard(spec, streams)
-        plant_vessel = cfg.vessel if self.onboard is None else self.onboard.plant_vessel()
-        self.sim = Simulator(self.world, plant_vessel, cfg.lidar, streams.lidar,
-                             plant=cfg.plant, disturbance=spec.disturbance, dt=cfg.sim.dt,
-                             backend=spec.backend, backend_options=backend_options,
-                             scans=scans)
-        self._built_controller = None  # the default controller, when the loop built it
-        try:
-            if perception is None:
-                from mppidock.perception import DockPerception
-
-                perception = DockPerception(cfg.dock, cfg.perception)
-            if controller is None:
-                from mppidock.control.mppi import MPPIController
-
-                controller = MPPIController(cfg.vessel, cfg.mppi, cfg.cost, cfg.dock,
-                                            streams.mppi, n_rollouts_kept=rollouts_kept,
-                                            avoid=cfg.avoid)
-                self._built_controller = controller
-        except BaseException:
-            self.sim.close()
-            raise
-        self.perception = perception
-        self.controller = controller
+        self.dock_pose: np.ndarray = spec.dock_config().pose  # (3,) true dock, criteria only
+        parts = build_parts(spec, episode_streams(spec.seed), controller=controller,
+                            perception=perception, rollouts_kept=rollouts_kept,
+                            backend_options=backend_options, scans=scans)
+        self.world, self.sim, self.onboard = parts.world, parts.sim, parts.onboard
+        self._obstacle_checker = parts.obstacle_checker  # hull to obstacles only (a metric)
+        self._built_controller = parts.built_controller  # the default one, built here
+        self.perception = parts.perception
+        self.controller = parts.controller
         self.observers: list[Observer] = list(observers)
         self.warm_up = warm_up
         self.monitor = SuccessMonitor(cfg.sim.dt, cfg.sim.hold_s, spec.hold_after)
