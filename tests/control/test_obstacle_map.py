@@ -166,3 +166,34 @@ def test_the_map_reuses_the_noise_perception_measured_on_the_same_scan():
     assert omap._explain_tol(s[0], replace(ests[0], noise_sigma=1.0))[1] == 1.0
     assert omap._explain_tol(s[0], replace(ests[0], noise_sigma=1.0,
                                            noise_stamp=s[0].stamp + 0.2))[1] != 1.0
+
+
+def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
+    from scipy.spatial import cKDTree
+
+    from mppidock.control.obstacles import _distance_field, _neighbor_counts, _occupied
+
+    rng = np.random.default_rng(3)
+    # returns on a 0.5 m lattice (neighbours at exactly the radius), duplicates, a cluster
+    pts = np.vstack([np.mgrid[0:4, 0:3].reshape(2, -1).T * 0.5, [[0.5, 0.5], [0.5, 0.5]],
+                     rng.normal(5.0, 0.4, (300, 2)), rng.uniform(-20, 20, (200, 2))])
+    q = np.flatnonzero(rng.random(pts.shape[0]) < 0.7)
+    ref = cKDTree(pts).query_ball_point(pts[q], 0.5, return_length=True)
+    got = _neighbor_counts(pts[:, 0].copy(), pts[:, 1].copy(), q, 0.5)
+    assert np.array_equal(got, ref)
+    E = rng.uniform(0.0, 3.0, (40, 50))
+    occ = np.empty(E.shape, dtype=bool)
+    ii, jj = _occupied(E, 1.5, occ)
+    assert np.array_equal(occ, E >= 1.5)
+    ri, rj = np.nonzero(E >= 1.5)
+    assert np.array_equal(ii, ri) and np.array_equal(jj, rj)
+    # the distance field: the capped distance to the nearest cell, cells near the edges too
+    D = np.empty((40, 50))
+    _distance_field(D, np.array([0, 3, 39, 20]), np.array([0, 49, 10, 25]), 0.25, 3.0)
+    gi, gj = np.mgrid[0:40, 0:50]
+    want = np.full(D.shape, 3.0)
+    for ci, cj in ((0, 0), (3, 49), (39, 10), (20, 25)):
+        di, dj = gi - ci, gj - cj
+        near = (np.abs(di) <= 12) & (np.abs(dj) <= 12)
+        want = np.where(near, np.minimum(want, 0.25 * np.sqrt(di * di + dj * dj)), want)
+    assert np.array_equal(D, want)

@@ -86,9 +86,17 @@ def _update_evidence(E, stamp, seen, scan_id, ox, oy, h, border, hx, hy, sx, sy,
     nx, ny = E.shape
     hit_mark = 2 * scan_id
     free_mark = 2 * scan_id + 1
+    # v / h as v * (1 / h) where h is a power of two: the same number (both are the exact
+    # quotient, rounded once), without a division in the ray loop
+    inv = 1.0 / h
+    pow2 = math.frexp(h)[0] == 0.5
     for q in range(hx.shape[0]):
-        i = int(math.floor((hx[q] - ox) / h + 0.5))
-        j = int(math.floor((hy[q] - oy) / h + 0.5))
+        if pow2:
+            i = int(math.floor((hx[q] - ox) * inv + 0.5))
+            j = int(math.floor((hy[q] - oy) * inv + 0.5))
+        else:
+            i = int(math.floor((hx[q] - ox) / h + 0.5))
+            j = int(math.floor((hy[q] - oy) / h + 0.5))
         if border <= i < nx - border and border <= j < ny - border:
             if stamp[i, j] != hit_mark:
                 stamp[i, j] = hit_mark
@@ -107,8 +115,12 @@ def _update_evidence(E, stamp, seen, scan_id, ox, oy, h, border, hx, hy, sx, sy,
         n = int(length / h)
         for m in range(n + 1):
             t = m * h
-            i = int(math.floor((sx + t * dx - ox) / h + 0.5))
-            j = int(math.floor((sy + t * dy - oy) / h + 0.5))
+            if pow2:
+                i = int(math.floor((sx + t * dx - ox) * inv + 0.5))
+                j = int(math.floor((sy + t * dy - oy) * inv + 0.5))
+            else:
+                i = int(math.floor((sx + t * dx - ox) / h + 0.5))
+                j = int(math.floor((sy + t * dy - oy) / h + 0.5))
             if i < 0 or j < 0 or i >= nx or j >= ny:
                 break
             if stamp[i, j] != hit_mark and stamp[i, j] != free_mark:
@@ -119,23 +131,103 @@ def _update_evidence(E, stamp, seen, scan_id, ox, oy, h, border, hx, hy, sx, sy,
 
 @numba.njit(cache=True)
 def _distance_field(D, ci, cj, h, cap):
+    """``D`` ``(nx, ny)``: at every cell the least of ``cap`` and ``h sqrt(di^2 + dj^2)``
+    over the cells ``(ci, cj)`` within ``ceil(cap / h)`` cells along each axis."""
     nx, ny = D.shape
     D[:, :] = cap
     reach = int(math.ceil(cap / h))
+    w = 2 * reach + 1
+    table = np.empty((w, w))  # the distance of every offset, computed once
+    for a in range(w):
+        for b in range(w):
+            di = a - reach
+            dj = b - reach
+            table[a, b] = h * math.sqrt(di * di + dj * dj)
     for q in range(ci.shape[0]):
         i0 = ci[q]
         j0 = cj[q]
-        for di in range(-reach, reach + 1):
-            i = i0 + di
-            if i < 0 or i >= nx:
-                continue
-            for dj in range(-reach, reach + 1):
-                j = j0 + dj
-                if j < 0 or j >= ny:
-                    continue
-                d = h * math.sqrt(di * di + dj * dj)
-                if d < D[i, j]:
-                    D[i, j] = d
+        a0 = max(0, reach - i0)
+        a1 = min(w, nx + reach - i0)
+        b0 = max(0, reach - j0)
+        b1 = min(w, ny + reach - j0)
+        for a in range(a0, a1):
+            row = D[i0 + a - reach]
+            t = table[a]
+            off = j0 - reach
+            for b in range(b0, b1):
+                row[off + b] = min(row[off + b], t[b])
+
+
+@numba.njit(cache=True)
+def _occupied(E, level, occ):
+    """``occ[:] = E >= level``; returns the indices of the occupied cells in C order (as
+    ``np.nonzero(occ)`` orders them)."""
+    nx, ny = E.shape
+    n = 0
+    for i in range(nx):
+        for j in range(ny):
+            v = E[i, j] >= level
+            occ[i, j] = v
+            if v:
+                n += 1
+    ii = np.empty(n, dtype=np.int64)
+    jj = np.empty(n, dtype=np.int64)
+    k = 0
+    for i in range(nx):
+        for j in range(ny):
+            if occ[i, j]:
+                ii[k] = i
+                jj[k] = j
+                k += 1
+    return ii, jj
+
+
+@numba.njit(cache=True)
+def _neighbor_counts(px, py, query, radius):
+    """For every ``k`` in ``query``: the points ``(px, py)`` (itself included) at squared
+    distance ``(px - px[k])^2 + (py - py[k])^2 <= radius^2``, summed in that order (as
+    scipy's ``cKDTree.query_ball_point(..., return_length=True)`` counts them, p = 2).
+    Points are binned in square cells a little wider than ``radius``, so every point within
+    ``radius`` lies in the 3 x 3 cells about the query's."""
+    n = px.shape[0]
+    out = np.zeros(query.shape[0], dtype=np.int64)
+    if n == 0:
+        return out
+    r2 = radius * radius
+    size = radius * 1.001
+    xmin = px.min()
+    ymin = py.min()
+    nbx = int((px.max() - xmin) / size) + 1
+    nby = int((py.max() - ymin) / size) + 1
+    cell = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        cell[k] = int((px[k] - xmin) / size) * nby + int((py[k] - ymin) / size)
+    start = np.zeros(nbx * nby + 1, dtype=np.int64)
+    for k in range(n):
+        start[cell[k] + 1] += 1
+    for c in range(nbx * nby):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        order[fill[cell[k]]] = k
+        fill[cell[k]] += 1
+    for qi in range(query.shape[0]):
+        k = query[qi]
+        cx = int((px[k] - xmin) / size)
+        cy = int((py[k] - ymin) / size)
+        c = 0
+        for bx in range(max(0, cx - 1), min(nbx, cx + 2)):
+            for by in range(max(0, cy - 1), min(nby, cy + 2)):
+                b = bx * nby + by
+                for p in range(start[b], start[b + 1]):
+                    m = order[p]
+                    dx = px[m] - px[k]
+                    dy = py[m] - py[k]
+                    if dx * dx + dy * dy <= r2:
+                        c += 1
+        out[qi] = c
+    return out
 
 
 def dock_radius(dock: DockConfig) -> float:
@@ -278,12 +370,12 @@ class ObstacleMap:
         ranges = np.asarray(scan.ranges, float)
         keep &= ~isolated(ranges, sigma)[np.isfinite(ranges)]
         if cfg.min_neighbors > 0 and keep.any():
-            from scipy.spatial import cKDTree
-
             # neighbours among all of the scan's returns (the point itself counts once)
-            near = cKDTree(pts).query_ball_point(pts[keep], cfg.neighbor_radius,
-                                                 return_length=True)
-            keep[np.flatnonzero(keep)[near <= cfg.min_neighbors]] = False
+            q = np.flatnonzero(keep)
+            near = _neighbor_counts(np.ascontiguousarray(pts[:, 0]),
+                                    np.ascontiguousarray(pts[:, 1]), q,
+                                    float(cfg.neighbor_radius))
+            keep[q[near <= cfg.min_neighbors]] = False
         pts = np.ascontiguousarray(pts[keep])
         self.last_scan = scan
         _update_evidence(self.E, self._stamp, self.seen, self._scans, self.x0, self.y0,
@@ -293,24 +385,26 @@ class ObstacleMap:
                          cfg.free_every, cfg.free_margin, cfg.hit_gain, cfg.max_level,
                          cfg.free_factor)
         self._scans += 1
-        occ = self.E >= cfg.occupied_level
-        if dock_pose is not None and occ.any():
-            ii, jj = np.nonzero(occ)
+        occ = np.empty(self.E.shape, dtype=bool)
+        ii, jj = _occupied(self.E, float(cfg.occupied_level), occ)
+        if dock_pose is not None and ii.size:
             centers = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
             mine = explained(centers, dock_pose, self.dock, tol + cfg.cell / 2)
             if mine.any():
                 self.E[ii[mine], jj[mine]] = 0.0
                 occ[ii[mine], jj[mine]] = False
+                ii, jj = ii[~mine], jj[~mine]
         if np.array_equal(occ, self.mask):
             return False
-        return self._publish(occ, reuse=True)
+        return self._publish(occ, reuse=True, idx=(ii, jj))
 
-    def _publish(self, occ: np.ndarray, *, reuse: bool) -> bool:
+    def _publish(self, occ: np.ndarray, *, reuse: bool, idx=None) -> bool:
         """Make the occupied cells ``occ`` the map's: its mask, cell centers, version and
-        distance field (``reuse``: into the current field's buffer). Returns True."""
+        distance field (``reuse``: into the current field's buffer; ``idx``: ``(ii, jj)``
+        ``np.nonzero(occ)`` when the caller has it). Returns True."""
         cfg = self.config
         self.mask = occ
-        ii, jj = np.nonzero(occ)
+        ii, jj = np.nonzero(occ) if idx is None else idx
         self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
         self.version += 1
         if ii.size == 0:
