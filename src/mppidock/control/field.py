@@ -131,23 +131,38 @@ def build_field_blocked(dock: DockConfig, cost: CostConfig, h: float, half_exten
     return _compute_field(local, h, half_extent, cost.inflation, extra)
 
 
-def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: float,
-                   extra: np.ndarray | None) -> CostField:
-    import skfmm
-    from scipy import ndimage
-
+@functools.lru_cache(maxsize=8)
+def _grid(width: float, depth: float, thickness: float, h: float, half_extent: float):
+    """The field grid of a berth of these dimensions at the origin (read-only, made once
+    per grid: the obstacle cost-to-go is recomputed on the same one): ``xs (n,)``, the
+    points ``gx, gy (n, n)``, their distance from the center and the walls' clearance."""
+    dock = DockConfig(x=0.0, y=0.0, yaw=0.0, width=width, depth=depth,
+                      wall_thickness=thickness)
     n = int(round(2 * half_extent / h)) + 1
     xs = -half_extent + h * np.arange(n)
     gx, gy = np.meshgrid(xs, xs, indexing="ij")
     pts = np.column_stack([gx.ravel(), gy.ravel()])
     clear = wall_clearance(pts, dock).reshape(n, n)
+    out = (xs, gx, gy, np.hypot(gx, gy), clear)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: float,
+                   extra: np.ndarray | None) -> CostField:
+    import skfmm
+    from scipy import ndimage
+
+    xs, gx, gy, radius, clear = _grid(dock.width, dock.depth, dock.wall_thickness, h,
+                                      half_extent)
     blocked = clear < inflation
     if extra is not None:
         blocked = blocked | extra
         # the berth center is the seed: never block it (an obstacle cell there is an error
         # of the map, which the clearance term still sees)
-        blocked[np.hypot(gx, gy) < 2 * h] = False
-    phi = np.ma.MaskedArray(np.hypot(gx, gy) - h, mask=blocked)
+        blocked[radius < 2 * h] = False
+    phi = np.ma.MaskedArray(radius - h, mask=blocked)
     ctg = skfmm.distance(phi, dx=h)
     ctg = np.ma.filled(ctg, np.nan)
     # Blocked cells (inside the inflated walls) take the nearest free value plus twice the
@@ -155,7 +170,7 @@ def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: fl
     free = np.isfinite(ctg)
     dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
     ctg = np.where(free, ctg, ctg[ii, jj] + 2.0 * dist)
-    ctg = np.maximum(ctg + h, np.hypot(gx, gy))  # undo the seed offset; never below Euclid
+    ctg = np.maximum(ctg + h, radius)  # undo the seed offset; never below Euclid
     dx, dy = np.gradient(ctg, h, h)
     norm = np.hypot(dx, dy)
     with np.errstate(invalid="ignore", divide="ignore"):
