@@ -197,3 +197,16 @@ def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
         near = (np.abs(di) <= 12) & (np.abs(dj) <= 12)
         want = np.where(near, np.minimum(want, 0.25 * np.sqrt(di * di + dj * dj)), want)
     assert np.array_equal(D, want)
+
+
+def test_the_inflation_stamp_is_the_distance_transform_threshold():
+    from scipy import ndimage
+
+    from mppidock.control.obstacles import _inflated
+
+    rng = np.random.default_rng(5)
+    for h, radius in ((0.25, 0.725), (0.3, 0.9), (0.25, 0.5)):  # 0.5: ties at 2 cells
+        hit = rng.random((60, 45)) < 0.02
+        hit[0, 0] = hit[59, 44] = True  # at the corners: stamps cut at the edges
+        want = ndimage.distance_transform_edt(~hit, sampling=h) < radius
+        assert np.array_equal(_inflated(hit, h, radius), want)

@@ -417,14 +417,41 @@ class ObstacleMap:
         return True
 
 
+def _inflated(hit: np.ndarray, h: float, radius: float) -> np.ndarray:
+    """``(n, m)`` bool: the cells nearer than ``radius`` [m] to a ``hit`` cell (cells ``h``
+    [m] apart), that is ``ndimage.distance_transform_edt(~hit, sampling=h) < radius``
+    (the distance of the nearest hit, ``sqrt((di h)^2 + (dj h)^2)``, computed as scipy
+    computes it), by stamping the offsets nearer than ``radius`` about each hit."""
+    reach = int(math.ceil(radius / h))
+    off = np.arange(-reach, reach + 1)
+    di, dj = np.meshgrid(off, off, indexing="ij")
+    d = np.sqrt(np.add.reduce(np.stack([(di.astype(np.float64) * h) ** 2,
+                                        (dj.astype(np.float64) * h) ** 2]), axis=0))
+    si, sj = np.nonzero(d < radius)
+    ii, jj = np.nonzero(hit)
+    out = np.zeros(hit.shape, dtype=bool)
+    _stamp(out, ii.astype(np.int64), jj.astype(np.int64), (si - reach).astype(np.int64),
+           (sj - reach).astype(np.int64))
+    return out
+
+
+@numba.njit(cache=True)
+def _stamp(out, ii, jj, si, sj):  # pragma: no cover - compiled
+    nx, ny = out.shape
+    for q in range(ii.shape[0]):
+        for k in range(si.shape[0]):
+            a = ii[q] + si[k]
+            b = jj[q] + sj[k]
+            if 0 <= a < nx and 0 <= b < ny:
+                out[a, b] = True
+
+
 def obstacle_cost_field(dock: DockConfig, cost: CostConfig, avoid: AvoidConfig, dock_pose,
                         cells: np.ndarray):
     """The cost-to-go fields (:class:`~mppidock.control.field.CostField`) of the nominal
     berth ``dock`` placed at the estimated world ``dock_pose`` with the obstacle cells
     ``cells`` ``(M, 2)`` (world centers) inflated by ``avoid.inflation`` blocked too, on the
     ``avoid.grid_resolution`` grid of ``avoid.grid_half_extent`` about the dock center."""
-    from scipy import ndimage
-
     from mppidock.control.field import build_field_blocked
 
     h = avoid.grid_resolution
@@ -439,9 +466,7 @@ def obstacle_cost_field(dock: DockConfig, cost: CostConfig, avoid: AvoidConfig, 
     hit[i[ok], j[ok]] = True
     if hit.any():
         # the map's cells are avoid.cell wide: a cell's center stands for its whole square
-        dist = ndimage.distance_transform_edt(~hit, sampling=h)
-        extra = avoid.inflation + avoid.cell / 2
-        blocked = dist < extra
+        blocked = _inflated(hit, h, avoid.inflation + avoid.cell / 2)
     else:
         blocked = hit
     return build_field_blocked(dock, cost, h, avoid.grid_half_extent, blocked)
@@ -473,8 +498,7 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
         hit = np.zeros((n, n), dtype=bool)
         hit[i[ok], j[ok]] = True
         if hit.any():
-            blocked = ndimage.distance_transform_edt(~hit, sampling=h) < (avoid.inflation
-                                                                           + avoid.cell / 2)
+            blocked = _inflated(hit, h, avoid.inflation + avoid.cell / 2)
         blocked[euclid < 2 * h] = False
     if blocked.any():
         phi = np.ma.MaskedArray(euclid - h, mask=blocked)
