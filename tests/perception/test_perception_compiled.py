@@ -75,3 +75,64 @@ def test_largest_run_is_the_first_longest():
     # runs (gap 0.6): {0, 0.5, 1.0} and {5.0, 5.4, 5.8} (equally long: the first), 9, 20
     np.testing.assert_array_equal(np.sort(t[_largest_run(t, 0.6)]), [0.0, 0.5, 1.0])
     assert _largest_run(np.zeros(0), 0.6).size == 0
+
+
+def _candidate_groups_np(points, labels, limit, max_candidates):
+    """candidate_groups' merge as it was written in numpy (the reference)."""
+    from mppidock.perception.segmentation import _AXES
+
+    ids = np.unique(labels[labels >= 0])
+    proj = points @ _AXES.T
+    members = [np.flatnonzero(labels == k) for k in ids]
+    lo = np.array([proj[m].min(axis=0) for m in members])
+    hi = np.array([proj[m].max(axis=0) for m in members])
+    size = np.array([m.size for m in members])
+    center = 0.5 * (lo[:, [0, 2]] + hi[:, [0, 2]])
+    used = np.max(hi - lo, axis=1) > limit
+    noise = np.flatnonzero(labels < 0)
+    groups = []
+    for seed in np.argsort(-size, kind="stable"):
+        if used[seed]:
+            continue
+        used[seed] = True
+        glo, ghi = lo[seed].copy(), hi[seed].copy()
+        chosen = [seed]
+        for k in np.argsort(np.hypot(*(center - center[seed]).T), kind="stable"):
+            if used[k]:
+                continue
+            nlo, nhi = np.minimum(glo, lo[k]), np.maximum(ghi, hi[k])
+            if np.max(nhi - nlo) <= limit:
+                glo, ghi = nlo, nhi
+                chosen.append(k)
+                used[k] = True
+        idx = np.concatenate([members[k] for k in chosen])
+        pn = proj[noise]
+        fits = np.all((np.maximum(ghi, pn) - np.minimum(glo, pn)) <= limit, axis=1)
+        groups.append(np.sort(np.concatenate([idx, noise[fits]])))
+        if len(groups) >= max_candidates:
+            break
+    return groups
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_candidate_groups_merge_as_the_numpy_loop(seed):
+    from mppidock.config import DockConfig
+    from mppidock.perception.config import PerceptionConfig
+    from mppidock.perception.segmentation import candidate_groups, dock_diameter
+
+    rng = np.random.default_rng(seed)
+    # clusters of random sizes scattered over 40 m, labels not contiguous, some noise
+    centers = rng.uniform(-20.0, 20.0, (25, 2))
+    sizes = rng.integers(3, 60, 25)
+    points = np.vstack([c + rng.normal(0.0, rng.uniform(0.2, 3.0), (n, 2))
+                        for c, n in zip(centers, sizes)])
+    labels = np.repeat(rng.permutation(40)[:25] * 2, sizes)
+    labels[rng.random(labels.size) < 0.1] = -1
+    dock, cfg = DockConfig(), PerceptionConfig(max_candidates=10)
+    limit = dock_diameter(dock) + cfg.merge_margin
+    over = []
+    got = candidate_groups(points, labels, dock, cfg, over)
+    want = _candidate_groups_np(points, labels, limit, cfg.max_candidates)
+    assert len(got) == len(want) and len(got) > 2
+    assert all(np.array_equal(a, b) for a, b in zip(got, want))
+    assert over and all(np.array_equal(o, np.flatnonzero(labels == labels[o[0]])) for o in over)

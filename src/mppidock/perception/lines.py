@@ -13,12 +13,32 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import lru_cache
 
 import numba
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
+
+
+class cached_property:  # noqa: N801 - named as the functools one it replaces
+    """``functools.cached_property`` without its lock (Python 3.11 takes one on every first
+    read, a large part of the cost of the many short-lived lines a scan makes): computed on
+    first access, then found in the instance's ``__dict__``."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.name = fn.__name__
+        self.__doc__ = fn.__doc__
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        v = obj.__dict__[self.name] = self.fn(obj)
+        return v
 
 
 @dataclass(frozen=True)
@@ -90,7 +110,8 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     sigma : float
         RMS perpendicular residual [m].
     """
-    mean = points.mean(axis=0)
+    # points.mean(axis=0), as numpy computes it (the sum over the axis, then / K)
+    mean = np.add.reduce(points, axis=0) / points.shape[0]
     q = points - mean
     # 2x2 scatter eigen-decomposition == SVD of q, cheaper
     sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
@@ -175,12 +196,7 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
     pool = np.arange(points.shape[0])
     lines: list[Line] = []
     h = config.ransac_hypotheses
-    # a third of the pairs are beam-order neighbours 1-6 apart (sparse grazing walls), a third
-    # 2-40 apart (dense walls), a third anywhere in the pool: offset = base + floor(u span),
-    # base -1 marking "anywhere"
-    third = h // 3
-    base = np.concatenate([np.full(h - 2 * third, 1), np.full(third, 2), np.full(third, -1)])
-    span = np.concatenate([np.full(h - 2 * third, 6), np.full(third, 39), np.zeros(third)])
+    base, span = _pair_layout(h)
     for _ in range(2 * config.max_lines + 2):
         if len(lines) >= config.max_lines or pool.size < config.line_min_inliers:
             break
@@ -188,7 +204,7 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         m = q.shape[0]
         u = rng.random((2, h))
         if m > config.ransac_score_points:
-            sub = q[np.linspace(0, m - 1, config.ransac_score_points).astype(np.int64)]
+            sub = q[_subsample(m, config.ransac_score_points)]
         else:
             sub = q
         best, top, nb0, nb1, db = _best_pair_line(q, u, base, span, config.ransac_min_pair,
@@ -215,7 +231,7 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
             sig = 0.0
         direction = np.array([-nb[1], nb[0]])
         tt = q[run] @ direction
-        if run.size >= config.line_min_inliers and np.ptp(tt) >= config.line_min_length:
+        if run.size >= config.line_min_inliers and tt.max() - tt.min() >= config.line_min_length:
             if nb @ origin - db < 0:  # orient the normal toward the sensor
                 nb, db, direction, tt = -nb, -db, -direction, -tt
             foot = db * nb
@@ -227,6 +243,28 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         keep[run if run.size >= 2 else inl] = False
         pool = pool[keep]
     return refine_lines(points, lines, origin, config)
+
+
+@lru_cache(maxsize=8)
+def _pair_layout(h: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(base, span)`` of :func:`extract_lines`' ``h`` hypotheses (read-only): a third of
+    the pairs are beam-order neighbours 1-6 apart (sparse grazing walls), a third 2-40 apart
+    (dense walls), a third anywhere in the pool: offset = base + floor(u span), base -1
+    marking "anywhere"."""
+    third = h // 3
+    base = np.concatenate([np.full(h - 2 * third, 1), np.full(third, 2), np.full(third, -1)])
+    span = np.concatenate([np.full(h - 2 * third, 6), np.full(third, 39), np.zeros(third)])
+    base.flags.writeable = False
+    span.flags.writeable = False
+    return base, span
+
+
+@lru_cache(maxsize=1024)
+def _subsample(m: int, k: int) -> np.ndarray:
+    """``(k,)`` the indices of ``k`` points spread evenly over ``m`` (read-only)."""
+    idx = np.linspace(0, m - 1, k).astype(np.int64)
+    idx.flags.writeable = False
+    return idx
 
 
 def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | None:

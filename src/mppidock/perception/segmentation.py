@@ -264,35 +264,30 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
     if ids.size == 0:
         return []
     proj = points @ _AXES.T  # (M, 4)
-    members = [np.flatnonzero(labels == k) for k in ids]
-    lo = np.array([proj[m].min(axis=0) for m in members])  # (C, 4)
-    hi = np.array([proj[m].max(axis=0) for m in members])
-    size = np.array([m.size for m in members])
+    # each cluster's members (ascending) and extents along the four directions
+    lo, hi, start, flat = _cluster_extents(proj, np.ascontiguousarray(labels, dtype=np.int64),
+                                           ids.astype(np.int64))
+    members = [flat[start[c]:start[c + 1]] for c in range(ids.size)]
+    size = np.diff(start)
     center = 0.5 * (lo[:, [0, 2]] + hi[:, [0, 2]])
     order = np.argsort(-size, kind="stable")
     used = np.zeros(ids.size, dtype=bool)
     big = np.max(hi - lo, axis=1) > limit
     used[big] = True
     if oversized is not None:
-        oversized.extend(members[k] for k in np.flatnonzero(big))
+        oversized.extend(members[k].copy() for k in np.flatnonzero(big))
     noise = np.flatnonzero(labels < 0)
     groups: list[np.ndarray] = []
+    chosen_buf = np.empty(ids.size, dtype=np.int64)
     for seed in order:
         if used[seed]:
             continue
         used[seed] = True
         glo, ghi = lo[seed].copy(), hi[seed].copy()
-        chosen = [seed]
         dist = np.hypot(*(center - center[seed]).T)
-        for k in np.argsort(dist, kind="stable"):
-            if used[k]:
-                continue
-            nlo, nhi = np.minimum(glo, lo[k]), np.maximum(ghi, hi[k])
-            if np.max(nhi - nlo) <= limit:
-                glo, ghi = nlo, nhi
-                chosen.append(k)
-                used[k] = True
-        idx = np.concatenate([members[k] for k in chosen])
+        n = _grow(np.argsort(dist, kind="stable"), used, lo, hi, glo, ghi, float(limit),
+                  chosen_buf)
+        idx = np.concatenate([members[seed]] + [members[k] for k in chosen_buf[:n]])
         if noise.size:
             pn = proj[noise]
             fits = np.all((np.maximum(ghi, pn) - np.minimum(glo, pn)) <= limit, axis=1)
@@ -301,6 +296,76 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
         if len(groups) >= config.max_candidates:
             break
     return groups
+
+
+@numba.njit(cache=True)
+def _cluster_extents(proj, labels, ids):  # pragma: no cover - compiled
+    """Per cluster ``ids[c]`` (sorted labels >= 0): the least and largest ``proj`` ``(M, D)``
+    of its points ``(C, D)`` each, and its members in ascending order,
+    ``flat[start[c]:start[c + 1]]`` (``np.flatnonzero(labels == ids[c])``)."""
+    c_n = ids.shape[0]
+    d_n = proj.shape[1]
+    pos = np.full(ids[c_n - 1] + 1, -1, dtype=np.int64)
+    for c in range(c_n):
+        pos[ids[c]] = c
+    lo = np.full((c_n, d_n), np.inf)
+    hi = np.full((c_n, d_n), -np.inf)
+    count = np.zeros(c_n, dtype=np.int64)
+    for p in range(labels.shape[0]):
+        lab = labels[p]
+        if lab < 0:
+            continue
+        c = pos[lab]
+        count[c] += 1
+        for d in range(d_n):
+            v = proj[p, d]
+            # NaN wins, as numpy's min / max propagate it
+            if v < lo[c, d] or v != v:
+                lo[c, d] = v
+            if v > hi[c, d] or v != v:
+                hi[c, d] = v
+    start = np.zeros(c_n + 1, dtype=np.int64)
+    for c in range(c_n):
+        start[c + 1] = start[c] + count[c]
+    fill = start[:-1].copy()
+    flat = np.empty(start[c_n], dtype=np.int64)
+    for p in range(labels.shape[0]):
+        lab = labels[p]
+        if lab < 0:
+            continue
+        c = pos[lab]
+        flat[fill[c]] = p
+        fill[c] += 1
+    return lo, hi, start, flat
+
+
+@numba.njit(cache=True)
+def _grow(ks, used, lo, hi, glo, ghi, limit, chosen):  # pragma: no cover - compiled
+    """The greedy merge of :func:`candidate_groups` for one seed: each unused cluster ``k``
+    in the order ``ks`` joins while the union's spread ``max(max(ghi, hi[k]) - min(glo,
+    lo[k]))`` stays within ``limit`` (``glo`` / ``ghi`` grow in place, ``used`` is marked).
+    Writes the clusters taken into ``chosen`` and returns how many."""
+    n = 0
+    d_n = glo.shape[0]
+    for q in range(ks.shape[0]):
+        k = ks[q]
+        if used[k]:
+            continue
+        m = -np.inf
+        for d in range(d_n):
+            v = max(ghi[d], hi[k, d]) - min(glo[d], lo[k, d])
+            if v > m or v != v:
+                m = v
+                if v != v:
+                    break
+        if m <= limit:
+            for d in range(d_n):
+                glo[d] = min(glo[d], lo[k, d])
+                ghi[d] = max(ghi[d], hi[k, d])
+            chosen[n] = k
+            n += 1
+            used[k] = True
+    return n
 
 
 def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
