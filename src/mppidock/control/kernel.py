@@ -107,6 +107,17 @@ def rotate(c: float, s: float, dpsi: float):
 
 
 @numba.njit(inline="always", **JIT)
+def _cell(c: float) -> int:
+    """The grid cell index of cell coordinate ``c`` (truncated toward zero), through a 32-bit
+    integer: AVX2 converts packed doubles to 32-bit integers (``vcvttpd2dq``) but not to
+    64-bit ones, so with ``int(c)`` (64 bits) every lookup's conversion was done one lane at
+    a time. The same integer for every ``c`` the callers pass (clamped onto a grid of far
+    fewer than 2**31 cells); a NaN gives the integer's least value, which the callers'
+    integer clamp maps onto the grid as before."""
+    return np.int32(c)
+
+
+@numba.njit(inline="always", **JIT)
 def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float,
               ch: int):
     """Channel ``ch`` at ``(px, py)`` (clamped onto the grid) and the distance outside it."""
@@ -121,8 +132,8 @@ def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: f
     extra = math.sqrt(ox * ox + oy * oy)
     # Integer clamp too: a diverged rollout (NaN / inf position) must not read outside the
     # grid (the float clamp above does not catch NaN); its cost comes out non-finite.
-    i = min(max(int(cx), 0), nx - 2)
-    j = min(max(int(cy), 0), ny - 2)
+    i = min(max(_cell(cx), 0), nx - 2)
+    j = min(max(_cell(cy), 0), ny - 2)
     tx = cx - i
     ty = cy - j
     val = ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
@@ -381,8 +392,8 @@ def _obs_lookup(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, px:
     inside = (fx >= 0.0) & (fx <= nx - 1) & (fy >= 0.0) & (fy <= ny - 1)
     cx = min(max(fx, 0.0), nx - 1.0)
     cy = min(max(fy, 0.0), ny - 1.0)
-    i = min(max(int(cx), 0), nx - 2)
-    j = min(max(int(cy), 0), ny - 2)
+    i = min(max(_cell(cx), 0), nx - 2)
+    j = min(max(_cell(cy), 0), ny - 2)
     tx = cx - i
     ty = cy - j
     val = ((1.0 - tx) * (1.0 - ty) * obs[i, j] + tx * (1.0 - ty) * obs[i + 1, j]
@@ -695,22 +706,18 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
         # field value, read only for the samples whose center reads below the gate
         # (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by at most
         # sqrt(2) m per m, so every hull point of a sample beyond it reads at least d_warn,
-        # level 0; its cost is exactly 0 whether or not it is computed. (The lookups do not
-        # vectorise (no packed double -> int64 conversion on AVX2), so a loop over the
-        # samples that need them costs no more per sample than one over all of them.)
+        # level 0; its cost is exactly 0 whether or not it is computed.
         if has_obs:
             # (a loop of its own: inside the dynamics' loop it stopped that vectorising)
             for k in numba.prange(K):
                 D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
-            m = 0
-            for k in range(K):
-                if D0[k] < ogate:
-                    NEAR[m] = k
-                    m += 1
-            for q in range(m):
-                k = NEAR[q]
+            # Every sample, the level kept only below the gate (0.0 added otherwise: a sample's
+            # sums unchanged): one branch-free loop that vectorises, where the list of gated
+            # samples it replaces was walked one sample at a time.
+            for k in numba.prange(K):
                 cost = w_obs * _clearance_level(
                     _obs_hull_min(obs, ox0, oy0, oh, ocap, X[k], Y[k], C[k], S[k], HB), Q)
+                cost = cost if D0[k] < ogate else 0.0
                 terms[T_OBSTACLE, k] += cost
                 costs[k] += cost
         if store_traj:
