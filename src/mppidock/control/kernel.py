@@ -107,17 +107,6 @@ def rotate(c: float, s: float, dpsi: float):
 
 
 @numba.njit(inline="always", **JIT)
-def _cell(c: float) -> int:
-    """The grid cell index of cell coordinate ``c`` (truncated toward zero), through a 32-bit
-    integer: AVX2 converts packed doubles to 32-bit integers (``vcvttpd2dq``) but not to
-    64-bit ones, so with ``int(c)`` (64 bits) every lookup's conversion was done one lane at
-    a time. The same integer for every ``c`` the callers pass (clamped onto a grid of far
-    fewer than 2**31 cells); a NaN gives the integer's least value, which the callers'
-    integer clamp maps onto the grid as before."""
-    return np.int32(c)
-
-
-@numba.njit(inline="always", **JIT)
 def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float,
               ch: int):
     """Channel ``ch`` at ``(px, py)`` (clamped onto the grid) and the distance outside it."""
@@ -132,8 +121,8 @@ def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: f
     extra = math.sqrt(ox * ox + oy * oy)
     # Integer clamp too: a diverged rollout (NaN / inf position) must not read outside the
     # grid (the float clamp above does not catch NaN); its cost comes out non-finite.
-    i = min(max(_cell(cx), 0), nx - 2)
-    j = min(max(_cell(cy), 0), ny - 2)
+    i = min(max(int(cx), 0), nx - 2)
+    j = min(max(int(cy), 0), ny - 2)
     tx = cx - i
     ty = cy - j
     val = ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
@@ -392,8 +381,8 @@ def _obs_lookup(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, px:
     inside = (fx >= 0.0) & (fx <= nx - 1) & (fy >= 0.0) & (fy <= ny - 1)
     cx = min(max(fx, 0.0), nx - 1.0)
     cy = min(max(fy, 0.0), ny - 1.0)
-    i = min(max(_cell(cx), 0), nx - 2)
-    j = min(max(_cell(cy), 0), ny - 2)
+    i = min(max(int(cx), 0), nx - 2)
+    j = min(max(int(cy), 0), ny - 2)
     tx = cx - i
     ty = cy - j
     val = ((1.0 - tx) * (1.0 - ty) * obs[i, j] + tx * (1.0 - ty) * obs[i + 1, j]
@@ -453,6 +442,34 @@ def _add_thrust_rate(applied: np.ndarray, f_prev: np.ndarray, w: float, costs: n
 
 
 @numba.njit(**JIT_SERIAL)
+def _perturb_row(ut: float, ea: np.ndarray, eb: np.ndarray, f: float, sigma: float,
+                 umin: float, umax: float, out: np.ndarray, ctrl: np.ndarray) -> None:
+    """One thruster's step of :func:`perturb` for every sample: ``out`` ``(K,)`` the applied
+    thrust from the knot noise ``ea``, ``eb`` (weights ``1 - f``, ``f``), ``ctrl`` ``(K,)``
+    its control-cost sum. A function of its own (not inlined by numba): written inside
+    :func:`perturb`'s loops, LLVM's run-time overlap check of these four arrays sent every
+    row down the scalar loop (1.2 ns per value, at any K); here the row is vectorised
+    (0.35 ns), with the same operations per value, so the same results bit for bit."""
+    for k in range(out.shape[0]):
+        val = min(umax, max(umin, ut + sigma * ((1.0 - f) * ea[k] + f * eb[k])))
+        out[k] = val
+        ctrl[k] += ut * (val - ut)
+
+
+@numba.njit(**JIT_SERIAL)
+def _rate_limit_row(prev: np.ndarray, first: bool, b0: float, max_step: float, ut: float,
+                    out: np.ndarray, ctrl: np.ndarray) -> None:
+    """:func:`perturb`'s thrust-rate limit of one thruster's step: ``out`` clamped to within
+    ``max_step`` of ``prev`` (of ``b0`` at the first step), ``ctrl`` corrected. Its own
+    function for the same reason as :func:`_perturb_row` (written in :func:`perturb`'s loop,
+    it alone turned that row's vectorised loop back into the scalar one)."""
+    for k in range(out.shape[0]):
+        b = b0 if first else prev[k]
+        val = min(b + max_step, max(b - max_step, out[k]))
+        ctrl[k] += ut * (val - out[k])
+        out[k] = val
+
+
 def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: float,
             null_sample: bool, zero_sample: bool, applied: np.ndarray,
             ctrl: np.ndarray, f_prev: np.ndarray, max_step: float) -> None:
@@ -470,45 +487,72 @@ def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: flo
     importance-sampling control-cost sum (the caller scales it by ``lambda gamma /
     sigma^2``).
     """
-    limited = max_step < math.inf
+    # Two compiled loops, with and without the limit, chosen here in Python: with the
+    # limit's row in the same loop nest, or both loops inlined into one compiled function,
+    # LLVM sent the noise rows down their scalar loop again (see _perturb_row).
+    if max_step < math.inf:
+        _perturb_limited(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl,
+                         f_prev, max_step)
+    else:
+        _perturb_free(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl)
+
+
+@numba.njit(inline="always", **JIT_SERIAL)
+def _knots(t: int, nk: int, T: int):
+    """Step ``t``'s two noise knots ``ja``, ``jb`` and the weight ``f`` of ``jb``."""
+    if nk > 1 and T > 1:
+        st = t * (nk - 1) / (T - 1)
+        ja = min(int(st), nk - 2)
+        f = st - ja
+    else:
+        ja = 0
+        f = 0.0
+    return ja, min(ja + 1, nk - 1), f
+
+
+@numba.njit(inline="always", **JIT_SERIAL)
+def _special_samples(ut: float, umin: float, umax: float, null_sample: bool,
+                     zero_sample: bool, out: np.ndarray, ctrl: np.ndarray) -> None:
+    """Sample 0 the nominal (``null_sample``), sample 1 zero thrust (``zero_sample``)."""
+    if null_sample:
+        val = min(umax, max(umin, ut))
+        ctrl[0] += ut * (val - ut) - ut * (out[0] - ut)
+        out[0] = val
+    if zero_sample and out.shape[0] > 1:
+        val = min(umax, max(umin, 0.0))
+        ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
+        out[1] = val
+
+
+@numba.njit(**JIT_SERIAL)
+def _perturb_free(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl):
+    """:func:`perturb` without a thrust-rate limit."""
     nk = eps.shape[1]
-    K = eps.shape[2]
     T = U.shape[0]
-    for k in range(K):
-        ctrl[k] = 0.0
+    ctrl[:] = 0.0
     for t in range(T):
-        if nk > 1 and T > 1:
-            st = t * (nk - 1) / (T - 1)
-            ja = min(int(st), nk - 2)
-            f = st - ja
-        else:
-            ja = 0
-            f = 0.0
-        jb = min(ja + 1, nk - 1)
+        ja, jb, f = _knots(t, nk, T)
         for i in range(4):
             ut = U[t, i]
-            ea = eps[i, ja]
-            eb = eps[i, jb]
-            out = applied[i, t]
-            for k in range(K):
-                val = min(umax, max(umin, ut + sigma * ((1.0 - f) * ea[k] + f * eb[k])))
-                out[k] = val
-                ctrl[k] += ut * (val - ut)
-            if null_sample:
-                val = min(umax, max(umin, ut))
-                ctrl[0] += ut * (val - ut) - ut * (out[0] - ut)
-                out[0] = val
-            if zero_sample and K > 1:
-                val = min(umax, max(umin, 0.0))
-                ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
-                out[1] = val
-            if limited:
-                prev = applied[i, t - 1] if t > 0 else applied[i, t]
-                for k in range(K):
-                    b = prev[k] if t > 0 else f_prev[i]
-                    val = min(b + max_step, max(b - max_step, out[k]))
-                    ctrl[k] += ut * (val - out[k])
-                    out[k] = val
+            _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, applied[i, t], ctrl)
+            _special_samples(ut, umin, umax, null_sample, zero_sample, applied[i, t], ctrl)
+
+
+@numba.njit(**JIT_SERIAL)
+def _perturb_limited(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl,
+                     f_prev, max_step):
+    """:func:`perturb` with the thrust-rate limit ``max_step`` [N per step]."""
+    nk = eps.shape[1]
+    T = U.shape[0]
+    ctrl[:] = 0.0
+    for t in range(T):
+        ja, jb, f = _knots(t, nk, T)
+        for i in range(4):
+            ut = U[t, i]
+            _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, applied[i, t], ctrl)
+            _special_samples(ut, umin, umax, null_sample, zero_sample, applied[i, t], ctrl)
+            prev = applied[i, t - 1] if t > 0 else applied[i, t]
+            _rate_limit_row(prev, t == 0, f_prev[i], max_step, ut, applied[i, t], ctrl)
 
 
 @numba.njit(inline="always", **JIT)
