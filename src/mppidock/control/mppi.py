@@ -250,8 +250,9 @@ class MPPIController:
         term's previous command and the Savitzky-Golay filter's history."""
         self._prev = (x0.copy(), action)
         self._last_action = action
-        if len(self._history):
-            self._history = np.vstack([self._history[1:], action])
+        if len(self._history):  # shifted in place (numpy copies overlapping slices safely)
+            self._history[:-1] = self._history[1:]
+            self._history[-1] = action
 
     def applied(self, x0, action) -> None:
         """The command really applied at ``x0`` after :meth:`command` (a caller that
@@ -274,10 +275,10 @@ class MPPIController:
         seq[half:half + T] = U_star
         seq[half + T:] = U_star[-1]
         # The windows as numpy's sliding_window_view(seq, window, axis=0) lays them out (the
-        # same view, so the same matmul), without its per-call argument handling.
-        windows = np.lib.stride_tricks.as_strided(
-            seq, shape=(T, 4, self.mppi.sg_window),
-            strides=(seq.strides[0], seq.strides[1], seq.strides[0]), writeable=False)
+        # same view, so the same matmul), through the plain ndarray constructor (as_strided's
+        # Python layer cost ~10 us a call).
+        windows = np.ndarray((T, 4, self.mppi.sg_window), dtype=seq.dtype, buffer=seq,
+                             strides=(seq.strides[0], seq.strides[1], seq.strides[0]))
         return windows @ self._sg  # (T, 4, window) @ (window,)
 
     def command(self, state, dock) -> np.ndarray:
@@ -293,7 +294,7 @@ class MPPIController:
         is not taken as "no dock").
         """
         x0 = np.asarray(state, dtype=float).reshape(-1)
-        if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        if x0.shape != (6,) or not np.isfinite(x0).all():
             raise ValueError(f"state must be 6 finite numbers, got {x0.tolist()}")
         pose = dock_pose(dock)  # checked before anything changes
         self._update_observer(x0)
@@ -377,10 +378,14 @@ class MPPIController:
         action = U_star[0].copy()
         if cfg.smoothing > 0:
             action = cfg.smoothing * self._last_action + (1 - cfg.smoothing) * action
-        action = np.clip(action, self.vessel.thrust_min, self.vessel.thrust_max)
+        # (np.clip's values, without its per-call dispatch)
+        action = np.minimum(np.maximum(action, self.vessel.thrust_min), self.vessel.thrust_max)
         if self.thrust_limits is not None:
             action = np.clip(action, *self.thrust_limits)
-        self.U = np.vstack([U_star[1:], U_star[-1:]])
+        U = np.empty_like(U_star)  # U* shifted by one step, its last step repeated
+        U[:-1] = U_star[1:]
+        U[-1] = U_star[-1]
+        self.U = U
         self._applied_now(x0, action)
         rollouts = None
         if store:
