@@ -442,6 +442,34 @@ def _add_thrust_rate(applied: np.ndarray, f_prev: np.ndarray, w: float, costs: n
 
 
 @numba.njit(**JIT_SERIAL)
+def _perturb_row(ut: float, ea: np.ndarray, eb: np.ndarray, f: float, sigma: float,
+                 umin: float, umax: float, out: np.ndarray, ctrl: np.ndarray) -> None:
+    """One thruster's step of :func:`perturb` for every sample: ``out`` ``(K,)`` the applied
+    thrust from the knot noise ``ea``, ``eb`` (weights ``1 - f``, ``f``), ``ctrl`` ``(K,)``
+    its control-cost sum. A function of its own (not inlined by numba): written inside
+    :func:`perturb`'s loops, LLVM's run-time overlap check of these four arrays sent every
+    row down the scalar loop (1.2 ns per value, at any K); here the row is vectorised
+    (0.35 ns), with the same operations per value, so the same results bit for bit."""
+    for k in range(out.shape[0]):
+        val = min(umax, max(umin, ut + sigma * ((1.0 - f) * ea[k] + f * eb[k])))
+        out[k] = val
+        ctrl[k] += ut * (val - ut)
+
+
+@numba.njit(**JIT_SERIAL)
+def _rate_limit_row(prev: np.ndarray, first: bool, b0: float, max_step: float, ut: float,
+                    out: np.ndarray, ctrl: np.ndarray) -> None:
+    """:func:`perturb`'s thrust-rate limit of one thruster's step: ``out`` clamped to within
+    ``max_step`` of ``prev`` (of ``b0`` at the first step), ``ctrl`` corrected. Its own
+    function for the same reason as :func:`_perturb_row` (written in :func:`perturb`'s loop,
+    it alone turned that row's vectorised loop back into the scalar one)."""
+    for k in range(out.shape[0]):
+        b = b0 if first else prev[k]
+        val = min(b + max_step, max(b - max_step, out[k]))
+        ctrl[k] += ut * (val - out[k])
+        out[k] = val
+
+
 def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: float,
             null_sample: bool, zero_sample: bool, applied: np.ndarray,
             ctrl: np.ndarray, f_prev: np.ndarray, max_step: float) -> None:
@@ -459,45 +487,72 @@ def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: flo
     importance-sampling control-cost sum (the caller scales it by ``lambda gamma /
     sigma^2``).
     """
-    limited = max_step < math.inf
+    # Two compiled loops, with and without the limit, chosen here in Python: with the
+    # limit's row in the same loop nest, or both loops inlined into one compiled function,
+    # LLVM sent the noise rows down their scalar loop again (see _perturb_row).
+    if max_step < math.inf:
+        _perturb_limited(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl,
+                         f_prev, max_step)
+    else:
+        _perturb_free(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl)
+
+
+@numba.njit(inline="always", **JIT_SERIAL)
+def _knots(t: int, nk: int, T: int):
+    """Step ``t``'s two noise knots ``ja``, ``jb`` and the weight ``f`` of ``jb``."""
+    if nk > 1 and T > 1:
+        st = t * (nk - 1) / (T - 1)
+        ja = min(int(st), nk - 2)
+        f = st - ja
+    else:
+        ja = 0
+        f = 0.0
+    return ja, min(ja + 1, nk - 1), f
+
+
+@numba.njit(inline="always", **JIT_SERIAL)
+def _special_samples(ut: float, umin: float, umax: float, null_sample: bool,
+                     zero_sample: bool, out: np.ndarray, ctrl: np.ndarray) -> None:
+    """Sample 0 the nominal (``null_sample``), sample 1 zero thrust (``zero_sample``)."""
+    if null_sample:
+        val = min(umax, max(umin, ut))
+        ctrl[0] += ut * (val - ut) - ut * (out[0] - ut)
+        out[0] = val
+    if zero_sample and out.shape[0] > 1:
+        val = min(umax, max(umin, 0.0))
+        ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
+        out[1] = val
+
+
+@numba.njit(**JIT_SERIAL)
+def _perturb_free(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl):
+    """:func:`perturb` without a thrust-rate limit."""
     nk = eps.shape[1]
-    K = eps.shape[2]
     T = U.shape[0]
-    for k in range(K):
-        ctrl[k] = 0.0
+    ctrl[:] = 0.0
     for t in range(T):
-        if nk > 1 and T > 1:
-            st = t * (nk - 1) / (T - 1)
-            ja = min(int(st), nk - 2)
-            f = st - ja
-        else:
-            ja = 0
-            f = 0.0
-        jb = min(ja + 1, nk - 1)
+        ja, jb, f = _knots(t, nk, T)
         for i in range(4):
             ut = U[t, i]
-            ea = eps[i, ja]
-            eb = eps[i, jb]
-            out = applied[i, t]
-            for k in range(K):
-                val = min(umax, max(umin, ut + sigma * ((1.0 - f) * ea[k] + f * eb[k])))
-                out[k] = val
-                ctrl[k] += ut * (val - ut)
-            if null_sample:
-                val = min(umax, max(umin, ut))
-                ctrl[0] += ut * (val - ut) - ut * (out[0] - ut)
-                out[0] = val
-            if zero_sample and K > 1:
-                val = min(umax, max(umin, 0.0))
-                ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
-                out[1] = val
-            if limited:
-                prev = applied[i, t - 1] if t > 0 else applied[i, t]
-                for k in range(K):
-                    b = prev[k] if t > 0 else f_prev[i]
-                    val = min(b + max_step, max(b - max_step, out[k]))
-                    ctrl[k] += ut * (val - out[k])
-                    out[k] = val
+            _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, applied[i, t], ctrl)
+            _special_samples(ut, umin, umax, null_sample, zero_sample, applied[i, t], ctrl)
+
+
+@numba.njit(**JIT_SERIAL)
+def _perturb_limited(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl,
+                     f_prev, max_step):
+    """:func:`perturb` with the thrust-rate limit ``max_step`` [N per step]."""
+    nk = eps.shape[1]
+    T = U.shape[0]
+    ctrl[:] = 0.0
+    for t in range(T):
+        ja, jb, f = _knots(t, nk, T)
+        for i in range(4):
+            ut = U[t, i]
+            _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, applied[i, t], ctrl)
+            _special_samples(ut, umin, umax, null_sample, zero_sample, applied[i, t], ctrl)
+            prev = applied[i, t - 1] if t > 0 else applied[i, t]
+            _rate_limit_row(prev, t == 0, f_prev[i], max_step, ut, applied[i, t], ctrl)
 
 
 @numba.njit(inline="always", **JIT)
@@ -695,22 +750,18 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
         # field value, read only for the samples whose center reads below the gate
         # (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by at most
         # sqrt(2) m per m, so every hull point of a sample beyond it reads at least d_warn,
-        # level 0; its cost is exactly 0 whether or not it is computed. (The lookups do not
-        # vectorise (no packed double -> int64 conversion on AVX2), so a loop over the
-        # samples that need them costs no more per sample than one over all of them.)
+        # level 0; its cost is exactly 0 whether or not it is computed.
         if has_obs:
             # (a loop of its own: inside the dynamics' loop it stopped that vectorising)
             for k in numba.prange(K):
                 D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
-            m = 0
-            for k in range(K):
-                if D0[k] < ogate:
-                    NEAR[m] = k
-                    m += 1
-            for q in range(m):
-                k = NEAR[q]
+            # Every sample, the level kept only below the gate (0.0 added otherwise: a sample's
+            # sums unchanged): one branch-free loop that vectorises, where the list of gated
+            # samples it replaces was walked one sample at a time.
+            for k in numba.prange(K):
                 cost = w_obs * _clearance_level(
                     _obs_hull_min(obs, ox0, oy0, oh, ocap, X[k], Y[k], C[k], S[k], HB), Q)
+                cost = cost if D0[k] < ogate else 0.0
                 terms[T_OBSTACLE, k] += cost
                 costs[k] += cost
         if store_traj:
