@@ -21,7 +21,9 @@ def kernels_ready() -> bool:
     numba's on-disk cache (read from its index files: cheap). False when unsure."""
     from mppidock.control import kernel as K
 
-    for fn in (K.rollout_costs, K.perturb, K.path_weights, K.weighted_sequence):
+    # K.perturb is a Python dispatcher over two compiled loops; the default (no thrust-rate
+    # limit) one stands for both here.
+    for fn in (K.rollout_costs, K._perturb_free, K.path_weights, K.weighted_sequence):
         if fn.signatures:
             continue
         try:  # numba's cache index (private API: any failure counts as "not cached")
