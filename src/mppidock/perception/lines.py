@@ -278,9 +278,43 @@ def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | N
     direction = np.array([-nb[1], nb[0]])
     tt = q @ direction
     foot = db * nb
-    ends = np.array([foot + tt.min() * direction, foot + tt.max() * direction])
+    ends = np.array([foot + _MIN(tt) * direction, foot + _MAX(tt) * direction])
+    # tt.mean() and np.sum as numpy computes them (sum, then / K), without their dispatch
     return Line(nb, float(db), ends, int(q.shape[0]), sig, index,
-                float(np.sum((tt - tt.mean()) ** 2)))
+                float(_SUM((tt - _SUM(tt) / tt.shape[0]) ** 2)))
+
+
+_MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
+
+
+@numba.njit(cache=True)
+def _ownership(dist, along, lo, hi, thr):  # pragma: no cover - compiled
+    """:func:`refine_lines`' bands: ``inside (M, L)`` (within ``thr`` of line ``k`` and
+    between ``lo[k]`` and ``hi[k]`` along it) and, per point, the nearest line it is inside
+    (the first of equally near ones; 0 when none) and whether there is one, as
+    ``np.argmin(np.where(inside, dist, inf), axis=1)`` and ``isfinite`` of that minimum."""
+    m_n, l_n = dist.shape
+    inside = np.empty((m_n, l_n), dtype=np.bool_)
+    for p in range(m_n):
+        for k in range(l_n):
+            inside[p, k] = dist[p, k] < thr and along[p, k] >= lo[k] and along[p, k] <= hi[k]
+    owner, owned = _nearest_inside(dist, inside)
+    return inside, owner, owned
+
+
+@numba.njit(cache=True)
+def _nearest_inside(dist, inside):  # pragma: no cover - compiled
+    m_n, l_n = dist.shape
+    owner = np.zeros(m_n, dtype=np.int64)
+    owned = np.zeros(m_n, dtype=np.bool_)
+    for p in range(m_n):
+        best = np.inf
+        for k in range(l_n):
+            if inside[p, k] and dist[p, k] < best:
+                best = dist[p, k]
+                owner[p] = k
+        owned[p] = best < np.inf
+    return owner, owned
 
 
 def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
@@ -301,10 +335,9 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
     lo = np.array([min(ln.ends @ ln.direction) for ln in lines]) - config.ransac_threshold
     hi = np.array([max(ln.ends @ ln.direction) for ln in lines]) + config.ransac_threshold
-    inside = (dist < config.ransac_threshold) & (along >= lo) & (along <= hi)
-    d_all = np.where(inside, dist, np.inf)
-    owner_all = np.argmin(d_all, axis=1)  # nearest line, corners included (for the ends)
-    owned_all = np.isfinite(d_all[np.arange(points.shape[0]), owner_all])
+    # the nearest line each point is inside, corners included (for the ends)
+    inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
+                                              float(config.ransac_threshold))
     # near a corner (two crossing lines) the walls' returns mix: leave them out
     for i in range(len(lines)):
         for j in range(i + 1, len(lines)):
@@ -317,9 +350,7 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
             if lo[i] - m <= ti <= hi[i] + m and lo[j] - m <= tj <= hi[j] + m:
                 near = np.hypot(*(points - x).T) < config.corner_exclusion
                 inside[near, i] = inside[near, j] = False
-    dist = np.where(inside, dist, np.inf)
-    owner = np.argmin(dist, axis=1)
-    owned = np.isfinite(dist[np.arange(points.shape[0]), owner])
+    owner, owned = _nearest_inside(dist, inside)
     out = []
     for k, ln in enumerate(lines):
         idx = np.flatnonzero(owned & (owner == k))
@@ -332,7 +363,7 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
         ends_idx = np.flatnonzero(owned_all & (owner_all == k))
         tt = points[ends_idx] @ new.direction
         foot = new.offset * new.normal
-        ends = np.array([foot + tt.min() * new.direction, foot + tt.max() * new.direction])
+        ends = np.array([foot + _MIN(tt) * new.direction, foot + _MAX(tt) * new.direction])
         out.append(Line(new.normal, new.offset, ends, new.count, new.sigma, new.index,
                         new.spread))
     return out
