@@ -417,22 +417,27 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
     labels = cluster_points(p[rest], config)
     out = []
     pad = dock.wall_thickness + 0.2
+    # each structure's returns: along it, and within the inlier band of its line (the same
+    # for every remainder)
+    p_on = p[on]
+    on_idx = np.flatnonzero(on)
+    beside = [(p_on @ ln.direction,
+               np.abs(p_on @ ln.normal - ln.offset) < config.ransac_threshold) for ln in long]
     for k in np.unique(labels[labels >= 0]):
         part = rest[labels == k]
         q = p[part]
-        spread = np.max(q @ _AXES.T, axis=0) - np.min(q @ _AXES.T, axis=0)
+        qa = q @ _AXES.T
+        spread = np.max(qa, axis=0) - np.min(qa, axis=0)
         if np.max(spread) > limit or part.size < config.line_min_inliers:
             continue
         take = [part]
-        for ln in long:
+        for ln, (tp, near) in zip(long, beside):
             t = q @ ln.direction
-            tp = p[on] @ ln.direction
-            near = np.abs(p[on] @ ln.normal - ln.offset) < config.ransac_threshold
             dist = np.min(np.abs((q @ ln.normal) - ln.offset))
             if dist > dock.depth + config.corner_tol:
                 continue  # this remainder does not reach the structure
             sel = near & (tp >= t.min() - pad) & (tp <= t.max() + pad)
-            take.append(np.flatnonzero(on)[sel])
+            take.append(on_idx[sel])
         out.append(idx[np.unique(np.concatenate(take))])
     out.sort(key=lambda g: -g.size)
     return out
