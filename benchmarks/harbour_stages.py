@@ -3,11 +3,12 @@ obstacle map, the obstacle cost-to-go, the controller, the plant).
 
 Usage: python benchmarks/harbour_stages.py [--scenario harbour] [--seeds 0 1 2]
 
-Runs ``mppidock run --scenario S --seed N`` (into a temporary folder) with perf_counter
-timers wrapped around the named functions; the times are inclusive (a stage's time holds
-those of the stages called inside it, indented below it) and include the timers' own
-overhead (a few microseconds a call). "One core" as ``closed_loop.py``. Prints; nothing
-asserts on time.
+Runs ``mppidock run --scenario S --seed N`` (into a temporary folder) with timers wrapped
+around the named functions (wall clock, or with ``--cpu`` this process's CPU time, steadier
+on a shared machine; the runs' CPU time and sim time / CPU time are printed then too). The
+times are inclusive (a stage's time holds those of the stages called inside it, indented
+below it) and include the timers' own overhead (a few microseconds a call). "One core" as
+``closed_loop.py``. Prints; nothing asserts on time.
 """
 
 import os
@@ -51,20 +52,23 @@ STAGES = (
 )
 
 
+CLOCK = [time.perf_counter]
+
+
 def _wrap(acc, label, fn):
     if inspect.isgeneratorfunction(fn):
         @functools.wraps(fn)
         def gen(*a, **k):
             it = fn(*a, **k)
             while True:
-                t0 = time.perf_counter()
+                t0 = CLOCK[0]()
                 try:
                     v = next(it)
                 except StopIteration:
-                    acc[label][0] += time.perf_counter() - t0
+                    acc[label][0] += CLOCK[0]() - t0
                     acc[label][1] += 1
                     return
-                acc[label][0] += time.perf_counter() - t0
+                acc[label][0] += CLOCK[0]() - t0
                 yield v
         return gen
 
@@ -79,11 +83,11 @@ def _wrap(acc, label, fn):
             return self if obj is None else functools.partial(self, obj)
 
         def __call__(self, *a, **k):
-            t0 = time.perf_counter()
+            t0 = CLOCK[0]()
             try:
                 return fn(*a, **k)
             finally:
-                acc[label][0] += time.perf_counter() - t0
+                acc[label][0] += CLOCK[0]() - t0
                 acc[label][1] += 1
     return Timed()
 
@@ -105,20 +109,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="harbour")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--cpu", action="store_true", help="time by this process's CPU time")
     args = ap.parse_args()
+    if args.cpu:
+        CLOCK[0] = time.process_time
     from mppidock.cli import main as cli
 
     acc = defaultdict(lambda: [0.0, 0])
     install(acc)
     tot = defaultdict(lambda: [0.0, 0])
     scans = 0
-    walls, sims = 0.0, 0.0
+    walls, sims, cpus = 0.0, 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             acc.clear()
             out = pathlib.Path(tmp) / f"{args.scenario}_{seed}"
+            c0 = time.process_time()
             cli(["run", "--scenario", args.scenario, "--seed", str(seed), "--out", str(out),
                  "--quiet"])
+            cpu = time.process_time() - c0  # the whole run: start-up and outputs too
+            cpus += cpu
             m = json.loads((out / "metrics.json").read_text())
             n = acc["perception update (tracker)"][1]
             scans += n
@@ -126,18 +136,25 @@ def main() -> None:
             sims += m["sim_time_s"]
             print(f"seed {seed}: {m['outcome']}, sim {m['sim_time_s']:.1f} s, wall "
                   f"{m['wall_time_s']:.2f} s, RTF {m['sim_time_s'] / m['wall_time_s']:.1f}, "
-                  f"{n} scans")
+                  f"{n} scans" + (f", run CPU {cpu:.2f} s" if args.cpu else ""))
             for k, v in acc.items():
                 tot[k][0] += v[0]
                 tot[k][1] += v[1]
     print(f"\nall seeds: sim {sims:.1f} s, wall {walls:.2f} s (RTF {sims / walls:.1f}), "
           f"{scans} scans")
+    base = walls
+    if args.cpu:
+        loop = tot["perception update (tracker)"][0] + tot["obstacle map update"][0] + \
+            tot["controller command"][0] + tot["plant + LiDAR step"][0]
+        print(f"CPU: whole runs {cpus:.2f} s; the four top-level stages {loop:.2f} s "
+              f"(sim / that: {sims / loop:.1f}x); % below of that")
+        base = loop
     print(f"{'stage':<40s} {'total s':>8s} {'calls':>7s} {'ms/call':>8s} {'ms/scan':>8s} "
-          f"{'% wall':>7s}")
+          f"{'% cpu' if args.cpu else '% wall':>7s}")
     for label, _, _, depth in STAGES:
         t, c = tot.get(label, (0.0, 0))
         print(f"{'  ' * depth + label:<40s} {t:8.3f} {c:7d} {1e3 * t / max(c, 1):8.3f} "
-              f"{1e3 * t / max(scans, 1):8.3f} {100 * t / walls:7.1f}")
+              f"{1e3 * t / max(scans, 1):8.3f} {100 * t / base:7.1f}")
     print(f"load average: {os.getloadavg()[0]:.2f}")
 
 

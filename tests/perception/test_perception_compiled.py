@@ -125,7 +125,7 @@ def test_candidate_groups_merge_as_the_numpy_loop(seed):
     centers = rng.uniform(-20.0, 20.0, (25, 2))
     sizes = rng.integers(3, 60, 25)
     points = np.vstack([c + rng.normal(0.0, rng.uniform(0.2, 3.0), (n, 2))
-                        for c, n in zip(centers, sizes)])
+                        for c, n in zip(centers, sizes, strict=True)])
     labels = np.repeat(rng.permutation(40)[:25] * 2, sizes)
     labels[rng.random(labels.size) < 0.1] = -1
     dock, cfg = DockConfig(), PerceptionConfig(max_candidates=10)
@@ -134,5 +134,5 @@ def test_candidate_groups_merge_as_the_numpy_loop(seed):
     got = candidate_groups(points, labels, dock, cfg, over)
     want = _candidate_groups_np(points, labels, limit, cfg.max_candidates)
     assert len(got) == len(want) and len(got) > 2
-    assert all(np.array_equal(a, b) for a, b in zip(got, want))
+    assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
     assert over and all(np.array_equal(o, np.flatnonzero(labels == labels[o[0]])) for o in over)

@@ -431,7 +431,7 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
         if np.max(spread) > limit or part.size < config.line_min_inliers:
             continue
         take = [part]
-        for ln, (tp, near) in zip(long, beside):
+        for ln, (tp, near) in zip(long, beside, strict=True):
             t = q @ ln.direction
             dist = np.min(np.abs((q @ ln.normal) - ln.offset))
             if dist > dock.depth + config.corner_tol:
