@@ -210,3 +210,22 @@ def test_the_inflation_stamp_is_the_distance_transform_threshold():
         hit[0, 0] = hit[59, 44] = True  # at the corners: stamps cut at the edges
         want = ndimage.distance_transform_edt(~hit, sampling=h) < radius
         assert np.array_equal(_inflated(hit, h, radius), want)
+
+
+def test_explained_is_the_disc_or_wall_band_test_point_for_point():
+    from mppidock.control.field import wall_clearance
+    from mppidock.control.obstacles import dock_radius
+
+    rng = np.random.default_rng(11)
+    for t in (0.1, 0.3, 1e-9):
+        dock = DockConfig(wall_thickness=t)
+        pose = (rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-math.pi, math.pi))
+        pts = np.array(pose[:2]) + rng.uniform(-6.0, 6.0, (4000, 2))
+        for tol in (0.0, 0.4, 1.3):
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            dx, dy = pts[:, 0] - pose[0], pts[:, 1] - pose[1]
+            local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+            want = (np.hypot(dx, dy) < dock_radius(dock) + tol) | (
+                wall_clearance(local, dock) < tol)
+            got = explained(pts, pose, dock, tol)
+            assert np.array_equal(got, want) and 0 < got.sum() < got.size

@@ -248,9 +248,22 @@ def explained(points: np.ndarray, dock_pose, dock: DockConfig, tol: float) -> np
         return np.zeros(pts.shape[0], dtype=bool)
     c, s = math.cos(dock_pose[2]), math.sin(dock_pose[2])
     dx, dy = pts[:, 0] - dock_pose[0], pts[:, 1] - dock_pose[1]
-    near = np.hypot(dx, dy) < dock_radius(dock) + tol
-    local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
-    return near | (wall_clearance(local, dock) < tol)
+    r = np.hypot(dx, dy)
+    near = r < dock_radius(dock) + tol
+    # Every wall box lies within ``reach`` of the center, well inside the disc (its radius
+    # takes the whole wall thickness beyond the corners, ``reach`` half of it): a point
+    # outside the disc's tol band is then farther than tol from every wall box too, and only
+    # the points of a shell thinner than that margin (none, but for rounding) need the
+    # boxes' clearance; it is the same number for a point whichever others come with it.
+    ht = dock.wall_thickness / 2
+    reach = math.hypot(dock.depth / 2 + ht, dock.width / 2 + ht)
+    cand = np.flatnonzero(~near & (r < reach + tol + 1e-6))
+    if cand.size == 0:
+        return near
+    ldx, ldy = dx[cand], dy[cand]
+    local = np.column_stack([c * ldx + s * ldy, -s * ldx + c * ldy])
+    near[cand] = wall_clearance(local, dock) < tol
+    return near
 
 
 class ObstacleMap:
