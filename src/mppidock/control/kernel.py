@@ -676,6 +676,11 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     ogate = obs_meta[4]
     w_obs = W[T_OBSTACLE]
     D0 = np.empty(K)
+    OX = np.empty(K)  # the gated samples' states, packed (the obstacle_clear step)
+    OY = np.empty(K)
+    OC = np.empty(K)
+    OS = np.empty(K)
+    OCOST = np.empty(K)
     # A step skips the hull clearance when every center's clearance (bilinear, from the
     # grid) is at least Q_HULL_R + d_warn + h / 4 (GATE_MARGIN_CELLS h): a hull point is
     # at most Q_HULL_R from its center and the true distance is 1-Lipschitz, so each
@@ -755,15 +760,26 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
             # (a loop of its own: inside the dynamics' loop it stopped that vectorising)
             for k in numba.prange(K):
                 D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
-            # Every sample, the level kept only below the gate (0.0 added otherwise: a sample's
-            # sums unchanged): one branch-free loop that vectorises, where the list of gated
-            # samples it replaces was walked one sample at a time.
-            for k in numba.prange(K):
-                cost = w_obs * _clearance_level(
-                    _obs_hull_min(obs, ox0, oy0, oh, ocap, X[k], Y[k], C[k], S[k], HB), Q)
-                cost = cost if D0[k] < ogate else 0.0
-                terms[T_OBSTACLE, k] += cost
-                costs[k] += cost
+            # The samples below the gate, packed into arrays of their own, costed in a loop
+            # that vectorises, and added back: the list of gated samples walked one sample at
+            # a time (before) was not vectorised, a loop over every sample read the field at
+            # the hull points of all of them (the same sums either way).
+            m = 0
+            for k in range(K):
+                if D0[k] < ogate:
+                    NEAR[m] = k
+                    OX[m] = X[k]
+                    OY[m] = Y[k]
+                    OC[m] = C[k]
+                    OS[m] = S[k]
+                    m += 1
+            for q in numba.prange(m):
+                OCOST[q] = w_obs * _clearance_level(
+                    _obs_hull_min(obs, ox0, oy0, oh, ocap, OX[q], OY[q], OC[q], OS[q], HB), Q)
+            for q in range(m):
+                k = NEAR[q]
+                terms[T_OBSTACLE, k] += OCOST[q]
+                costs[k] += OCOST[q]
         if store_traj:
             for k in range(K):
                 traj[0, t + 1, k] = X[k]
