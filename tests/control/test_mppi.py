@@ -3,6 +3,7 @@ input and configuration validation, and a whole call recomputed in numpy."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -297,9 +298,11 @@ def test_kept_rollouts_are_the_kernels_rollouts_of_the_best_samples():
 
 # --- the controller does its job ----------------------------------------------------------
 
-def test_closed_loop_docks_from_five_metres_in_front():
-    # The controller's own model as the plant; 5 m in front of the center, at rest.
-    ctl = controller(seed=0)
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_closed_loop_docks_from_five_metres_in_front(precision):
+    # The controller's own model as the plant; 5 m in front of the center, at rest. Also at
+    # MPPIConfig.precision = "float32" (docs/mppi.md, "Precision").
+    ctl = controller(dataclasses.replace(SMALL, precision=precision), seed=0)
     x = dock_state(-5.0, 0.0)
     dist, costs = [], []
     for _ in range(250):  # 25 s
@@ -419,6 +422,7 @@ def test_rng_must_be_a_generator(rng):
     ({"noise_variance": -6.0}, "noise_variance"),
     ({"noise_knots": 0}, "noise_knots"),
     ({"integrator": "midpoint"}, "integrator"),
+    ({"precision": "float16"}, "precision"),
     ({"threads": 0}, "threads"),
     ({"threads": 1.5}, "threads"),
     ({"ess_tolerance": 1.0}, "ess_tolerance"),
@@ -451,6 +455,54 @@ def test_two_threads_agree_with_one_to_rounding():
         np.testing.assert_allclose(two.command(x, DOCK.pose), one.command(x, DOCK.pose),
                                    atol=1e-9)
         np.testing.assert_allclose(two.last.costs, one.last.costs, rtol=1e-12, atol=1e-9)
+
+
+def _precision_pair(**kwargs):
+    f64 = controller(MPPIConfig(samples=512, horizon=30), seed=4, **kwargs)
+    f32 = controller(MPPIConfig(samples=512, horizon=30, precision="float32"), seed=4,
+                     **kwargs)
+    return f64, f32
+
+
+def _assert_within_float32_tolerance(f64, f32, x, dock, calls=5):
+    """The tolerance docs/mppi.md ("Precision") states: costs and per-term sums within 1e-5
+    relative, commands within 1e-4 N, call after call from the same seed (measured on the
+    benchmark's states: 5e-8 relative, 8e-8 N)."""
+    for _ in range(calls):
+        a64, a32 = f64.command(x, dock), f32.command(x, dock)
+        np.testing.assert_allclose(a32, a64, rtol=0, atol=1e-4)
+        np.testing.assert_allclose(f32.last.costs, f64.last.costs, rtol=1e-5)
+        np.testing.assert_allclose(f32.last.terms, f64.last.terms, rtol=1e-5, atol=1e-9)
+    # really the float32 path: its sums differ in the last bits
+    assert not np.array_equal(f32.last.costs, f64.last.costs)
+
+
+def test_float32_precision_keeps_costs_and_commands_at_a_wall_end():
+    f64, f32 = _precision_pair()
+    assert f32._applied.dtype == np.float32 and f64._applied.dtype == np.float64
+    # at the port wall's open end, moving in: the hull clearance is costed
+    x = dock_state(-2.6, 1.5, -0.52, 0.3)
+    _assert_within_float32_tolerance(f64, f32, x, DOCK.pose)
+    assert f32.last.terms[K.T_CLEARANCE] > 0
+
+
+def test_float32_precision_keeps_costs_and_commands_with_an_obstacle_map():
+    from mppidock.config import AvoidConfig, LidarConfig
+    from mppidock.sim.simulator import Simulator
+    from mppidock.world.geometry import Circle, World
+
+    f64, f32 = _precision_pair(avoid=AvoidConfig())
+    pose = (DOCK.x - 7.0, DOCK.y + 0.4, 0.0)
+    sim = Simulator(World(dock=DOCK, obstacles=(Circle(DOCK.x - 5.5, DOCK.y + 0.5, 0.3),)),
+                    VESSEL, LidarConfig(), 3)
+    scans = [sim.reset(pose).scan] + [sim._scan() for _ in range(3)]
+    for scan in scans:
+        f64.observe(scan, DOCK.pose)
+        f32.observe(scan, DOCK.pose)
+    assert f32.map.field is not None
+    x = np.array([*pose, 0.3, 0.0, 0.0])
+    _assert_within_float32_tolerance(f64, f32, x, DOCK.pose)
+    assert f32.last.terms[K.T_OBSTACLE] > 0
 
 
 def test_non_positive_noise_variance_mentions_positive_definite():

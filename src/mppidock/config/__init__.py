@@ -32,6 +32,7 @@ from mppidock.config.checks import (  # noqa: F401
 from mppidock.config.control import (  # noqa: F401
     FORMULATIONS,
     INTEGRATORS,
+    PRECISIONS,
     SPEED_PENALTIES,
     AvoidConfig,
     CostConfig,

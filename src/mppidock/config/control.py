@@ -12,6 +12,7 @@ from mppidock.config.checks import _check_positive
 from mppidock.control.terms import COST_TERM_NAMES
 
 INTEGRATORS = ("euler", "rk4")
+PRECISIONS = ("float64", "float32")
 FORMULATIONS = ("geodesic", "paper")
 SPEED_PENALTIES = ("excess", "paper")
 # COST_TERM_NAMES (imported above): the cost terms in their fixed order, declared in
@@ -84,6 +85,12 @@ class MPPIConfig:
     # level (each thread's share of the samples is vectorised on its own), so a seed's run
     # is only reproducible at the same count; 1 also keeps campaign workers off each other.
     threads: int = 1
+    # Storage of the rollout kernel's large arrays: "float64" (the default; seeded runs
+    # repeat exactly) or "float32": the sampled thrust (4 x T x K) and the cost and obstacle
+    # grids are kept as 32-bit floats, halving their memory (the arithmetic stays 64-bit).
+    # Costs and commands then agree with float64's to the tolerance docs/mppi.md states
+    # ("Precision"), not bit for bit.
+    precision: str = "float64"
 
     def __post_init__(self) -> None:
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
@@ -102,6 +109,8 @@ class MPPIConfig:
             raise ValueError(f"target_ess must be in (0, 1], got {self.target_ess!r}")
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
         _check_positive("goal_noise_radius", self.goal_noise_radius)
         _check_positive("goal_noise_min", self.goal_noise_min)
         if self.goal_noise_min > 1:

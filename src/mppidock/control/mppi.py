@@ -105,7 +105,11 @@ class MPPIController:
         self._ctrl = np.empty(Kn)
         self._weights = np.empty(Kn)
         self._terms = np.empty((K.N_TERMS, Kn))
-        self._applied = np.empty((4, T, Kn))
+        # MPPIConfig.precision: the dtype of the sampled thrust and of the grids the kernel
+        # reads (float32: copies, made once per grid, docs/mppi.md "Precision").
+        self._dtype = np.float32 if mppi.precision == "float32" else np.float64
+        self._grids: dict[str, tuple] = {}  # role -> (source, version, float32 copy)
+        self._applied = np.empty((4, T, Kn), dtype=self._dtype)
         self._traj = np.empty((3, 1, 1))  # the kernel's pose output, unused (rollout_poses)
         self._meta = self.field.meta()
         # N per rollout step: the thrust-rate limit (inf: off)
@@ -137,7 +141,7 @@ class MPPIController:
         # Per-thruster limits ((4,) low, (4,) high) [N] within the vessel's, set when a
         # thruster has failed (docs/faults.md); None: the vessel's limits for all four.
         self.thrust_limits: tuple[np.ndarray, np.ndarray] | None = None
-        self._no_obs = np.zeros((2, 2))
+        self._no_obs = np.zeros((2, 2), dtype=self._dtype)
         self._no_obs_meta = np.zeros(5)
         self.reset()
 
@@ -213,6 +217,18 @@ class MPPIController:
             return self._sfield, self._sfield.meta(), self._no_obs, self._no_obs_meta, False
         obs_meta = np.array([f.x0, f.y0, f.h, f.cap, self._obs_gate])
         return self._sfield, self._sfield.meta(), f.data, obs_meta, True
+
+    def _grid(self, role: str, data: np.ndarray, source, version=None) -> np.ndarray:
+        """``data`` as the kernel reads it: itself at float64; at float32 a float32 copy,
+        made again only when ``source`` (the field object holding ``data``) or ``version``
+        changes (the obstacle map rewrites its field in place, its version bumps)."""
+        if self._dtype is np.float64:
+            return data
+        hit = self._grids.get(role)
+        if hit is None or hit[0] is not source or hit[1] != version:
+            hit = (source, version, data.astype(np.float32))
+            self._grids[role] = hit
+        return hit[2]
 
     def _changed_enough(self, key) -> bool:
         return int(np.count_nonzero(self.map.mask ^ key[2])) >= self.avoid.replan_cells
@@ -342,10 +358,13 @@ class MPPIController:
             field, meta, obs, obs_meta, has_obs = self._search_fields(pose)
         else:
             field, meta, obs, obs_meta, has_obs = self._fields(pose)
+        data = self._grid("cost", field.data, field)
+        if has_obs:
+            obs = self._grid("obstacle", obs, self.map.field, self.map.version)
         with _KERNEL_LOCK:
             numba.set_num_threads(cfg.threads)  # per calling thread
             K.rollout_costs(x0, self._applied, self._last_action, self._p, self.disturbance,
-                            cfg.dt, integ, dock_vec, field.data, meta, self._W, Q,
+                            cfg.dt, integ, dock_vec, data, meta, self._W, Q,
                             self._hull, field.walls, self._costs, self._terms,
                             self._traj, False, obs, obs_meta, has_obs)
         # Importance-sampling control cost, lambda gamma u^T Sigma^-1 eps (base lambda: the
