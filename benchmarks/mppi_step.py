@@ -1,7 +1,8 @@
 """MPPI controller call timings on one core: full ``MPPIController.command`` and a breakdown.
 
 Run: ``.venv/bin/python benchmarks/mppi_step.py [--repeats N] [--integrator euler|rk4]``.
-Prints medians and p90s (and ns per sample-step for the K / T scaling); asserts nothing
+Prints medians and p90s (and ns per sample-step for the K / T scaling, and the
+MPPIConfig.precision float32 row beside float64's); asserts nothing
 (speed lives here, not in the tests). Target (issue "MPPI"): one full call (noise, perturb,
 rollouts + costs, weights, average) <= 2 ms at K = 1024, T = 50 on one core (issue 17:
 <= 0.65 ms in the approach state, <= 0.95 ms at a wall end); with a non-empty obstacle map
@@ -74,6 +75,44 @@ def command_fn(ctl: MPPIController, x: np.ndarray, pose: np.ndarray) -> Callable
     return call
 
 
+def interleaved(calls: dict[str, Callable[[], object]], n: int) -> dict[str, np.ndarray]:
+    """``n`` timings [ms] of each call, taken in turn, so that all see the same machine load
+    (after 20 untimed calls each)."""
+    for _ in range(20):
+        for call in calls.values():
+            call()
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(n):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            call()
+            times[name].append(time.perf_counter() - t0)
+    return {name: np.array(t) * 1e3 for name, t in times.items()}
+
+
+def precision_rows(x: np.ndarray, args, vessel, dock, cost, avoid=None, scans=()) -> None:
+    """K = 1024, T = 50 at MPPIConfig.precision float64 and float32, interleaved (the
+    float32 option: docs/mppi.md, "Precision"); with ``scans``, each controller's obstacle
+    map is filled from them first."""
+    calls = {}
+    for prec in ("float64", "float32"):
+        cfg = MPPIConfig(samples=1024, horizon=50, integrator=args.integrator, precision=prec)
+        ctl = MPPIController(vessel, cfg, cost, dock, np.random.default_rng(1), avoid=avoid)
+        if scans:
+            from mppidock.perception import DockPerception
+
+            perception = DockPerception(dock)
+            for scan in scans:
+                ctl.observe(scan, perception.update(scan))
+        calls[prec] = command_fn(ctl, x, dock.pose)
+    t = interleaved(calls, args.repeats)
+    base = float(np.median(t["float64"]))
+    for prec, ms in t.items():
+        med = float(np.median(ms))
+        report(f"command K= 1024 T= 50, precision {prec}", med, float(np.percentile(ms, 90)),
+               f"   {med * 1e6 / (1024 * 50):5.1f} ns/sample-step   x{med / base:.2f}")
+
+
 def python_overhead(ctl: MPPIController, x: np.ndarray, pose: np.ndarray, n: int) -> float:
     """Median ms of ``command`` with noise, perturb and rollout_costs stubbed out: what is
     left is mppi.py's own work (checks, observer, path_weights, weighted_sequence, copies)."""
@@ -108,6 +147,8 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
         if (samples, horizon) == (1024, 50):
             note += f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms]"
         report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
+
+    precision_rows(x, args, vessel, dock, cost)
 
     # Breakdown at K = 1024, T = 50, each stage on the controller's own buffers.
     cfg = MPPIConfig(samples=1024, horizon=50, integrator=args.integrator)
@@ -218,20 +259,10 @@ def obstacle_rows(args, vessel, dock, cost) -> None:
     print(f"\n== obstacle state: approach (-6.0, 0.4) in a harbour (quay, 2 boats, 2 pilings); "
           f"the controller's map holds {cells} obstacle cells from 10 scans")
     n = args.repeats
-    a, b = command_fn(with_map, x, dock.pose), command_fn(empty, x, dock.pose)
-    for _ in range(20):
-        a()
-        b()
     # interleaved, so both rows see the same machine load
-    ma, mb = [], []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        b()
-        mb.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        a()
-        ma.append(time.perf_counter() - t0)
-    ma, mb = np.array(ma) * 1e3, np.array(mb) * 1e3
+    t = interleaved({"empty": command_fn(empty, x, dock.pose),
+                     "map": command_fn(with_map, x, dock.pose)}, n)
+    ma, mb = t["map"], t["empty"]
     report("command K= 1024 T= 50, no obstacle map", float(np.median(mb)),
            float(np.percentile(mb, 90)))
     note = f"   [{'meets' if np.median(ma) <= 2.5 else 'MISSES'} target 2.5 ms]"
@@ -239,6 +270,8 @@ def obstacle_rows(args, vessel, dock, cost) -> None:
            float(np.percentile(ma, 90)), note)
     share = 100 * np.mean(with_map._terms[K.T_OBSTACLE] > 0)
     print(f"  samples paying obstacle_clear: {share:.0f}%")
+    print("  with the obstacle map, by precision:")
+    precision_rows(x, args, vessel, dock, cost, avoid=avoid, scans=scans)
     upd = np.array(t_upd[1:]) * 1e3
     report("  map update per scan (10 scans)", float(np.median(upd)),
            float(np.percentile(upd, 90)))
