@@ -124,6 +124,11 @@ class PerceptionConfig:
     structure_extend: float = 0.9
     # returns of a structure needed near the open water to rule a reading out (chosen)
     structure_min_returns: int = 5
+    # m, an unbroken straight surface along a wall of the U that reaches this far beyond
+    # the wall's ends (both together) rules the reading out: a U of another size (issue 11:
+    # a U with its width or depth off by 1.5 m or more is not the berth; docs/perception.md,
+    # "A wall of the U ends at its corners")
+    runon_min: float = 1.5
     # --- measured sensor quality (docs/perception.md, "Noise and missing returns") ---
     # m, the range noise sigma the tolerances above are written for (the paper's sensor)
     range_sigma: float = 0.1

@@ -39,6 +39,7 @@ from mppidock.perception.ufit import (
     enumerate_hypotheses,
     score_hypothesis,
 )
+from mppidock.perception.runon import runs_on, unbroken
 from mppidock.perception.uscore import accepted
 
 _DEFAULT = PerceptionConfig()
@@ -158,6 +159,10 @@ class ScanContext:
     # frame) with the returns on their lines, filled in by the detection of this scan: a
     # reading across one is ruled out (ufit.crosses_structure)
     structures: list = field(default_factory=list)
+    # the scan's unbroken straight surfaces longer than any wall of the U (lines.Line,
+    # world frame; lines.unbroken), filled in by the detection of this scan: a reading
+    # with a wall along one that runs on past the wall's end is ruled out (uscore.runs_on)
+    surfaces: list = field(default_factory=list)
 
 
 def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | None:
@@ -205,6 +210,7 @@ def score_pose(ctx: ScanContext, center, theta: float, dock: DockConfig,
     score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
                      dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
     h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
+    h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, cfg)
     return h
 
 
@@ -246,6 +252,9 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     # a boat shows again beside it)
     ctx.structures[:] = [(ln, pts.world[np.abs(pts.world @ ln.normal - ln.offset)
                                         < config.ransac_threshold]) for ln in structures]
+    # the unbroken ones of them, and below of the groups' over-long lines: no wall of the U
+    # may lie along one that runs on past the wall's end (a U of another size)
+    ctx.surfaces[:] = [ln for ln in structures if unbroken(pts, ln, config, ctx.dropout)]
     if not groups:
         return DockEstimate.none(stamp)
     stride, angles, ranges, returns = ctx.stride, ctx.angles, ctx.ranges, ctx.returns
@@ -261,6 +270,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
                          max_range, stride, ctx.dropout)
         h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+        h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
 
     for g in groups:
         if g.size < config.min_support or _spread(pts.world[g]) < config.min_group_spread:
@@ -274,6 +284,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         lines = extract_lines(q, pts.origin, config, rng)
         if not lines:
             continue
+        ctx.surfaces.extend(ln for ln in lines
+                            if ln.length > max_len and unbroken(pts, ln, config, ctx.dropout))
         lines = wall_candidates(q, lines, max_len, pts.origin, config)
         examined.append((lines, q, thin))
         center_lines = [ln.shifted(half_t) for ln in lines]
@@ -292,6 +304,9 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if (prior is not None or max((h.n_walls for h, _, _ in scored), default=0) < 3) \
             and len(examined) + len(small) > 1:
         scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score)
+    if ctx.surfaces:  # a surface found in a later group rules out an earlier reading too
+        scored = [hl for hl in scored
+                  if not runs_on(hl[0].center, hl[0].theta, dock, ctx.surfaces, config)]
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):

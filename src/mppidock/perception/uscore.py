@@ -173,6 +173,9 @@ class Hypothesis:
     # a straight structure longer than any wall of the U runs through its open water
     # (crosses_structure): the berth cannot be there
     crossed: bool = False
+    # one of its model walls lies along an unbroken straight surface that runs on past the
+    # wall's end (runs_on): a U of another size, not the berth
+    runs_on: bool = False
 
     @property
     def contra_ratio(self) -> float:
@@ -230,15 +233,15 @@ def accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """A scored reading the detector may report: enough support, few enough
     contradictions, not blocked across its open face, not crossed by a quay."""
     return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
-            and h.blocked < config.max_blocked and not h.crossed)
+            and h.blocked < config.max_blocked and not h.crossed and not h.runs_on)
 
 
 def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """The scan rules ``h`` out: its open face is blocked (``max_blocked`` returns or more
-    across it), a long straight structure runs through its open water (``h.crossed``), or
-    ``min_support`` or more contradictions make up more than ``max_contra_ratio`` of its
-    evidence."""
-    if h.blocked >= config.max_blocked or h.crossed:
+    across it), a long straight structure runs through its open water (``h.crossed``), one
+    of its walls runs on past its end (``h.runs_on``), or ``min_support`` or more
+    contradictions make up more than ``max_contra_ratio`` of its evidence."""
+    if h.blocked >= config.max_blocked or h.crossed or h.runs_on:
         return True
     return h.contra >= config.min_support and h.contra_ratio > config.max_contra_ratio
 
