@@ -42,8 +42,8 @@ def test_the_berth_itself_is_still_found_from_those_views(local):
     assert float(np.hypot(*(est.center - BERTH.pose[:2]))) < 0.5
 
 
-def _long_line(scan, cfg=PerceptionConfig()):
-    ctx = prepare_scan(scan, cfg)
+def _long_line(scan):
+    ctx = prepare_scan(scan, PerceptionConfig())
     lines = extract_lines(ctx.pts.world, ctx.pts.origin, ctx.config, np.random.default_rng(0))
     return ctx, max(lines, key=lambda ln: ln.length)
 

@@ -24,6 +24,7 @@ from mppidock.perception.quality import (
     local_residuals,
     sigma_from_residuals,
 )
+from mppidock.perception.runon import runs_on, unbroken
 from mppidock.perception.segmentation import (
     ScanPoints,
     candidate_groups,
@@ -39,7 +40,6 @@ from mppidock.perception.ufit import (
     enumerate_hypotheses,
     score_hypothesis,
 )
-from mppidock.perception.runon import runs_on, unbroken
 from mppidock.perception.uscore import accepted
 
 _DEFAULT = PerceptionConfig()
