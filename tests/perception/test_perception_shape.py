@@ -69,3 +69,20 @@ def test_missing_runs_allowed_follow_the_dropout():
     assert max_missing_run(0.0) == 2
     assert max_missing_run(0.3) == 6
     assert max_missing_run(0.5) == 10
+
+
+THROUGH_OFF = PerceptionConfig(wall_through_min=10 ** 6)  # the see-through rule disabled
+
+
+@pytest.mark.parametrize("local", [(6.5, 11.1), (3.3, -3.5), (3.3, 2.2), (7.1, 15.9)])
+def test_a_narrower_u_seen_by_its_corner_is_not_the_berth(local):
+    """A U 2.5 m wide seen from behind one side shows a corner of a 4 m side wall and its
+    2.5 m back wall: the nominal U's L on that corner has a back wall 1.5 m longer than the
+    real one, and the beams past the real wall's end see open water through it."""
+    narrow = dataclasses.replace(BERTH, width=2.5)
+    scan = view(narrow, local, seed=5)
+    assert detect_dock(scan, nominal(BERTH), THROUGH_OFF).status != "none"
+    assert detect_dock(scan, nominal(BERTH)).status == "none"
+    est = detect_dock(view(BERTH, local, seed=5), nominal(BERTH))  # the berth itself
+    assert est.status != "none"
+    assert float(np.hypot(*(est.center - BERTH.pose[:2]))) < 0.5

@@ -129,6 +129,13 @@ class PerceptionConfig:
     # a U with its width or depth off by 1.5 m or more is not the berth; docs/perception.md,
     # "A wall of the U ends at its corners")
     runon_min: float = 1.5
+    # a wall of the U seen through (returns beyond it, or missing ones beyond what the
+    # measured dropout explains) on this many beams, more than wall_through_ratio of that
+    # wall's support + see-through, rules the reading out: the nominal wall reaches past
+    # the real one's end (chosen: half min_support; a quarter of the wall's evidence;
+    # docs/perception.md, "A wall of the U ends at its corners")
+    wall_through_min: int = 10
+    wall_through_ratio: float = 0.1
     # --- measured sensor quality (docs/perception.md, "Noise and missing returns") ---
     # m, the range noise sigma the tolerances above are written for (the paper's sensor)
     range_sigma: float = 0.1
@@ -220,7 +227,7 @@ _ALLOW_ZERO = frozenset({"min_range", "corner_exclusion", "score_pose_tol",
                          "score_contra_weight", "intrude_margin", "dropout_excuse",
                          "structure_margin", "structure_extend"})
 _FRACTIONS = frozenset({"score_cos_floor", "max_contra_ratio", "hypothesis_keep_ratio",
-                        "dropout_floor", "spray_floor"})
+                        "dropout_floor", "spray_floor", "wall_through_ratio"})
 # integer fields are >= 1 unless listed here
 _INT_MIN = {"ransac_score_points": 2, "line_min_inliers": 2, "paper_gmm_components": 2,
             "max_fit_points": 10, "max_score_beams": 10, "ransac_seed": 0, "paper_seed": 0}

@@ -57,8 +57,10 @@ def place_segments(segs: np.ndarray, center: np.ndarray, theta: float) -> np.nda
 
 @numba.njit(cache=True)
 def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, max_range,
-                  range_tol, pose_tol, cos_floor, end_margin, wall_support):
-    """Cast the beams against the model edges; count support / see-through / occlusion."""
+                  range_tol, pose_tol, cos_floor, end_margin, wall_support, wall_through):
+    """Cast the beams against the model edges; count support / see-through / occlusion
+    (``wall_support (3,)`` and ``wall_through (2, 3)``: see-through returns, missing
+    returns, per wall)."""
     n_pred = 0
     n_sup = 0
     n_con = 0
@@ -103,8 +105,10 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
             if min(bs, 1.0 - bs) * length >= end_margin:
                 if math.isinf(r):
                     n_miss += 1
+                    wall_through[1, seg_wall[bj]] += 1
                 else:
                     n_con += 1
+                    wall_through[0, seg_wall[bj]] += 1
     return n_pred, n_sup, n_con, n_miss
 
 
@@ -176,6 +180,10 @@ class Hypothesis:
     # one of its model walls lies along an unbroken straight surface that runs on past the
     # wall's end (runs_on): a U of another size, not the berth
     runs_on: bool = False
+    # one of its walls is seen through on wall_through_min beams or more, more than
+    # wall_through_ratio of that wall's evidence
+    seen_through: bool = False
+    wall_through: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
 
     @property
     def contra_ratio(self) -> float:
@@ -206,11 +214,12 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     radius = 0.5 * math.hypot(dock.depth + dock.wall_thickness,
                               dock.width + dock.wall_thickness) + 0.05
     ws = np.zeros(3, dtype=np.int64)
+    wt = np.zeros((2, 3), dtype=np.int64)
     n_pred, sup, con, miss = _score_kernel(
         float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
         float(h.center[0]), float(h.center[1]), radius, float(max_range),
         config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
-        config.score_end_margin, ws)
+        config.score_end_margin, ws, wt)
     t = dock.wall_thickness
     intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
                            dock.depth / 2, dock.width / 2, t / 2, _wall_box_tuple(dock),
@@ -226,6 +235,14 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
         miss = max(0, int(miss - math.floor(config.dropout_excuse * p / (1.0 - p) * sup)))
     h.contra = (int(con) + int(miss)) * stride + h.intruders + extra
     h.wall_support = ws * stride
+    # each wall on its own: seen through over a stretch (a U of another size read on its
+    # walls: the nominal wall reaches past the real one's end into open water). Missing
+    # returns count only where no dropout is measured: a wall's few dozen beams are too
+    # few to tell a real wall's dropout from open water
+    through = wt[0] + (wt[1] if dropout <= 0.0 else 0)
+    h.wall_through = through * stride
+    h.seen_through = bool(np.any((h.wall_through >= config.wall_through_min)
+                                 & (through > config.wall_through_ratio * (ws + through))))
     h.score = float(h.support) - config.score_contra_weight * float(h.contra)
 
 
@@ -233,7 +250,8 @@ def accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """A scored reading the detector may report: enough support, few enough
     contradictions, not blocked across its open face, not crossed by a quay."""
     return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
-            and h.blocked < config.max_blocked and not h.crossed and not h.runs_on)
+            and h.blocked < config.max_blocked and not h.crossed and not h.runs_on
+            and not h.seen_through)
 
 
 def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
