@@ -283,7 +283,7 @@ def run_conditions(n_cases: int, names: list[str]) -> None:
             if case.dock is None:
                 false += est.status != "none"
                 false_full += est.status == "full"
-                shape_rows.setdefault(case.shape, []).append(est.status)
+                shape_rows.setdefault(case.shape, []).append((est.status, len(est.hypotheses)))
                 continue
             full += est.status == "full"
             target = case.dock.pose
@@ -323,14 +323,18 @@ def run_conditions(n_cases: int, names: list[str]) -> None:
                   if _HAS_PRIOR else f"{'  with prior':<18s} (DockPerception takes no prior)")
     if shape_rows:
         print()
-        print("no_dock_shapes by shape: estimates (any / full) out of n")
-        for shape in hs.SHAPES:
-            st = shape_rows.get(shape, [])
+        print("no_dock_shapes by shape: estimates (any / with no alternatives listed / full) "
+              "out of n")
+        groups = [(shape, shape_rows.get(shape, [])) for shape in hs.SHAPES]
+        groups.append(("U_wrong", [x for shape, st in groups if shape.startswith("U_")
+                                   for x in st]))
+        for shape, st in groups:
             if st:
-                anyd = sum(s != "none" for s in st)
-                fl = sum(s == "full" for s in st)
+                anyd = sum(s != "none" for s, _ in st)
+                alone = sum(s != "none" and k == 0 for s, k in st)
+                fl = sum(s == "full" for s, _ in st)
                 print(f"  {shape:<10s} n={len(st):>4d}  any {100 * anyd / len(st):5.1f}%  "
-                      f"full {100 * fl / len(st):5.1f}%")
+                      f"alone {100 * alone / len(st):5.1f}%  full {100 * fl / len(st):5.1f}%")
 
 
 def hs_seed(name: str) -> int:

@@ -121,11 +121,12 @@ _FLOATS = {  # field: (lo, hi) inside what PerceptionConfig validates
     "voxel_size": (0.02, 1.0), "dbscan_eps": (0.05, 3.0), "parallel_tol": (0.001, 0.3),
     "score_cos_floor": (0.01, 1.0), "intrude_tol": (0.01, 2.0),
     "structure_margin": (0.0, 3.0), "structure_extend": (0.0, 3.0),
+    "runon_min": (0.01, 10.0), "wall_through_ratio": (0.0, 1.0),
 }
 _INTS = {"min_support": (1, 200), "max_blocked": (1, 50), "min_points": (1, 200),
          "max_lines": (1, 8), "line_min_inliers": (2, 50), "noise_min_samples": (1, 500),
          "max_score_beams": (10, 4000), "max_fit_points": (10, 2000),
-         "structure_min_returns": (1, 100)}
+         "structure_min_returns": (1, 100), "wall_through_min": (1, 200)}
 
 
 @st.composite

@@ -129,11 +129,12 @@ class PerceptionConfig:
     # a U with its width or depth off by 1.5 m or more is not the berth; docs/perception.md,
     # "A wall of the U ends at its corners")
     runon_min: float = 1.5
-    # a wall of the U seen through (returns beyond it, or missing ones beyond what the
-    # measured dropout explains) on this many beams, more than wall_through_ratio of that
-    # wall's support + see-through, rules the reading out: the nominal wall reaches past
-    # the real one's end (chosen: half min_support; a quarter of the wall's evidence;
-    # docs/perception.md, "A wall of the U ends at its corners")
+    # a wall of the U seen through (returns beyond it; missing returns too where no dropout
+    # is measured) on this many beams, more than wall_through_ratio of that wall's support
+    # + see-through, rules the reading out: the nominal wall reaches past the real one's
+    # end (chosen: half min_support; a tenth of the wall's evidence, where a U 1.5 m
+    # narrower read on its corner gave 12-30 %; docs/perception.md, "A wall of the U ends
+    # at its corners")
     wall_through_min: int = 10
     wall_through_ratio: float = 0.1
     # --- measured sensor quality (docs/perception.md, "Noise and missing returns") ---
