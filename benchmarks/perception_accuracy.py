@@ -267,7 +267,7 @@ def run_conditions(n_cases: int, names: list[str]) -> None:
           "(a `full` one); ms_p50 wall-clock and cpu_p50 thread CPU time per scan [ms], "
           "medians")
     print(COND_HEADER)
-    shape_rows: dict[str, list[str]] = {}
+    shape_rows: dict[str, list[tuple[str, int]]] = {}  # status, alternatives listed
     for name in names:
         spec = hs.CONDITIONS[name]
         ce, oe, oe_in, ms, cpu, det, full, false, false_full = [], [], [], [], [], 0, 0, 0, 0
