@@ -236,13 +236,16 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     h.contra = (int(con) + int(miss)) * stride + h.intruders + extra
     h.wall_support = ws * stride
     # each wall on its own: seen through over a stretch (a U of another size read on its
-    # walls: the nominal wall reaches past the real one's end into open water). Missing
-    # returns count only where no dropout is measured: a wall's few dozen beams are too
-    # few to tell a real wall's dropout from open water
-    through = wt[0] + (wt[1] if dropout <= 0.0 else 0)
-    h.wall_through = through * stride
-    h.seen_through = bool(np.any((h.wall_through >= config.wall_through_min)
-                                 & (through > config.wall_through_ratio * (ws + through))))
+    # walls: the nominal wall reaches past the real one's end into open water). Only where
+    # the scan shows no dropout: a wall's few dozen beams are too few to tell a real wall's
+    # dropout from open water (docs/perception.md, "A wall of the U ends at its corners")
+    h.wall_through = np.zeros(3, dtype=np.int64)
+    h.seen_through = False
+    if dropout <= 0.0:
+        through = wt[0] + wt[1]
+        h.wall_through = through * stride
+        h.seen_through = bool(np.any((h.wall_through >= config.wall_through_min)
+                                     & (through > config.wall_through_ratio * (ws + through))))
     h.score = float(h.support) - config.score_contra_weight * float(h.contra)
 
 
