@@ -255,3 +255,37 @@ def test_a_fault_the_window_cannot_tell_from_a_mismatch_is_not_diagnosed():
     F[:, 2] = [-0.17, -0.21, -0.26, -0.31]
     R = np.outer(-F[:, 2], det._Bw[:, 2])
     assert det.diagnose(R, F, _BERTH_DN)[:2] == ("lost", (2,))
+
+
+def _stuck_episode(thruster, seed, duration=5.0):
+    import dataclasses
+
+    from mppidock.config import load_config
+    from mppidock.faults.config import with_faults
+    from mppidock.sim.episode import EpisodeSpec, run_episode
+
+    cfg = with_faults(load_config("default"), ["thruster-stuck@1.0"])
+    cfg = dataclasses.replace(cfg, faults=dataclasses.replace(cfg.faults, thruster=thruster))
+    spec = EpisodeSpec(config=cfg, start=(9.6, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=seed,
+                       duration=duration)
+    return run_episode(spec).metrics
+
+
+def test_a_sway_thruster_stuck_beyond_3_n_aborts_with_its_hold_margin():
+    # seed 11 draws 4.34 N: a sway thruster beyond 6 a / b = 3 N leaves a moment the surge
+    # pair cannot take (mppidock.vessel.authority); the reason states the computed margin
+    m = _stuck_episode(2, 11, duration=8.0)  # the abort's 5 s hold ends it
+    f = m["faults"]
+    assert f["injected"][0]["value"] == pytest.approx(4.34, abs=0.01)
+    assert m["outcome"] == "aborted" and f["aborted_at_s"] < 2.0
+    assert "cancel -3.00 to 3.00 N (hold margin -1." in f["abort_reason"]
+    assert "sway_bow" in f["abort_reason"]
+
+
+def test_a_sway_thruster_stuck_within_what_the_others_cancel_goes_on():
+    # seed 5 draws -1.90 N on the stern sway thruster: held with 1.1 N of margin, no abort
+    m = _stuck_episode(3, 5)
+    f = m["faults"]
+    assert f["injected"][0]["value"] == pytest.approx(-1.90, abs=0.01)
+    assert f["thrusters_failed"]["3"] == pytest.approx(-1.90, abs=0.3)
+    assert f["abort_reason"] is None and m["outcome"] != "aborted"

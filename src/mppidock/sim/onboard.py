@@ -19,12 +19,15 @@ import dataclasses
 
 import numpy as np
 
-from mppidock.vessel.model import thrust_matrix
+from mppidock.vessel.authority import DIRECTIONS, authority, hold_margin
+from mppidock.vessel.model import THRUSTER_NAMES, thrust_matrix
 
 BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
-# N (N m): after a thruster fault, the least |B f| the others can reach within their limits;
-# above it the vessel cannot hold still and docking is aborted
-HOLD_TOL_N = 0.1
+# N: the least hold margin (mppidock.vessel.authority.hold_margin: how far a diagnosed stuck
+# value lies inside the range the other thrusters can cancel) docking goes on with. The
+# detector's stuck-value fit has come out up to 0.34 N (7 %) short of the true value, 0.24 N
+# at 3.37 N (docs/faults.md, "Abort"): a value fitted within that of the edge may be beyond it
+HOLD_MARGIN_N = 0.25
 
 
 def build_onboard(spec, streams):
@@ -249,17 +252,38 @@ class Onboard:
                 controller.thrust_limits = self._controller_limits()  # new, or re-fitted
             failed = self.detector.faulty
             if len(failed) >= 2:
-                self._abort(t, f"thrusters {failed[0]} and {failed[1]} failed: two thrusters "
-                               "lost leave no safe docking authority")
-            elif new is not None and self._allocate(np.zeros(3))[1] > HOLD_TOL_N:
-                val = self.detector.failed.get(new)
-                self._abort(t, f"thruster {new} stuck at {val:.2f} N: the others cannot "
-                               "cancel it, so the vessel cannot hold still"
-                            if val is not None else f"thruster {new} failed: the others "
-                            "cannot hold the vessel still")
-            elif self.lidar_lost(t) and self.nav_lost():
+                self._abort(t, self._two_failed_reason(failed))
+            elif self.detector.diagnoses != seen_diagnoses and self._stuck():
+                reason = self._hold_reason()  # a new stuck value, or one fitted again
+                if reason is not None:
+                    self._abort(t, reason)
+            if self.abort_at is None and self.lidar_lost(t) and self.nav_lost():
                 self._abort(t, "navigation (GNSS) and LiDAR both lost")
         return self.abort_at is not None and t >= self.abort_at + self.fcfg.abort_hold_s
+
+    def _two_failed_reason(self, failed: list[int]) -> str:
+        """Two thrusters failed: what authority is left (mppidock.vessel.authority)."""
+        auth = authority(self._B, *self._limits())
+        k = int(np.argmin(auth))
+        unit = "N m" if DIRECTIONS[k][1] == "N" else "N"
+        return (f"thrusters {failed[0]} and {failed[1]} failed: two thrusters lost leave no "
+                f"safe docking authority (least authority {auth[k]:.2f} {unit} along "
+                f"{DIRECTIONS[k]})")
+
+    def _hold_reason(self) -> str | None:
+        """Why a thruster stuck at a nonzero value ends the docking, or ``None``: its hold
+        margin (:func:`mppidock.vessel.authority.hold_margin`, the others within their
+        limits as known) is below :data:`HOLD_MARGIN_N`."""
+        (i, val), = self._stuck().items()
+        v = self.cfg.vessel
+        lo, hi = self._limits()
+        g = self.detector.gains.get(i, 1.0)
+        h = hold_margin(self._B, lo, hi, i, val, v.thrust_min * g, v.thrust_max * g)
+        if h.margin >= HOLD_MARGIN_N:
+            return None
+        why = ("the others cannot cancel it, so the vessel cannot hold still" if h.margin < 0
+               else f"within {HOLD_MARGIN_N} N (the stuck-value fit's error) of what they can")
+        return f"thruster {i} {h.describe(THRUSTER_NAMES[i])}: {why}"
 
     def _abort(self, t: float, reason: str) -> None:
         self.abort_at, self.abort_reason = t, reason
