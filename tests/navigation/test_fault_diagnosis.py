@@ -289,3 +289,25 @@ def test_a_sway_thruster_stuck_within_what_the_others_cancel_goes_on():
     assert f["injected"][0]["value"] == pytest.approx(-1.90, abs=0.01)
     assert f["thrusters_failed"]["3"] == pytest.approx(-1.90, abs=0.3)
     assert f["abort_reason"] is None and m["outcome"] != "aborted"
+
+
+def test_a_first_pair_asked_for_little_thrust_is_declared_after_three_windows():
+    # both sway thrusters lost near the berth while asked for tenths of a newton (seed
+    # 1984606777's front episode: the pair explained every window for 6 s, below the 1 N a
+    # second fault needs, and was never declared): declared after 3 whole windows, not before
+    det = _detector()
+    p = param_vector(V)
+    x = np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.0])
+    declared = None
+    for k in range(60):
+        cmd = np.array([0.8 + 0.3 * math.sin(k / 4), 0.8, 0.2 * math.sin(k / 6), -0.2 - 0.01 * k])
+        applied = cmd.copy()
+        if k >= 10:  # lost from t = 1.0 s; never 1 N not delivered
+            applied[2] = applied[3] = 0.0
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5))
+        if det.failed and declared is None:
+            declared = (k + 1) * DT
+        x = x_new
+    assert det.failed == {2: 0.0, 3: 0.0}
+    assert 1.0 + 3.0 <= declared <= 1.0 + 3.6

@@ -42,7 +42,11 @@ change of the suspected thruster's command to tell the fault from a plant that i
 model (docs/faults.md, "Excitation"), and nothing is declared. It is declared after it has
 been the best for ``CONFIRM`` consecutive ticks (``CONFIRM_MORE`` once a fault is known, for
 a pair or a re-fit, and then only over a full window and with more than ``SECOND_MIN_N`` not
-delivered: a second fault ends the docking, so it needs more evidence). After a diagnosis
+delivered: a second fault ends the docking, so it needs more evidence). A pair as the first
+fault with less than ``SECOND_MIN_N`` not delivered is declared when it has been the best,
+qualifying hypothesis for ``RELEASE`` whole windows in a row (both sway thrusters lost near
+the berth, asked for 0.2-0.9 N: the pair explained 100 % of every window for 6 s and was
+never declared). After a diagnosis
 the window is cleared and :attr:`reference` is what the controller's disturbance estimate
 should be reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration"). A
 suspicion that no fault explains within ``RELEASE`` windows is dropped (the reference
@@ -325,8 +329,14 @@ class ThrusterFaultDetector:
         self._streak = (key, count)
         more = bool(self.faulty) or h[0] in ("refit", "pair")
         if more and h[4] <= max(self.threshold, SECOND_MIN_N):
-            self._streak = None  # too little thrust missing to end the docking on
-            return None
+            if h[0] == "pair" and not self.faulty:
+                # a first pair asked for little thrust: declared once it has been the best
+                # for RELEASE whole windows in a row (the streak is kept)
+                if count < RELEASE * self.n:
+                    return None
+            else:
+                self._streak = None  # too little thrust missing to end the docking on
+                return None
         if count < (CONFIRM_MORE if more else CONFIRM) or (more and len(self._res) < self.n):
             return None
         kind, thr, par = h[0], h[1], h[2]
