@@ -311,3 +311,22 @@ def test_a_first_pair_asked_for_little_thrust_is_declared_after_three_windows():
         x = x_new
     assert det.failed == {2: 0.0, 3: 0.0}
     assert 1.0 + 3.0 <= declared <= 1.0 + 3.6
+
+
+def test_a_stuck_sway_thruster_is_fitted_without_the_damping_shortfall():
+    # the residual force is the step's input gain inverted, not M / dt: with M / dt the
+    # yaw damping alone (d33 dt / (2 m33) = 4.5 %) took 0.24 N off a sway thruster stuck
+    # at 3.37 N (fitted 3.13 N), which decides whether the others can cancel it (3 N)
+    det = _detector()
+    p = param_vector(V)
+    x = np.array([0.0, 0.0, 0.0, 0.3, 0.05, 0.1])
+    for k in range(20):
+        cmd = np.array([1.0 + 0.5 * math.sin(k / 3), 0.6, 0.4 * math.cos(k / 4), -0.3])
+        applied = cmd.copy()
+        if k >= 10:
+            applied[2] = 3.37
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5))
+        x = x_new
+    assert set(det.failed) == {2}
+    assert det.failed[2] == pytest.approx(3.37, abs=0.01)

@@ -124,6 +124,7 @@ class ThrusterFaultDetector:
         self._wt = 1.0 / np.array([1.0, 1.0, max(vessel.thruster_arm_a,
                                                  vessel.thruster_arm_b) / 2])
         self._Bw = self._B * self._wt[:, None]  # (3, 4) weighted columns
+        self._unit = np.linalg.pinv(self._B)  # (4, 3): thrust giving a unit body force
         self.reset()
 
     def reset(self) -> None:
@@ -279,6 +280,19 @@ class ThrusterFaultDetector:
             sig += np.outer(along, self._Bw[:, i])
         return sig
 
+    def _body_force(self, x0, f, ref, pred, nu) -> np.ndarray:
+        """The constant body force (3,) over the tick that explains ``nu - pred``: the
+        step's linearised input gain ``G = d nu(dt) / d tau`` (three more steps, each with
+        a unit force along one axis, put on the thrusters by ``pinv(B)``) inverted. Not
+        ``M / dt``: damping and the Coriolis coupling take up part of a force within the
+        tick (a yaw moment by ``d33 dt / (2 m33)`` = 4.5 %; the stuck values fitted with
+        ``M / dt`` came out 3-7 % short)."""
+        G = np.empty((3, 3))
+        for j in range(3):
+            x1 = rk4_single(x0, f + self._unit[:, j], self._p, ref, self.dt, 4)
+            G[:, j] = x1[3:6] - pred[3:6]
+        return np.linalg.solve(G, nu - pred[3:6])
+
     def _qualifies(self, h: tuple | None) -> bool:
         if h is None or h[0] in ("none", "mismatch", "unresolved"):
             return False
@@ -295,7 +309,7 @@ class ThrusterFaultDetector:
         self._dist.append(np.array(disturbance, dtype=float))
         ref = self._ref if self._ref is not None else self._dist[0]
         pred = rk4_single(x0, f, self._p, ref, self.dt, 4)
-        tau = self._m * (np.asarray(state[3:6], float) - pred[3:6]) / self.dt
+        tau = self._body_force(x0, f, ref, pred, np.asarray(state[3:6], float))
         entry = (tau * self._wt, f, self._d * x0[3:6] * self._wt)
         if len(self.faulty) >= 4:
             return None
