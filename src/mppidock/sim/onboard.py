@@ -24,10 +24,11 @@ from mppidock.vessel.model import THRUSTER_NAMES, thrust_matrix
 
 BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
 # N: the least hold margin (mppidock.vessel.authority.hold_margin: how far a diagnosed stuck
-# value lies inside the range the other thrusters can cancel) docking goes on with. The
-# detector's stuck-value fit has come out up to 0.34 N (7 %) short of the true value, 0.24 N
-# at 3.37 N (docs/faults.md, "Abort"): a value fitted within that of the edge may be beyond it
-HOLD_MARGIN_N = 0.25
+# value lies inside the range the other thrusters can cancel) docking goes on with: ten
+# times the detector's stuck-value fit error, at most 0.003 N over the 29 stuck thrusters
+# of the 10-per-family campaign (docs/faults.md, "Abort"); a value fitted within that of
+# the edge may be beyond it. (A surge thruster stuck at 5.82 N, margin 0.18 N, docked.)
+HOLD_MARGIN_N = 0.05
 
 
 def build_onboard(spec, streams):
