@@ -98,3 +98,24 @@ def test_one_lost_thruster_keeps_full_3_dof():
 def test_bad_limits_are_refused():
     with pytest.raises(ValueError, match="lo <= hi"):
         authority(B, np.full(4, 1.0), np.zeros(4))
+
+
+def test_docking_need_and_shortfall_by_hand():
+    from mppidock.vessel.authority import docking_need, shortfall
+
+    # 0.1 m/s against d11 = 6 and d22 = 8 N s/m, 0.1 rad/s against d33 = 1.35 N m s
+    need = docking_need(VesselParams())
+    np.testing.assert_allclose(need, [0.6, 0.0, 0.8, 0.8, 0.135, 0.135])
+    # surge_stbd stuck at -5.76 N: f1 trims +5.76, so ahead only 6 - 5.76 = 0.24 N is left
+    # (it holds: margin 0.24 N); astern needs none
+    a = authority(B, *limits(f0=-5.76))
+    assert a[0] == pytest.approx(0.24, abs=1e-7)
+    assert shortfall(a, need) == "+X authority 0.24 N below the 0.60 N docking needs"
+    assert shortfall(authority(B, *limits(f0=5.76)), need) is None  # astern 0.24 N: enough
+    # sway_bow stuck at s < 0: Y alone needs f3 = s + p (f0 = -f1 = p), Y = 2 s + p <= 6 + 2 s:
+    # at -2.67 N only 0.66 N to port
+    a = authority(B, *limits(f2=-2.67))
+    assert a[2] == pytest.approx(0.66, abs=1e-7)
+    assert shortfall(a, need).startswith("+Y authority 0.66 N below")
+    assert shortfall(authority(B, *limits(f2=-2.0)), need) is None  # 2 N to port
+    assert shortfall(authority(B, *limits(f2=0.0)), need) is None  # a lost thruster

@@ -19,7 +19,8 @@ import dataclasses
 
 import numpy as np
 
-from mppidock.vessel.authority import DIRECTIONS, authority, hold_margin
+from mppidock.vessel.authority import (DIRECTIONS, authority, docking_need, hold_margin,
+                                       shortfall)
 from mppidock.vessel.model import THRUSTER_NAMES, thrust_matrix
 
 BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
@@ -254,8 +255,8 @@ class Onboard:
             failed = self.detector.faulty
             if len(failed) >= 2:
                 self._abort(t, self._two_failed_reason(failed))
-            elif self.detector.diagnoses != seen_diagnoses and self._stuck():
-                reason = self._hold_reason()  # a new stuck value, or one fitted again
+            elif self.detector.diagnoses != seen_diagnoses and failed:
+                reason = self._hold_reason()  # a new fault, or a stuck value fitted again
                 if reason is not None:
                     self._abort(t, reason)
             if self.abort_at is None and self.lidar_lost(t) and self.nav_lost():
@@ -272,19 +273,30 @@ class Onboard:
                 f"{DIRECTIONS[k]})")
 
     def _hold_reason(self) -> str | None:
-        """Why a thruster stuck at a nonzero value ends the docking, or ``None``: its hold
-        margin (:func:`mppidock.vessel.authority.hold_margin`, the others within their
-        limits as known) is below :data:`HOLD_MARGIN_N`."""
-        (i, val), = self._stuck().items()
+        """Why one failed thruster ends the docking, or ``None`` (mppidock.vessel.authority,
+        the thrusters within their limits as known): stuck at a value whose hold margin is
+        below :data:`HOLD_MARGIN_N`, or leaving less authority than docking needs
+        (:func:`~mppidock.vessel.authority.docking_need`) in some direction."""
         v = self.cfg.vessel
         lo, hi = self._limits()
-        g = self.detector.gains.get(i, 1.0)
-        h = hold_margin(self._B, lo, hi, i, val, v.thrust_min * g, v.thrust_max * g)
-        if h.margin >= HOLD_MARGIN_N:
+        (i,) = self.detector.faulty
+        name = THRUSTER_NAMES[i]
+        if i in self._stuck():
+            val = self._stuck()[i]
+            h = hold_margin(self._B, lo, hi, i, val, v.thrust_min, v.thrust_max)
+            if h.margin < HOLD_MARGIN_N:
+                why = ("the others cannot cancel it, so the vessel cannot hold still"
+                       if h.margin < 0 else
+                       f"within {HOLD_MARGIN_N} N (the stuck-value fit's error) of what they can")
+                return f"thruster {i} {h.describe(name)}: {why}"
+            what, auth = h.describe(name), h.authority
+        else:
+            what, auth = f"{name} failed", authority(self._B, lo, hi)
+        short = shortfall(auth, docking_need(v))
+        if short is None:
             return None
-        why = ("the others cannot cancel it, so the vessel cannot hold still" if h.margin < 0
-               else f"within {HOLD_MARGIN_N} N (the stuck-value fit's error) of what they can")
-        return f"thruster {i} {h.describe(THRUSTER_NAMES[i])}: {why}"
+        return (f"thruster {i} {what}: it can hold, but {short} (the vessel could not make "
+                "way to the berth)")
 
     def _abort(self, t: float, reason: str) -> None:
         self.abort_at, self.abort_reason = t, reason

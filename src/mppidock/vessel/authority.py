@@ -20,6 +20,11 @@ thruster stuck at any value within its limits is cancelled (the other surge thru
 ``s`` leaves the other sway thruster ``-s`` and a moment ``b s`` that only the surge pair's
 ``a (f0 - f1) / 2 <= 6 a`` can take: cancelled only for ``|s| <= 6 a / b = 3 N``.
 
+Holding is not docking: the vessel must also *make way* to the berth. :func:`docking_need`
+is the authority that takes (docs/faults.md, "Abort"): ``DOCKING_SPEED_MPS`` ahead and either
+way sideways and ``DOCKING_YAW_RATE`` either way, against the linear damping
+(``d11 U``, ``d22 U``, ``d33 r``); astern none (the damping brakes).
+
 One implementation, used by the abort rule (``mppidock.sim.onboard``) and its tests.
 """
 
@@ -34,6 +39,32 @@ DIRECTIONS = ("+X", "-X", "+Y", "-Y", "+N", "-N")
 _AXES = (0, 0, 1, 1, 2, 2)
 _SIGNS = (1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
 _TOL = 1e-9  # N (N m): a linear program's equality residual below this counts as met
+# m/s: the slowest way docking can still make: an approach of 10-15 m (docs/evaluation.md,
+# the families' starts) within the 150 s episode limit needs 0.1 m/s on average. Three
+# thrusters stuck-trimmed to less authority than this timed out 4-14 m from the berth
+# (+X 0.05 and 0.24 N, +Y 0.65 N), while every one with more docked (+X >= 1.47 N,
+# +-Y >= 1.81 N; docs/faults.md, "Abort")
+DOCKING_SPEED_MPS = 0.1
+DOCKING_YAW_RATE = 0.1  # rad/s: the same for turning onto the berth's heading
+
+
+def docking_need(params) -> np.ndarray:
+    """``(6,)`` the least authority along :data:`DIRECTIONS` docking needs [N, N m]:
+    ``d11 U`` ahead (none astern), ``d22 U`` either way sideways, ``d33 r`` either way in
+    yaw (``U = DOCKING_SPEED_MPS``, ``r = DOCKING_YAW_RATE``)."""
+    u, r = DOCKING_SPEED_MPS, DOCKING_YAW_RATE
+    return np.array([params.d11 * u, 0.0, params.d22 * u, params.d22 * u, params.d33 * r,
+                     params.d33 * r])
+
+
+def shortfall(auth: np.ndarray, need: np.ndarray) -> str | None:
+    """The first direction where ``auth`` falls below ``need``, as text, else ``None``."""
+    for k in range(len(DIRECTIONS)):
+        if auth[k] < need[k]:
+            unit = "N m" if _AXES[k] == 2 else "N"
+            return (f"{DIRECTIONS[k]} authority {auth[k]:.2f} {unit} below the "
+                    f"{need[k]:.2f} {unit} docking needs")
+    return None
 
 
 def _linprog(c, A_eq, b_eq, bounds):
