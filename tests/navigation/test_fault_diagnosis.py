@@ -330,3 +330,17 @@ def test_a_stuck_sway_thruster_is_fitted_without_the_damping_shortfall():
         x = x_new
     assert set(det.failed) == {2}
     assert det.failed[2] == pytest.approx(3.37, abs=0.01)
+
+
+def test_two_lost_thrusters_abort_stating_the_authority_left():
+    # two thrusters span only a plane of (X, Y, N): the reason names an axis with none left
+    from mppidock.config import load_config
+    from mppidock.faults.config import with_faults
+    from mppidock.sim.episode import EpisodeSpec, run_episode
+
+    cfg = with_faults(load_config("default"), ["two-thruster-loss@1.0"])
+    spec = EpisodeSpec(config=cfg, start=(5.0, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=3,
+                       duration=8.0)
+    m = run_episode(spec).metrics
+    assert m["outcome"] == "aborted"
+    assert m["faults"]["abort_reason"].endswith("(least authority 0.00 N along +X)")

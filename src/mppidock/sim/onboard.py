@@ -19,8 +19,7 @@ import dataclasses
 
 import numpy as np
 
-from mppidock.vessel.authority import (DIRECTIONS, authority, docking_need, hold_margin,
-                                       shortfall)
+from mppidock.vessel.authority import DIRECTIONS, authority, docking_need, hold_margin, shortfall
 from mppidock.vessel.model import THRUSTER_NAMES, thrust_matrix
 
 BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
@@ -243,7 +242,7 @@ class Onboard:
         dist = np.zeros(5) if dist is None else dist
         if self.abort_at is None:
             seen_diagnoses = self.detector.diagnoses
-            new = self.detector.update(t, seen, cmd, now, dist)
+            self.detector.update(t, seen, cmd, now, dist)
             if self.detector.diagnoses != seen_diagnoses:
                 if getattr(controller, "disturbance", None) is not None:
                     # the observer had absorbed part of the fault: restart it from the
@@ -268,8 +267,9 @@ class Onboard:
         auth = authority(self._B, *self._limits())
         k = int(np.argmin(auth))
         unit = "N m" if DIRECTIONS[k][1] == "N" else "N"
+        least = 0.0 if abs(auth[k]) < 1e-6 else float(auth[k])  # no "-0.00" from the LP
         return (f"thrusters {failed[0]} and {failed[1]} failed: two thrusters lost leave no "
-                f"safe docking authority (least authority {auth[k]:.2f} {unit} along "
+                f"safe docking authority (least authority {least:.2f} {unit} along "
                 f"{DIRECTIONS[k]})")
 
     def _hold_reason(self) -> str | None:

@@ -38,7 +38,6 @@ import numpy as np
 DIRECTIONS = ("+X", "-X", "+Y", "-Y", "+N", "-N")
 _AXES = (0, 0, 1, 1, 2, 2)
 _SIGNS = (1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
-_TOL = 1e-9  # N (N m): a linear program's equality residual below this counts as met
 # m/s: the slowest way docking can still make: an approach of 10-15 m (docs/evaluation.md,
 # the families' starts) within the 150 s episode limit needs 0.1 m/s on average. Three
 # thrusters stuck-trimmed to less authority than this timed out 4-14 m from the berth
@@ -77,7 +76,7 @@ def _bounds(lo, hi) -> list[tuple[float, float]]:
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if lo.shape != hi.shape or np.any(lo > hi):
         raise ValueError(f"thrust limits lo {lo} and hi {hi}: expected lo <= hi, same shape")
-    return list(zip(lo.tolist(), hi.tolist()))
+    return list(zip(lo.tolist(), hi.tolist(), strict=True))
 
 
 def can_hold(B: np.ndarray, lo, hi) -> bool:
@@ -101,7 +100,7 @@ def authority(B: np.ndarray, lo, hi) -> np.ndarray:
     bounds = _bounds(lo, hi) + [(None, None)]
     c = np.zeros(n + 1)
     c[-1] = -1.0  # maximise t
-    for k, (axis, sign) in enumerate(zip(_AXES, _SIGNS)):
+    for k, (axis, sign) in enumerate(zip(_AXES, _SIGNS, strict=True)):
         e = np.zeros(n_axes)
         e[axis] = sign
         A = np.hstack([B, -e[:, None]])
