@@ -255,3 +255,92 @@ def test_a_fault_the_window_cannot_tell_from_a_mismatch_is_not_diagnosed():
     F[:, 2] = [-0.17, -0.21, -0.26, -0.31]
     R = np.outer(-F[:, 2], det._Bw[:, 2])
     assert det.diagnose(R, F, _BERTH_DN)[:2] == ("lost", (2,))
+
+
+def _stuck_episode(thruster, seed, duration=5.0):
+    import dataclasses
+
+    from mppidock.config import load_config
+    from mppidock.faults.config import with_faults
+    from mppidock.sim.episode import EpisodeSpec, run_episode
+
+    cfg = with_faults(load_config("default"), ["thruster-stuck@1.0"])
+    cfg = dataclasses.replace(cfg, faults=dataclasses.replace(cfg.faults, thruster=thruster))
+    spec = EpisodeSpec(config=cfg, start=(9.6, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=seed,
+                       duration=duration)
+    return run_episode(spec).metrics
+
+
+def test_a_sway_thruster_stuck_beyond_3_n_aborts_with_its_hold_margin():
+    # seed 11 draws 4.34 N: a sway thruster beyond 6 a / b = 3 N leaves a moment the surge
+    # pair cannot take (mppidock.vessel.authority); the reason states the computed margin
+    m = _stuck_episode(2, 11, duration=8.0)  # the abort's 5 s hold ends it
+    f = m["faults"]
+    assert f["injected"][0]["value"] == pytest.approx(4.34, abs=0.01)
+    assert m["outcome"] == "aborted" and f["aborted_at_s"] < 2.0
+    assert "cancel -3.00 to 3.00 N (hold margin -1." in f["abort_reason"]
+    assert "sway_bow" in f["abort_reason"]
+
+
+def test_a_sway_thruster_stuck_within_what_the_others_cancel_goes_on():
+    # seed 5 draws -1.90 N on the stern sway thruster: held with 1.1 N of margin, no abort
+    m = _stuck_episode(3, 5)
+    f = m["faults"]
+    assert f["injected"][0]["value"] == pytest.approx(-1.90, abs=0.01)
+    assert f["thrusters_failed"]["3"] == pytest.approx(-1.90, abs=0.3)
+    assert f["abort_reason"] is None and m["outcome"] != "aborted"
+
+
+def test_a_first_pair_asked_for_little_thrust_is_declared_after_three_windows():
+    # both sway thrusters lost near the berth while asked for tenths of a newton (seed
+    # 1984606777's front episode: the pair explained every window for 6 s, below the 1 N a
+    # second fault needs, and was never declared): declared after 3 whole windows, not before
+    det = _detector()
+    p = param_vector(V)
+    x = np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.0])
+    declared = None
+    for k in range(60):
+        cmd = np.array([0.8 + 0.3 * math.sin(k / 4), 0.8, 0.2 * math.sin(k / 6), -0.2 - 0.01 * k])
+        applied = cmd.copy()
+        if k >= 10:  # lost from t = 1.0 s; never 1 N not delivered
+            applied[2] = applied[3] = 0.0
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5))
+        if det.failed and declared is None:
+            declared = (k + 1) * DT
+        x = x_new
+    assert det.failed == {2: 0.0, 3: 0.0}
+    assert 1.0 + 3.0 <= declared <= 1.0 + 3.6
+
+
+def test_a_stuck_sway_thruster_is_fitted_without_the_damping_shortfall():
+    # the residual force is the step's input gain inverted, not M / dt: with M / dt the
+    # yaw damping alone (d33 dt / (2 m33) = 4.5 %) took 0.24 N off a sway thruster stuck
+    # at 3.37 N (fitted 3.13 N), which decides whether the others can cancel it (3 N)
+    det = _detector()
+    p = param_vector(V)
+    x = np.array([0.0, 0.0, 0.0, 0.3, 0.05, 0.1])
+    for k in range(20):
+        cmd = np.array([1.0 + 0.5 * math.sin(k / 3), 0.6, 0.4 * math.cos(k / 4), -0.3])
+        applied = cmd.copy()
+        if k >= 10:
+            applied[2] = 3.37
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        det.update((k + 1) * DT, x, cmd, x_new, np.zeros(5))
+        x = x_new
+    assert set(det.failed) == {2}
+    assert det.failed[2] == pytest.approx(3.37, abs=0.01)
+
+
+def test_two_lost_thrusters_abort_stating_the_authority_left():
+    # two thrusters span only a plane of (X, Y, N): the reason names an axis with none left
+    from mppidock.config import load_config
+    from mppidock.faults.config import with_faults
+    from mppidock.sim.episode import EpisodeSpec, run_episode
+
+    cfg = with_faults(load_config("default"), ["two-thruster-loss@1.0"])
+    spec = EpisodeSpec(config=cfg, start=(5.0, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=3,
+                       duration=8.0)
+    m = run_episode(spec).metrics
+    assert m["outcome"] == "aborted"
+    assert m["faults"]["abort_reason"].endswith("(least authority 0.00 N along +X)")

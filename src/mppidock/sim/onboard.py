@@ -19,12 +19,16 @@ import dataclasses
 
 import numpy as np
 
-from mppidock.vessel.model import thrust_matrix
+from mppidock.vessel.authority import DIRECTIONS, authority, docking_need, hold_margin, shortfall
+from mppidock.vessel.model import THRUSTER_NAMES, thrust_matrix
 
 BRAKE_TIME_S = 1.0  # s, the brake law's time constant (tau = -M nu / BRAKE_TIME_S)
-# N (N m): after a thruster fault, the least |B f| the others can reach within their limits;
-# above it the vessel cannot hold still and docking is aborted
-HOLD_TOL_N = 0.1
+# N: the least hold margin (mppidock.vessel.authority.hold_margin: how far a diagnosed stuck
+# value lies inside the range the other thrusters can cancel) docking goes on with: ten
+# times the detector's stuck-value fit error, at most 0.003 N over the 29 stuck thrusters
+# of the 10-per-family campaign (docs/faults.md, "Abort"); a value fitted within that of
+# the edge may be beyond it. (A surge thruster stuck at 5.82 N, margin 0.18 N, docked.)
+HOLD_MARGIN_N = 0.05
 
 
 def build_onboard(spec, streams):
@@ -238,7 +242,7 @@ class Onboard:
         dist = np.zeros(5) if dist is None else dist
         if self.abort_at is None:
             seen_diagnoses = self.detector.diagnoses
-            new = self.detector.update(t, seen, cmd, now, dist)
+            self.detector.update(t, seen, cmd, now, dist)
             if self.detector.diagnoses != seen_diagnoses:
                 if getattr(controller, "disturbance", None) is not None:
                     # the observer had absorbed part of the fault: restart it from the
@@ -249,17 +253,50 @@ class Onboard:
                 controller.thrust_limits = self._controller_limits()  # new, or re-fitted
             failed = self.detector.faulty
             if len(failed) >= 2:
-                self._abort(t, f"thrusters {failed[0]} and {failed[1]} failed: two thrusters "
-                               "lost leave no safe docking authority")
-            elif new is not None and self._allocate(np.zeros(3))[1] > HOLD_TOL_N:
-                val = self.detector.failed.get(new)
-                self._abort(t, f"thruster {new} stuck at {val:.2f} N: the others cannot "
-                               "cancel it, so the vessel cannot hold still"
-                            if val is not None else f"thruster {new} failed: the others "
-                            "cannot hold the vessel still")
-            elif self.lidar_lost(t) and self.nav_lost():
+                self._abort(t, self._two_failed_reason(failed))
+            elif self.detector.diagnoses != seen_diagnoses and failed:
+                reason = self._hold_reason()  # a new fault, or a stuck value fitted again
+                if reason is not None:
+                    self._abort(t, reason)
+            if self.abort_at is None and self.lidar_lost(t) and self.nav_lost():
                 self._abort(t, "navigation (GNSS) and LiDAR both lost")
         return self.abort_at is not None and t >= self.abort_at + self.fcfg.abort_hold_s
+
+    def _two_failed_reason(self, failed: list[int]) -> str:
+        """Two thrusters failed: what authority is left (mppidock.vessel.authority)."""
+        auth = authority(self._B, *self._limits())
+        k = int(np.argmin(auth))
+        unit = "N m" if DIRECTIONS[k][1] == "N" else "N"
+        least = 0.0 if abs(auth[k]) < 1e-6 else float(auth[k])  # no "-0.00" from the LP
+        return (f"thrusters {failed[0]} and {failed[1]} failed: two thrusters lost leave no "
+                f"safe docking authority (least authority {least:.2f} {unit} along "
+                f"{DIRECTIONS[k]})")
+
+    def _hold_reason(self) -> str | None:
+        """Why one failed thruster ends the docking, or ``None`` (mppidock.vessel.authority,
+        the thrusters within their limits as known): stuck at a value whose hold margin is
+        below :data:`HOLD_MARGIN_N`, or leaving less authority than docking needs
+        (:func:`~mppidock.vessel.authority.docking_need`) in some direction."""
+        v = self.cfg.vessel
+        lo, hi = self._limits()
+        (i,) = self.detector.faulty
+        name = THRUSTER_NAMES[i]
+        if i in self._stuck():
+            val = self._stuck()[i]
+            h = hold_margin(self._B, lo, hi, i, val, v.thrust_min, v.thrust_max)
+            if h.margin < HOLD_MARGIN_N:
+                why = ("the others cannot cancel it, so the vessel cannot hold still"
+                       if h.margin < 0 else
+                       f"within {HOLD_MARGIN_N} N (the stuck-value fit's error) of what they can")
+                return f"thruster {i} {h.describe(name)}: {why}"
+            what, auth = h.describe(name), h.authority
+        else:
+            what, auth = f"{name} failed", authority(self._B, lo, hi)
+        short = shortfall(auth, docking_need(v))
+        if short is None:
+            return None
+        return (f"thruster {i} {what}: it can hold, but {short} (the vessel could not make "
+                "way to the berth)")
 
     def _abort(self, t: float, reason: str) -> None:
         self.abort_at, self.abort_reason = t, reason
