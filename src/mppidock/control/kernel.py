@@ -856,3 +856,9 @@ def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray)
             for k in range(K):
                 acc += weights[k] * row[k]
             out[t, i] = acc
+
+
+# The compiled functions a controller call runs in the default configuration (perturb itself
+# is Python: it chooses between _perturb_free and _perturb_limited); sim/warmup.py reads
+# their compiled signatures and numba cache.
+CALL_KERNELS = (rollout_costs, _perturb_free, path_weights, weighted_sequence)

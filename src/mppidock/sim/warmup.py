@@ -21,7 +21,7 @@ def kernels_ready() -> bool:
     numba's on-disk cache (read from its index files: cheap). False when unsure."""
     from mppidock.control import kernel as K
 
-    for fn in (K.rollout_costs, K.perturb, K.path_weights, K.weighted_sequence):
+    for fn in K.CALL_KERNELS:
         if fn.signatures:
             continue
         try:  # numba's cache index (private API: any failure counts as "not cached")
