@@ -498,8 +498,12 @@ def perturb(U: np.ndarray, eps: np.ndarray, sigma: float, umin: float, umax: flo
 
 
 @numba.njit(inline="always", **JIT_SERIAL)
-def _knots(t: int, nk: int, T: int):
-    """Step ``t``'s two noise knots ``ja``, ``jb`` and the weight ``f`` of ``jb``."""
+def _thruster_step(U, eps, t, i, sigma, umin, umax, null_sample, zero_sample, applied, ctrl):
+    """Thruster ``i``'s thrust at step ``t`` for every sample (noise between the step's two
+    knots, :func:`_perturb_row`), then the special samples: 0 the nominal
+    (``null_sample``), 1 zero thrust (``zero_sample``). Returns the nominal ``U[t, i]``."""
+    nk = eps.shape[1]
+    T = U.shape[0]
     if nk > 1 and T > 1:
         st = t * (nk - 1) / (T - 1)
         ja = min(int(st), nk - 2)
@@ -507,13 +511,10 @@ def _knots(t: int, nk: int, T: int):
     else:
         ja = 0
         f = 0.0
-    return ja, min(ja + 1, nk - 1), f
-
-
-@numba.njit(inline="always", **JIT_SERIAL)
-def _special_samples(ut: float, umin: float, umax: float, null_sample: bool,
-                     zero_sample: bool, out: np.ndarray, ctrl: np.ndarray) -> None:
-    """Sample 0 the nominal (``null_sample``), sample 1 zero thrust (``zero_sample``)."""
+    jb = min(ja + 1, nk - 1)
+    ut = U[t, i]
+    out = applied[i, t]
+    _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, out, ctrl)
     if null_sample:
         val = min(umax, max(umin, ut))
         ctrl[0] += ut * (val - ut) - ut * (out[0] - ut)
@@ -522,35 +523,28 @@ def _special_samples(ut: float, umin: float, umax: float, null_sample: bool,
         val = min(umax, max(umin, 0.0))
         ctrl[1] += ut * (val - ut) - ut * (out[1] - ut)
         out[1] = val
+    return ut
 
 
 @numba.njit(**JIT_SERIAL)
 def _perturb_free(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl):
     """:func:`perturb` without a thrust-rate limit."""
-    nk = eps.shape[1]
-    T = U.shape[0]
     ctrl[:] = 0.0
-    for t in range(T):
-        ja, jb, f = _knots(t, nk, T)
+    for t in range(U.shape[0]):
         for i in range(4):
-            ut = U[t, i]
-            _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, applied[i, t], ctrl)
-            _special_samples(ut, umin, umax, null_sample, zero_sample, applied[i, t], ctrl)
+            _thruster_step(U, eps, t, i, sigma, umin, umax, null_sample, zero_sample, applied,
+                           ctrl)
 
 
 @numba.njit(**JIT_SERIAL)
 def _perturb_limited(U, eps, sigma, umin, umax, null_sample, zero_sample, applied, ctrl,
                      f_prev, max_step):
     """:func:`perturb` with the thrust-rate limit ``max_step`` [N per step]."""
-    nk = eps.shape[1]
-    T = U.shape[0]
     ctrl[:] = 0.0
-    for t in range(T):
-        ja, jb, f = _knots(t, nk, T)
+    for t in range(U.shape[0]):
         for i in range(4):
-            ut = U[t, i]
-            _perturb_row(ut, eps[i, ja], eps[i, jb], f, sigma, umin, umax, applied[i, t], ctrl)
-            _special_samples(ut, umin, umax, null_sample, zero_sample, applied[i, t], ctrl)
+            ut = _thruster_step(U, eps, t, i, sigma, umin, umax, null_sample, zero_sample,
+                                applied, ctrl)
             prev = applied[i, t - 1] if t > 0 else applied[i, t]
             _rate_limit_row(prev, t == 0, f_prev[i], max_step, ut, applied[i, t], ctrl)
 
