@@ -13,7 +13,8 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.lines import Line, cut_long_lines, extract_lines, join_collinear
+from mppidock.perception.lines import (Line, cut_long_lines, extract_lines, join_collinear,
+                                       refit_near_parallel)
 from mppidock.perception.segmentation import ScanPoints, dock_diameter
 from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
@@ -74,10 +75,16 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
             lab = la + [dataclasses.replace(ln, index=ln.index + na) for ln in lb]
             joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config)[
                 len(lab):] if ln.index.min() < na <= ln.index.max()]
-            raw = lab + joined
-            src = [0] * len(la) + [1] * len(lb) + [2] * len(joined)
+            # a side pair split between the groups that misses the parallel test narrowly
+            refits = [ln for i, j, ri, rj in refit_near_parallel(
+                qab, lab, dock.width, dock.wall_thickness, max_len, pts.origin, config)
+                if (i < len(la)) != (j < len(la)) for ln in (ri, rj)]
+            raw = lab + joined + refits
+            own = [0 if ln.index.max() < na else 1 for ln in refits]
+            src = [0] * len(la) + [1] * len(lb) + [2] * len(joined) + own
             lines = [ln.shifted(half_t) for ln in raw]
-            thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined)
+            thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined) + \
+                [(ta, tb)[g] for g in own]
             for kinds in STAGES[:-1]:
                 found = False
                 for h in enumerate_hypotheses(lines, dock, config, kinds):

@@ -16,7 +16,7 @@ from mppidock.config import DockConfig
 from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
-from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.lines import Line, extract_lines, refit_near_parallel
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
@@ -287,6 +287,9 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         ctx.surfaces.extend(ln for ln in lines
                             if ln.length > max_len and unbroken(pts, ln, config, ctx.dropout))
         lines = wall_candidates(q, lines, max_len, pts.origin, config)
+        lines += [ln for _, _, a, b in refit_near_parallel(
+            q, lines, dock.width, dock.wall_thickness, max_len, pts.origin, config)
+            for ln in (a, b)]
         examined.append((lines, q, thin))
         center_lines = [ln.shifted(half_t) for ln in lines]
         # richest readings first; a stage with an accepted reading ends the group

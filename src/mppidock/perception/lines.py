@@ -453,5 +453,88 @@ def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin
     return out
 
 
-__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines", "cut_long_lines",
+def _direction_var(line: Line, config: PerceptionConfig) -> float:
+    """Variance [rad^2] of a TLS line's direction: ``sigma^2 / sum (t - mean t)^2`` over its
+    returns' positions ``t`` along it (the residual at least ``tls_sigma_floor``)."""
+    sig = max(line.sigma, config.tls_sigma_floor)
+    return sig * sig / max(line.spread, 1e-9)
+
+
+def _trimmed_refits(points: np.ndarray, line: Line, ref: Line, origin: np.ndarray,
+                    config: PerceptionConfig) -> list[Line]:
+    """``line`` refit on the runs of its returns, from either end along it, that lie along
+    ``ref``'s direction: ordered along ``ref``, the longest prefix and the longest suffix
+    whose offsets along ``ref``'s normal scatter (RMS about their mean) by at most 1.5 x
+    ``ref``'s own residual (at least ``tls_sigma_floor``); the TLS line through each that
+    has at least ``line_min_inliers`` returns and is not the whole line."""
+    p = points[line.index]
+    order = np.argsort(p @ ref.direction, kind="stable")
+    r = (p @ ref.normal)[order]
+    m = r.shape[0]
+    lim = (1.5 * max(ref.sigma, config.tls_sigma_floor)) ** 2
+    k = np.arange(1, m + 1)
+    out: list[Line] = []
+    for flip in (False, True):
+        rr = r[::-1] if flip else r
+        c1, c2 = np.cumsum(rr), np.cumsum(rr * rr)
+        ok = np.nonzero(c2 / k - (c1 / k) ** 2 <= lim)[0]
+        n_keep = int(ok[-1]) + 1 if ok.size else 0
+        if n_keep < config.line_min_inliers or n_keep == m:
+            continue
+        keep = order[m - n_keep:] if flip else order[:n_keep]
+        idx = np.sort(line.index[keep])
+        new = _make_line(points[idx], idx, origin)
+        if new is not None:
+            out.append(new)
+    return out
+
+
+def refit_near_parallel(points: np.ndarray, lines: list[Line], width: float, thickness: float,
+                        max_len: float, origin: np.ndarray, config: PerceptionConfig
+                        ) -> list[tuple[int, int, Line, Line]]:
+    """Side-wall pairs that miss the parallel test narrowly, refit on their overlap
+    (docs/perception.md, "Side walls tilted by a moored boat").
+
+    A boat moored just past the berth's open face, in line with a side wall, is in that
+    wall's inlier band: the wall's line takes the boat's returns and tilts toward it, and the
+    two side walls then miss ``parallel_tol``. For two lines (each no longer than
+    ``max_len`` [m]) whose directions differ by more than ``parallel_tol`` but at most twice
+    it, whose center lines (faces moved ``thickness / 2`` [m] away from the sensor) are
+    ``width`` [m] apart within ``width_tol``, each is refit by TLS on only its own returns
+    that lie along the stretch both lines cover (the walls' common extent along their mean
+    direction; a boat past the open face lies beyond the other wall's end). The pair is
+    returned, as ``(i, j, line_i, line_j)``, when both refits keep ``line_min_inliers``
+    returns and are then parallel within ``parallel_tol``. The original lines stay.
+    """
+    out: list[tuple[int, int, Line, Line]] = []
+    tol = config.parallel_tol
+    ht = thickness / 2
+    n = len(lines)
+    for i in range(n):
+        li = lines[i]
+        if li.length > max_len:
+            continue
+        for j in range(i + 1, n):
+            lj = lines[j]
+            if lj.length > max_len:
+                continue
+            da = (li.angle - lj.angle + math.pi / 2) % math.pi - math.pi / 2
+            if abs(da) > 2.0 * tol or abs(da) <= 3.0 * math.sqrt(
+                    _direction_var(li, config) + _direction_var(lj, config)):
+                continue
+            ci, cj = li.shifted(ht), lj.shifted(ht)
+            sep = 0.5 * (abs(float(ci.normal @ cj.midpoint) - ci.offset)
+                         + abs(float(cj.normal @ ci.midpoint) - cj.offset))
+            if abs(sep - width) > config.width_tol:
+                continue
+            pairs = [(a, lj) for a in _trimmed_refits(points, li, lj, origin, config)]
+            pairs += [(li, b) for b in _trimmed_refits(points, lj, li, origin, config)]
+            for a, b in pairs:
+                db = (a.angle - b.angle + math.pi / 2) % math.pi - math.pi / 2
+                if abs(db) <= tol:
+                    out.append((i, j, a, b))
+    return out
+
+
+__all__ = ["Line", "tls_fit", "refit_near_parallel", "extract_lines", "refine_lines", "cut_long_lines",
            "join_collinear"]
