@@ -47,3 +47,35 @@ def test_pieces_of_a_shadowed_wall_are_joined():
     pts2 = np.vstack([a, c])
     lines2 = extract_lines(pts2, ORIGIN, CFG, np.random.default_rng(5))
     assert join_collinear(pts2, lines2, 4.7, ORIGIN, CFG) == lines2
+
+
+def test_a_side_wall_tilted_by_a_boat_past_the_open_face_is_refit():
+    from mppidock.perception.lines import _make_line, refit_near_parallel
+
+    rng = np.random.default_rng(6)
+    origin = np.array([-10.0, 0.0])  # in front of the open face (x = -2)
+    # inner faces of the side walls of a 4 m berth: one seen over x in [-2, 0.5]; a boat
+    # moored past the open face, 0.4-0.65 m outboard of that wall's line, seen beyond it
+    wall = _run(-2.0, 0.5, 0.02, rng, y=1.95)
+    bx = np.arange(-3.2, -2.05, 0.02)
+    boat = np.column_stack([bx, 2.35 + 0.25 * (-2.05 - bx) / 1.15
+                            + rng.normal(0.0, 0.03, bx.size)])
+    other = _run(-2.0, 2.0, 0.02, rng, y=-1.95)
+    pts = np.vstack([wall, boat, other])
+    n1 = wall.shape[0] + boat.shape[0]
+    tilted = _make_line(pts[:n1], np.arange(n1), origin)
+    partner = _make_line(pts[n1:], np.arange(n1, pts.shape[0]), origin)
+    lines = [tilted, partner]
+    da = abs((tilted.angle - partner.angle + np.pi / 2) % np.pi - np.pi / 2)
+    assert CFG.parallel_tol < da < 2 * CFG.parallel_tol  # the pair misses the parallel test
+    out = refit_near_parallel(pts, lines, 4.0, 0.1, 4.7, origin, CFG)
+    assert out, "no refit of the tilted pair"
+    best = min(out, key=lambda r: abs((r[2].angle - r[3].angle + np.pi / 2) % np.pi
+                                      - np.pi / 2))
+    i, j, a, b = best
+    assert (i, j) == (0, 1) and b is partner
+    assert abs((a.angle - partner.angle + np.pi / 2) % np.pi - np.pi / 2) < np.radians(1.0)
+    assert a.ends[:, 0].min() > -2.1  # the boat's returns are left out
+    # two walls parallel within their fit noise are left alone
+    assert refit_near_parallel(pts, [_make_line(wall, np.arange(wall.shape[0]), origin),
+                                     partner], 4.0, 0.1, 4.7, origin, CFG) == []
