@@ -13,8 +13,13 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.lines import (Line, cut_long_lines, extract_lines, join_collinear,
-                                       refit_near_parallel)
+from mppidock.perception.lines import (
+    Line,
+    cut_long_lines,
+    extract_lines,
+    join_collinear,
+    refit_near_parallel,
+)
 from mppidock.perception.segmentation import ScanPoints, dock_diameter
 from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses
 from mppidock.perception.uscore import accepted

@@ -536,5 +536,5 @@ def refit_near_parallel(points: np.ndarray, lines: list[Line], width: float, thi
     return out
 
 
-__all__ = ["Line", "tls_fit", "refit_near_parallel", "extract_lines", "refine_lines", "cut_long_lines",
-           "join_collinear"]
+__all__ = ["Line", "tls_fit", "refit_near_parallel", "extract_lines", "refine_lines",
+           "cut_long_lines", "join_collinear"]
