@@ -466,7 +466,9 @@ def _trimmed_refits(points: np.ndarray, line: Line, ref: Line, origin: np.ndarra
     ``ref``'s direction: ordered along ``ref``, the longest prefix and the longest suffix
     whose offsets along ``ref``'s normal scatter (RMS about their mean) by at most 1.5 x
     ``ref``'s own residual (at least ``tls_sigma_floor``); the TLS line through each that
-    has at least ``line_min_inliers`` returns and is not the whole line."""
+    has at least ``line_min_inliers`` returns and leaves out at least as many, which lie off
+    it across ``ref`` by more than ``ransac_threshold / 2`` on average (a second surface, not
+    a wall's own scatter or a corner's last returns)."""
     p = points[line.index]
     order = np.argsort(p @ ref.direction, kind="stable")
     r = (p @ ref.normal)[order]
@@ -479,9 +481,12 @@ def _trimmed_refits(points: np.ndarray, line: Line, ref: Line, origin: np.ndarra
         c1, c2 = np.cumsum(rr), np.cumsum(rr * rr)
         ok = np.nonzero(c2 / k - (c1 / k) ** 2 <= lim)[0]
         n_keep = int(ok[-1]) + 1 if ok.size else 0
-        if n_keep < config.line_min_inliers or n_keep == m:
+        if n_keep < config.line_min_inliers or m - n_keep < config.line_min_inliers:
             continue
         keep = order[m - n_keep:] if flip else order[:n_keep]
+        kept, dropped = (rr[:n_keep], rr[n_keep:])
+        if abs(float(dropped.mean()) - float(kept.mean())) <= config.ransac_threshold / 2:
+            continue  # the rest drifts off gradually: no second surface beyond the wall
         idx = np.sort(line.index[keep])
         new = _make_line(points[idx], idx, origin)
         if new is not None:
