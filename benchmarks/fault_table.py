@@ -25,16 +25,23 @@ from pathlib import Path
 import numpy as np
 
 
-def rows(dirs):
-    groups = defaultdict(list)
+def records(dirs):
+    """``(record, metrics)`` of every episode with metrics in each ``DIR/episodes.jsonl``
+    (a missing file is skipped)."""
     for d in dirs:
         path = Path(d) / "episodes.jsonl"
         if not path.is_file():
             continue
         for line in path.read_text().splitlines():
             rec = json.loads(line)
-            if "metrics" in rec:
-                groups[(rec["config"], rec["scenario"])].append(rec["metrics"])
+            if rec.get("metrics"):
+                yield rec, rec["metrics"]
+
+
+def rows(dirs):
+    groups = defaultdict(list)
+    for rec, m in records(dirs):
+        groups[(rec["config"], rec["scenario"])].append(m)
     for (cfg, fam), ms in sorted(groups.items()):
         n = len(ms)
         docked = sum(m["outcome"] == "docked" for m in ms)
@@ -77,25 +84,17 @@ def true_margin(f: dict) -> float | None:
 def holdable(dirs):
     """``(condition, family, held and docked / held, not held and aborted / not held)``."""
     groups = defaultdict(lambda: [0, 0, 0, 0])
-    for d in dirs:
-        path = Path(d) / "episodes.jsonl"
-        if not path.is_file():
+    for rec, m in records(dirs):
+        mg = true_margin(m.get("faults") or {})
+        if mg is None:
             continue
-        for line in path.read_text().splitlines():
-            rec = json.loads(line)
-            m = rec.get("metrics")
-            if not m:
-                continue
-            mg = true_margin(m.get("faults") or {})
-            if mg is None:
-                continue
-            g = groups[(rec["config"], rec["scenario"])]
-            if mg >= 0:
-                g[0] += 1
-                g[1] += m["outcome"] == "docked"
-            else:
-                g[2] += 1
-                g[3] += m["outcome"] == "aborted"
+        g = groups[(rec["config"], rec["scenario"])]
+        if mg >= 0:
+            g[0] += 1
+            g[1] += m["outcome"] == "docked"
+        else:
+            g[2] += 1
+            g[3] += m["outcome"] == "aborted"
     for (cfg, fam), g in sorted(groups.items()):
         yield cfg, fam, f"{g[1]}/{g[0]}", f"{g[3]}/{g[2]}"
 
@@ -103,23 +102,17 @@ def holdable(dirs):
 def not_docked(dirs):
     """``(condition, family, seed, outcome, injected, diagnosed, reason)`` of every episode
     that did not dock."""
-    for d in dirs:
-        path = Path(d) / "episodes.jsonl"
-        if not path.is_file():
+    for rec, m in records(dirs):
+        if m["outcome"] == "docked":
             continue
-        for line in path.read_text().splitlines():
-            rec = json.loads(line)
-            m = rec.get("metrics")
-            if not m or m["outcome"] == "docked":
-                continue
-            f = m.get("faults") or {}
-            inj = "; ".join(f"{e['name']} {e.get('thrusters')} {e.get('value', 0.0):.2f}"
-                            f" @ {e['start_s']:.1f} s" for e in f.get("injected", []))
-            diag = ", ".join(f"{i}: {v:.2f}" for i, v in
-                             (f.get("thrusters_failed") or {}).items()) or "-"
-            mg = true_margin(f)
-            yield (rec["config"], rec["scenario"], rec["seed"], m["outcome"], inj or "-",
-                   diag, "-" if mg is None else f"{mg:+.2f}", f.get("abort_reason") or "-")
+        f = m.get("faults") or {}
+        inj = "; ".join(f"{e['name']} {e.get('thrusters')} {e.get('value', 0.0):.2f}"
+                        f" @ {e['start_s']:.1f} s" for e in f.get("injected", []))
+        diag = ", ".join(f"{i}: {v:.2f}" for i, v in
+                         (f.get("thrusters_failed") or {}).items()) or "-"
+        mg = true_margin(f)
+        yield (rec["config"], rec["scenario"], rec["seed"], m["outcome"], inj or "-",
+               diag, "-" if mg is None else f"{mg:+.2f}", f.get("abort_reason") or "-")
 
 
 def main() -> None:

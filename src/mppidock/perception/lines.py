@@ -415,6 +415,22 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
     return out
 
 
+def _short_pairs(lines: list[Line], max_len: float):
+    """Every pair ``(i, j, line_i, line_j, da)``, ``i < j``, of lines no longer than
+    ``max_len`` [m], with ``da`` their direction difference wrapped to ``[-pi/2, pi/2)``
+    [rad] (a line has no sense)."""
+    n = len(lines)
+    for i in range(n):
+        li = lines[i]
+        if li.length > max_len:
+            continue
+        for j in range(i + 1, n):
+            lj = lines[j]
+            if lj.length > max_len:
+                continue
+            yield i, j, li, lj, (li.angle - lj.angle + math.pi / 2) % math.pi - math.pi / 2
+
+
 def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
                    config: PerceptionConfig) -> list[Line]:
     """``lines`` and one line through each pair of them that are pieces of one straight
@@ -428,28 +444,19 @@ def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin
     line is the TLS fit of both runs' returns. The pieces stay in the list.
     """
     out = list(lines)
-    n = len(lines)
-    for i in range(n):
-        li = lines[i]
-        if li.length > max_len:
+    for _, _, li, lj, da in _short_pairs(lines, max_len):
+        if abs(da) > config.parallel_tol:
             continue
-        for j in range(i + 1, n):
-            lj = lines[j]
-            if lj.length > max_len:
-                continue
-            da = (li.angle - lj.angle + math.pi / 2) % math.pi - math.pi / 2
-            if abs(da) > config.parallel_tol:
-                continue
-            if abs(float(li.normal @ lj.midpoint) - li.offset) > config.ransac_threshold or \
-                    abs(float(lj.normal @ li.midpoint) - lj.offset) > config.ransac_threshold:
-                continue
-            t = np.concatenate([li.ends @ li.direction, lj.ends @ li.direction])
-            if float(t.max() - t.min()) > max_len:
-                continue
-            idx = np.unique(np.concatenate([li.index, lj.index]))
-            new = _make_line(points[idx], idx, origin)
-            if new is not None:
-                out.append(new)
+        if abs(float(li.normal @ lj.midpoint) - li.offset) > config.ransac_threshold or \
+                abs(float(lj.normal @ li.midpoint) - lj.offset) > config.ransac_threshold:
+            continue
+        t = np.concatenate([li.ends @ li.direction, lj.ends @ li.direction])
+        if float(t.max() - t.min()) > max_len:
+            continue
+        idx = np.unique(np.concatenate([li.index, lj.index]))
+        new = _make_line(points[idx], idx, origin)
+        if new is not None:
+            out.append(new)
     return out
 
 
@@ -514,30 +521,21 @@ def refit_near_parallel(points: np.ndarray, lines: list[Line], width: float, thi
     out: list[tuple[int, int, Line, Line]] = []
     tol = config.parallel_tol
     ht = thickness / 2
-    n = len(lines)
-    for i in range(n):
-        li = lines[i]
-        if li.length > max_len:
+    for i, j, li, lj, da in _short_pairs(lines, max_len):
+        if abs(da) > 2.0 * tol or abs(da) <= 3.0 * math.sqrt(
+                _direction_var(li, config) + _direction_var(lj, config)):
             continue
-        for j in range(i + 1, n):
-            lj = lines[j]
-            if lj.length > max_len:
-                continue
-            da = (li.angle - lj.angle + math.pi / 2) % math.pi - math.pi / 2
-            if abs(da) > 2.0 * tol or abs(da) <= 3.0 * math.sqrt(
-                    _direction_var(li, config) + _direction_var(lj, config)):
-                continue
-            ci, cj = li.shifted(ht), lj.shifted(ht)
-            sep = 0.5 * (abs(float(ci.normal @ cj.midpoint) - ci.offset)
-                         + abs(float(cj.normal @ ci.midpoint) - cj.offset))
-            if abs(sep - width) > config.width_tol:
-                continue
-            pairs = [(a, lj) for a in _trimmed_refits(points, li, lj, origin, config)]
-            pairs += [(li, b) for b in _trimmed_refits(points, lj, li, origin, config)]
-            for a, b in pairs:
-                db = (a.angle - b.angle + math.pi / 2) % math.pi - math.pi / 2
-                if abs(db) <= tol:
-                    out.append((i, j, a, b))
+        ci, cj = li.shifted(ht), lj.shifted(ht)
+        sep = 0.5 * (abs(float(ci.normal @ cj.midpoint) - ci.offset)
+                     + abs(float(cj.normal @ ci.midpoint) - cj.offset))
+        if abs(sep - width) > config.width_tol:
+            continue
+        pairs = [(a, lj) for a in _trimmed_refits(points, li, lj, origin, config)]
+        pairs += [(li, b) for b in _trimmed_refits(points, lj, li, origin, config)]
+        for a, b in pairs:
+            db = (a.angle - b.angle + math.pi / 2) % math.pi - math.pi / 2
+            if abs(db) <= tol:
+                out.append((i, j, a, b))
     return out
 
 
