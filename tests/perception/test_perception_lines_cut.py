@@ -3,7 +3,8 @@
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.lines import cut_long_lines, extract_lines, join_collinear
+from mppidock.perception.linejoin import cut_long_lines, join_collinear
+from mppidock.perception.lines import extract_lines
 
 CFG = PerceptionConfig()
 ORIGIN = np.array([2.0, -10.0])
@@ -50,7 +51,8 @@ def test_pieces_of_a_shadowed_wall_are_joined():
 
 
 def test_a_side_wall_tilted_by_a_boat_past_the_open_face_is_refit():
-    from mppidock.perception.lines import _make_line, refit_near_parallel
+    from mppidock.perception.linejoin import refit_near_parallel
+    from mppidock.perception.lines import _make_line
 
     rng = np.random.default_rng(6)
     origin = np.array([-10.0, 0.0])  # in front of the open face (x = -2)

@@ -13,13 +13,8 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.lines import (
-    Line,
-    cut_long_lines,
-    extract_lines,
-    join_collinear,
-    refit_near_parallel,
-)
+from mppidock.perception.linejoin import cut_long_lines, join_collinear, refit_near_parallel
+from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.segmentation import ScanPoints, dock_diameter
 from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
@@ -27,8 +22,8 @@ from mppidock.perception.uscore import accepted
 
 def wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
                      config: PerceptionConfig) -> list[Line]:
-    """The fitted lines plus the parts of over-long ones (``lines.cut_long_lines``) and the
-    joins of collinear pieces (``lines.join_collinear``): wall candidates of the U."""
+    """The fitted lines plus the parts of over-long ones (``linejoin.cut_long_lines``) and the
+    joins of collinear pieces (``linejoin.join_collinear``): wall candidates of the U."""
     return join_collinear(q, cut_long_lines(q, lines, max_len, origin, config), max_len,
                           origin, config)
 

@@ -16,7 +16,8 @@ from mppidock.config import DockConfig
 from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
-from mppidock.perception.lines import Line, extract_lines, refit_near_parallel
+from mppidock.perception.linejoin import refit_near_parallel
+from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
