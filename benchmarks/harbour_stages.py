@@ -46,7 +46,7 @@ STAGES = (
     ("rescore modes", "mppidock.perception.tracker", "DockPerception._rescore", 1),
     ("obstacle map update", "mppidock.control.obstacles", "ObstacleMap.update", 0),
     ("controller command", "mppidock.control.mppi", "MPPIController.command", 0),
-    ("obstacle cost-to-go", "mppidock.control.obstacles", "obstacle_cost_field", 1),
+    ("obstacle cost-to-go", "mppidock.control.obstacle_costs", "obstacle_cost_field", 1),
     ("rollout_costs (kernel)", "mppidock.control.kernel", "rollout_costs", 1),
     ("plant + LiDAR step", "mppidock.sim.simulator", "Simulator.step", 0),
 )

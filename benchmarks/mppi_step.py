@@ -225,7 +225,7 @@ def obstacle_rows(args, vessel, dock, cost) -> None:
     after the other. Also the map update per scan and the cost-to-go recomputation around
     the obstacles."""
     from mppidock.config import AvoidConfig, LidarConfig
-    from mppidock.control.obstacles import obstacle_cost_field
+    from mppidock.control.obstacle_costs import obstacle_cost_field
     from mppidock.perception import DockPerception
     from mppidock.sim.simulator import Simulator
     from mppidock.world.geometry import Box, Circle, World, compose

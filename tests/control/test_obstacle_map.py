@@ -9,7 +9,8 @@ import numpy as np
 
 from mppidock.config import AvoidConfig, Config, CostConfig, DockConfig, LidarConfig, VesselParams
 from mppidock.control.field import C_CTG, build_field
-from mppidock.control.obstacles import ObstacleMap, explained, obstacle_cost_field
+from mppidock.control.obstacle_costs import obstacle_cost_field
+from mppidock.control.obstacles import ObstacleMap, explained
 from mppidock.control.search import SearchPlanner
 from mppidock.sim.episode import EpisodeSpec
 from mppidock.sim.loop import DockingLoop
@@ -202,7 +203,7 @@ def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
 def test_the_inflation_stamp_is_the_distance_transform_threshold():
     from scipy import ndimage
 
-    from mppidock.control.obstacles import _inflated
+    from mppidock.control.obstacle_costs import _inflated
 
     rng = np.random.default_rng(5)
     for h, radius in ((0.25, 0.725), (0.3, 0.9), (0.25, 0.5)):  # 0.5: ties at 2 cells

@@ -125,7 +125,7 @@ def build_field_blocked(dock: DockConfig, cost: CostConfig, h: float, half_exten
     """:func:`build_field` on a grid of cell ``h`` [m] and ``half_extent`` [m] with the
     cells of ``extra`` ``(n, n)`` bool (``n = round(2 half_extent / h) + 1``, indexed as
     ``data``) blocked as well as the inflated walls (obstacles the controller has seen,
-    :func:`mppidock.control.obstacles.obstacle_cost_field`). Not cached."""
+    :func:`mppidock.control.obstacle_costs.obstacle_cost_field`). Not cached."""
     local = DockConfig(x=0.0, y=0.0, yaw=0.0, width=dock.width, depth=dock.depth,
                        wall_thickness=dock.wall_thickness)
     return _compute_field(local, h, half_extent, cost.inflation, extra)

@@ -190,7 +190,7 @@ class MPPIController:
             or abs(math.remainder(pose[2] - key[1][2], 2 * math.pi)) > math.radians(5.0))
         due = (self._calls - self._ofield_call) * self.mppi.dt >= a.replan_period_s
         if self._ofield is None or ((stale or moved) and due):
-            from mppidock.control.obstacles import obstacle_cost_field
+            from mppidock.control.obstacle_costs import obstacle_cost_field
 
             self._ofield = obstacle_cost_field(self.dock, self.cost, a, pose, m.cells)
             self._ofield_key = (m.version, pose.copy(), m.mask.copy())
@@ -202,7 +202,7 @@ class MPPIController:
         """The cost field (to the search waypoint ``goal``, around the mapped obstacles) and
         obstacle arguments of a search call; rebuilt when the waypoint or (at most every
         ``replan_period_s``) the obstacle cells change."""
-        from mppidock.control.obstacles import search_cost_field
+        from mppidock.control.obstacle_costs import search_cost_field
 
         m = self.map
         key = self._sfield_key

@@ -17,7 +17,7 @@ it scores :data:`N_BEARINGS` directions from the vessel:
   same for heading back to where the vessel has been (its waypoints so far).
 
 The vessel steers to the waypoint with the MPPI controller (the geodesic cost-to-go to the
-waypoint around mapped obstacles, :func:`mppidock.control.obstacles.search_cost_field`, and
+waypoint around mapped obstacles, :func:`mppidock.control.obstacle_costs.search_cost_field`, and
 the obstacle clearance term), at the far speed limit (``CostConfig.v_max_far``). The search
 ends as soon as perception reports a dock.
 """

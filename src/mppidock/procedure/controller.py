@@ -95,7 +95,7 @@ class ProcedureController(MPPIController):
         goal, open toward the vessel, then traps it (docs/procedure.md, "Going to a pose")."""
         import dataclasses
 
-        from mppidock.control.obstacles import search_cost_field
+        from mppidock.control.obstacle_costs import search_cost_field
 
         m = self.map
         cells = m.cells if m is not None else np.zeros((0, 2))
