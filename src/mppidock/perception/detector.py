@@ -18,6 +18,7 @@ from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
 from mppidock.perception.linejoin import refit_near_parallel
 from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.noisefit import debiased_lines, refit_reading
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
@@ -291,6 +292,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         lines += [ln for _, _, a, b in refit_near_parallel(
             q, lines, dock.width, dock.wall_thickness, max_len, pts.origin, config)
             for ln in (a, b)]
+        if ctx.noise_scale > 1.0:  # noisy scan: the fits' tilt toward the beams taken out
+            lines = debiased_lines(q, lines, pts.origin, ctx.noise_sigma)
         examined.append((lines, q, thin))
         center_lines = [ln.shifted(half_t) for ln in lines]
         # richest readings first; a stage with an accepted reading ends the group
@@ -343,6 +346,10 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         if near:
             pick = min(near)[1]
     best, best_lines, best_thin = top[pick]
+    if ctx.noise_scale > 1.0:  # noisy scan: the walls refit on the returns the reading puts on them
+        best, best_lines, best_thin = refit_reading(
+            best, best_lines, best_thin, pts.world, pts.origin, dock, config, ctx.noise_sigma,
+            _score)
     alts: list[Hypothesis] = []
     for h, _, _ in top:
         if h is best:
