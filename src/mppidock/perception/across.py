@@ -13,6 +13,7 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.crossing import cut_at_crossings
 from mppidock.perception.linejoin import cut_long_lines, join_collinear, refit_near_parallel
 from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.segmentation import ScanPoints, dock_diameter
@@ -22,10 +23,12 @@ from mppidock.perception.uscore import accepted
 
 def wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
                      config: PerceptionConfig) -> list[Line]:
-    """The fitted lines plus the parts of over-long ones (``linejoin.cut_long_lines``) and the
-    joins of collinear pieces (``linejoin.join_collinear``): wall candidates of the U."""
-    return join_collinear(q, cut_long_lines(q, lines, max_len, origin, config), max_len,
-                          origin, config)
+    """The fitted lines plus the parts of over-long ones (``linejoin.cut_long_lines``, and
+    where another line crosses them, ``crossing.cut_at_crossings``) and the joins of
+    collinear pieces (``linejoin.join_collinear``): wall candidates of the U."""
+    cut = cut_at_crossings(q, cut_long_lines(q, lines, max_len, origin, config), max_len,
+                           origin, config)
+    return join_collinear(q, cut, max_len, origin, config)
 
 
 def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, int]],

@@ -27,6 +27,7 @@ from mppidock.perception.quality import (
     sigma_from_residuals,
 )
 from mppidock.perception.runon import runs_on, unbroken
+from mppidock.perception.slide import slide_along_axis
 from mppidock.perception.segmentation import (
     ScanPoints,
     candidate_groups,
@@ -346,6 +347,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         if near:
             pick = min(near)[1]
     best, best_lines, best_thin = top[pick]
+    best = slide_along_axis(best, _score, config)  # a wall's run-on placed it too deep
     if ctx.noise_scale > 1.0:  # noisy scan: the walls refit on the returns the reading puts on them
         best, best_lines, best_thin = refit_reading(
             best, best_lines, best_thin, pts.world, pts.origin, dock, config, ctx.noise_sigma,

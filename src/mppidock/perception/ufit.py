@@ -174,6 +174,9 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     t = dock.wall_thickness
     max_len = max(dock.width, dock.depth) + t + config.length_tol
     ok = [ln.length <= max_len for ln in lines]
+    # how far a wall's line may reach past the line of the wall it meets at a corner (its
+    # face half a thickness beyond, and the line's own band)
+    reach = t / 2 + config.ransac_threshold
     out: list[Hypothesis] = []
     n = len(lines)
 
@@ -218,6 +221,9 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                     continue
                 if abs(float(lk.midpoint @ perp) - mid_lat) > hw + config.corner_tol:
                     continue
+                if _crosses(float(np.max(np.abs(lk.ends @ perp - mid_lat))) - hw, lk.length,
+                            reach):
+                    continue  # runs on past a side wall: not the back wall (a quay face)
                 a_k = float(lk.midpoint @ dirp)
                 if a_k >= 0.5 * (lo + hi):
                     sgn, near_end, far_end = 1.0, hi, lo
@@ -234,7 +240,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             # pair alone: both directions, along-axis position from the extents
             for sgn in ((1.0, -1.0) if "pair" in kinds else ()):
                 roles = ((i, lab_i), (j, lab_j)) if sgn > 0 else ((i, lab_j), (j, lab_i))
-                for a0 in _anchors(lo, hi, dock.depth):
+                for a0 in _anchors(lo, hi, dock.depth, config.ransac_threshold):
                     out.append(_make(lines, roles, sgn * dirp, dock, config, "pair",
                                      priors=((dirp, a0),)))
 
@@ -257,6 +263,13 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             # the berth lies on the side of the side wall the back wall extends to
             far = lk.ends[int(np.argmax(db_end))]
             e = 1.0 if float(far @ li.normal - li.offset) >= 0 else -1.0
+            # neither wall runs on past the other's line, on the side away from its own far
+            # end (a quay face crossing a wall's end is not the U's corner)
+            d_s = li.ends @ lk.normal - lk.offset
+            f = 1.0 if d_s[int(np.argmax(np.abs(d_s)))] >= 0 else -1.0
+            if _crosses(float(np.max(-f * d_s)), li.length, reach) or _crosses(
+                    float(np.max(-e * (lk.ends @ li.normal - li.offset))), lk.length, reach):
+                continue
             # port if the side wall is at +v from the center: v . (-e n) > 0
             v = np.array([-hint[1], hint[0]])
             label = "side_port" if float(v @ (-e * li.normal)) > 0 else "side_starboard"
@@ -272,7 +285,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             for sgn in ((-1.0, 1.0) if "back" in kinds else ()):
                 hint = sgn * nk
                 lo, hi = _extent(lk, dk)
-                for a0 in _anchors(lo, hi, dock.width + t):
+                for a0 in _anchors(lo, hi, dock.width + t, config.ransac_threshold):
                     out.append(_make(lines, ((k, "back"),), hint, dock, config, "back",
                                      priors=((dk, a0),)))
             # as a side wall: berth toward the sensor (e=+1) or away, back at either end
@@ -282,17 +295,30 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                     v = np.array([-hint[1], hint[0]])
                     label = "side_port" if float(v @ (-e * nk)) > 0 else "side_starboard"
                     lo, hi = _extent(lk, dk)
-                    for a0 in _anchors(lo, hi, dock.depth):
+                    for a0 in _anchors(lo, hi, dock.depth, config.ransac_threshold):
                         out.append(_make(lines, ((k, label),), hint, dock, config, "side",
                                          priors=((dk, a0),)))
     return out
 
 
-def _anchors(lo: float, hi: float, nominal: float) -> list[float]:
+def _crosses(past: float, length: float, reach: float) -> bool:
+    """Whether a wall's line, ``length`` [m] long, that reaches ``past`` [m] beyond the line
+    of the wall it meets (on the side away from its own far end), crosses that line rather
+    than ending at it: by more than ``reach`` and a quarter of its length (a line's ends
+    are its extreme returns, which the range noise spreads along a wall seen at a grazing
+    angle by a few tenths of a metre; a surface that crosses the wall, a quay face beyond
+    the wall's end, lies about as much on one side as on the other)."""
+    return past > reach and past > 0.25 * length
+
+
+def _anchors(lo: float, hi: float, nominal: float, run_on: float = math.inf) -> list[float]:
     """Center positions [m] along a seen extent ``[lo, hi]`` of a wall of ``nominal`` length:
-    its middle, and when the extent is clearly short also flush with either seen end."""
+    its middle, and when the extent is clearly short also flush with either seen end; so
+    too when it is longer than the wall by more than ``run_on`` [m] (the line ran on into
+    what stands beyond the wall's end, e.g. a quay's face just behind the back wall:
+    docs/perception.md, "A wall's line that runs on past its end")."""
     out = [0.5 * (lo + hi)]
-    if hi - lo < nominal - 0.5:
+    if hi - lo < nominal - 0.5 or hi - lo > nominal + run_on:
         out += [lo + nominal / 2, hi - nominal / 2]
     return out
 

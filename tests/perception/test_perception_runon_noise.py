@@ -1,0 +1,109 @@
+"""A side wall's line that runs on into a quay face, and wall fits under heavy range noise
+(docs/perception.md, "A wall's line that runs on past its end", "Noisy walls: the fit tilts
+toward the beams")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from _perception_helpers import nominal, view
+
+from mppidock.config import DockConfig
+from mppidock.perception import detect_dock
+from mppidock.perception.lines import tls_fit
+from mppidock.perception.noisefit import debiased_line
+from mppidock.perception.ufit import _anchors
+from mppidock.world.geometry import Box, compose
+
+DOCK = DockConfig(x=12.0, y=-3.0, yaw=0.7)
+
+
+def _err(est, dock=DOCK):
+    c = float(np.hypot(*(est.center - dock.pose[:2])))
+    o = abs(math.degrees((est.theta - dock.yaw + math.pi) % (2 * math.pi) - math.pi))
+    return c, o
+
+
+def _quay(gap: float) -> Box:
+    """A 30 m quay, 2 m thick, its face ``gap`` behind the back wall's outer face."""
+    q = compose(DOCK.pose, (2.05 + gap + 1.0, 0.0, math.pi / 2))
+    return Box(float(q[0]), float(q[1]), float(q[2]), 30.0, 2.0)
+
+
+def test_an_extent_longer_than_the_wall_is_also_anchored_at_either_end():
+    assert _anchors(-2.0, 2.0, 4.0, 0.25) == [0.0]
+    got = _anchors(-2.0, 2.65, 4.0, 0.25)  # ran on 0.65 m past the wall's end
+    assert got[0] == pytest.approx(0.325) and got[1:] == pytest.approx([0.0, 0.65])
+
+
+@pytest.mark.parametrize("local", [(-3.0, 7.5), (-8.0, 10.4), (-6.6, 7.9)],
+                         ids=["pair", "full", "full2"])
+def test_berth_half_a_metre_before_a_quay_is_not_placed_too_deep(local):
+    """Seen from in front and beside, the port wall's line runs on 0.5-0.7 m into the quay
+    face; the pair was placed at the middle of that extent (0.3 m too deep), or read with
+    the quay face beside the wall as the back wall (0.55 m too deep). Now within 0.1 m."""
+    for seed in (1, 2):
+        est = detect_dock(view(DOCK, local, seed=seed, obstacles=(_quay(0.5),)),
+                          nominal(DOCK))
+        assert est.status != "none"
+        c, o = _err(est)
+        assert c < 0.1 and o < 2.0
+
+
+@pytest.mark.parametrize("local", [(-2.5, -5.6), (-2.9, -8.2)])
+def test_quay_face_beyond_a_wall_end_is_not_the_berth_corner(local):
+    """Seen from outside the starboard wall, its line runs on into the quay face 0.5 m past
+    the back wall: cut where the quay face crosses it (crossing.cut_at_crossings), and the
+    quay face that crosses the wall's line is no side wall of an L turned 90 deg."""
+    for seed in (1, 2):
+        est = detect_dock(view(DOCK, local, seed=seed, obstacles=(_quay(0.5),)),
+                          nominal(DOCK))
+        assert est.status != "none"
+        c, o = _err(est)
+        assert c < 0.15 and o < 2.0
+
+
+def _wall_returns(sigma: float, rng: np.random.Generator, r0: float = 20.0,
+                  phi: float = math.radians(45.0)):
+    """A 4 m wall along x, seen from the origin at incidence ``phi`` from ``r0``, 0.1 deg
+    beams, range noise ``sigma``: returns (K, 2)."""
+    cx, cy = r0 * math.sin(phi), r0 * math.cos(phi)
+    a = np.arange(math.atan2(cy, cx + 2.0), math.atan2(cy, cx - 2.0), math.radians(0.1))
+    b = np.column_stack([np.cos(a), np.sin(a)])
+    r = cy / b[:, 1] + rng.normal(0.0, sigma, a.size)
+    return b * r[:, None]
+
+
+def test_noise_corrected_fit_removes_the_tilt_toward_the_beams():
+    """Total least squares turns a wall seen at 45 deg under 0.3 m range noise by ~1.8 deg
+    toward the beams (20 draws: mean well above 1 deg); the corrected fit does not."""
+    from mppidock.perception.lines import _make_line
+
+    rng = np.random.default_rng(5)
+    tls, fixed = [], []
+    for _ in range(20):
+        p = _wall_returns(0.3, rng)
+        n, _, _ = tls_fit(p)
+        tls.append(math.degrees(math.atan2(n[0], n[1])))  # normal's tilt off +-y
+        ln = _make_line(p, np.arange(p.shape[0]), np.zeros(2))
+        m = debiased_line(p, ln, np.zeros(2), 0.3).normal
+        fixed.append(math.degrees(math.atan2(m[0], m[1])))
+    tls = [(t + 90.0) % 180.0 - 90.0 for t in tls]
+    fixed = [(t + 90.0) % 180.0 - 90.0 for t in fixed]
+    assert abs(np.mean(tls)) > 1.2
+    assert abs(np.mean(fixed)) < 0.5
+
+
+def test_noisy_oblique_views_give_the_heading_better():
+    """Range noise 0.3 m, the berth seen obliquely from in front (both side walls, the back
+    wall hidden): the heading from the corrected fits and the refit reading, over 12 scans,
+    errs 1.3 deg at most at the median (1.6 deg before)."""
+    errs = []
+    for local in ((-16.0, 22.0), (-20.0, -28.0), (-12.0, 16.0)):
+        for seed in range(4):
+            est = detect_dock(view(DOCK, local, sigma=0.3, seed=seed), nominal(DOCK))
+            assert est.status != "none"
+            errs.append(_err(est)[1])
+    assert float(np.median(errs)) < 1.3
