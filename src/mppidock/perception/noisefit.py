@@ -84,25 +84,37 @@ __all__ = ["debiased_line", "debiased_lines"]
 _WALLS = {"side_starboard": 0, "side_port": 1, "back": 2}
 
 
-def wall_returns(points: np.ndarray, center, theta: float, label: str, dock, band: float,
-                 corner: float) -> np.ndarray:
+def wall_returns(points: np.ndarray, origin: np.ndarray, center, theta: float, label: str,
+                 dock, band: float, corner: float) -> np.ndarray:
     """Indices of the returns ``points (M, 2)`` (world) on the model wall ``label`` of the
-    U at ``(center, theta)``: within ``band`` [m] of either face of the wall, between its
-    ends, and more than ``corner`` [m] (along the wall) from the faces of the walls it
-    meets, so that no return of a neighbouring wall is taken for one of its own."""
+    U at ``(center, theta)``: within ``band`` [m] of either face of the wall, and whose beam
+    (from ``origin``) meets the wall's center line between its ends and more than
+    ``corner`` [m] from the faces of the walls it meets, so that no return of a neighbouring
+    wall is taken for one of its own. The ends are tested where the beam meets the wall,
+    not at the return: the range noise moves a return along its beam, and a cut across the
+    wall at the noisy positions would keep the returns pushed one way more often than the
+    others near the cut, turning the fit."""
     hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
     c, s = math.cos(theta), math.sin(theta)
-    d = points - np.asarray(center, dtype=float)[:2]
+    cx, cy = float(center[0]), float(center[1])
+    d = points - np.array([cx, cy])
     x = c * d[:, 0] + s * d[:, 1]
     y = -s * d[:, 0] + c * d[:, 1]
+    ox = c * (float(origin[0]) - cx) + s * (float(origin[1]) - cy)
+    oy = -s * (float(origin[0]) - cx) + c * (float(origin[1]) - cy)
     if label == "back":
-        across, along = np.abs(x - hd), y
-        lo, hi = -hw + ht + corner, hw - ht - corner
+        across_c, along, o_across, o_along = x, y, ox, oy
+        at, lo, hi = hd, -hw + ht + corner, hw - ht - corner
     else:
-        across = np.abs(y - (hw if label == "side_port" else -hw))
-        along = x
+        across_c, along, o_across, o_along = y, x, oy, ox
+        at = hw if label == "side_port" else -hw
         lo, hi = -hd - ht, hd - ht - corner
-    return np.flatnonzero((across <= ht + band) & (along >= lo) & (along <= hi))
+    # where each return's beam meets the wall's center line (along it)
+    den = across_c - o_across
+    safe = np.abs(den) > 1e-9
+    f = np.where(safe, (at - o_across) / np.where(safe, den, 1.0), 1.0)
+    hit = np.where(safe, o_along + f * (along - o_along), along)
+    return np.flatnonzero((np.abs(across_c - at) <= ht + band) & (hit >= lo) & (hit <= hi))
 
 
 def refit_walls(points: np.ndarray, origin: np.ndarray, lines: list, roles, center,
@@ -117,8 +129,8 @@ def refit_walls(points: np.ndarray, origin: np.ndarray, lines: list, roles, cent
 
     out = list(lines)
     for k, label in roles:
-        idx = wall_returns(points, center, theta, label, dock, config.ransac_threshold,
-                           config.corner_exclusion)
+        idx = wall_returns(points, origin, center, theta, label, dock,
+                           config.ransac_threshold, config.corner_exclusion)
         if idx.size < config.line_min_inliers:
             return None
         ln = _make_line(points[idx], idx, origin)
