@@ -285,7 +285,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             for sgn in ((-1.0, 1.0) if "back" in kinds else ()):
                 hint = sgn * nk
                 lo, hi = _extent(lk, dk)
-                for a0 in _anchors(lo, hi, dock.width + t, config.ransac_threshold):
+                for a0 in _anchors(lo, hi, dock.width + t):
                     out.append(_make(lines, ((k, "back"),), hint, dock, config, "back",
                                      priors=((dk, a0),)))
             # as a side wall: berth toward the sensor (e=+1) or away, back at either end
@@ -295,7 +295,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                     v = np.array([-hint[1], hint[0]])
                     label = "side_port" if float(v @ (-e * nk)) > 0 else "side_starboard"
                     lo, hi = _extent(lk, dk)
-                    for a0 in _anchors(lo, hi, dock.depth, config.ransac_threshold):
+                    for a0 in _anchors(lo, hi, dock.depth):
                         out.append(_make(lines, ((k, label),), hint, dock, config, "side",
                                          priors=((dk, a0),)))
     return out
