@@ -27,7 +27,6 @@ from mppidock.perception.quality import (
     sigma_from_residuals,
 )
 from mppidock.perception.runon import runs_on, unbroken
-from mppidock.perception.slide import slide_along_axis
 from mppidock.perception.segmentation import (
     ScanPoints,
     candidate_groups,
@@ -36,6 +35,8 @@ from mppidock.perception.segmentation import (
     scan_points,
     split_oversized,
 )
+from mppidock.perception.shortwall import short_wall_readings
+from mppidock.perception.slide import slide_along_axis
 from mppidock.perception.ufit import (
     STAGES,
     Hypothesis,
@@ -312,6 +313,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if (prior is not None or max((h.n_walls for h, _, _ in scored), default=0) < 3) \
             and len(examined) + len(small) > 1:
         scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score)
+    if not scored and examined:  # no reading at all: a short wall and a second wall seen
+        scored = short_wall_readings(examined, dock, config, half_t, _score, returns, stride)
     if ctx.surfaces:  # a surface found in a later group rules out an earlier reading too
         scored = [hl for hl in scored
                   if not runs_on(hl[0].center, hl[0].theta, dock, ctx.surfaces, config)]

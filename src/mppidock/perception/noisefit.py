@@ -8,7 +8,7 @@ incidence ``phi`` the tilt is about ``sigma^2 sin(phi) cos(phi) / (L^2 / 12)`` [
 wall at 45 deg: 0.2 deg at sigma 0.1 m, 1.9 deg at 0.3 m; a 2 m stretch of it four times
 that). The noise's own scatter is known once the noise is measured, so it is subtracted
 before the principal axis is taken (the errors-in-variables correction of a known error
-covariance, e.g. Fuller, *Measurement Error Models*, Wiley 1987, section 1.3).
+covariance: W. A. Fuller, *Measurement Error Models*, Wiley 1987, chapter 1).
 """
 
 from __future__ import annotations
@@ -18,6 +18,11 @@ import math
 import numpy as np
 
 from mppidock.perception.lines import Line
+
+# -, the most of a line's spread along it the noise's own may be for the correction to be
+# made: sigma^2 12 / L^2 <= 0.15, a stretch of 2.7 m or more at sigma 0.3 m (chosen: on
+# shorter stretches the corrected axis scattered more than the tilt it removed)
+NOISE_SHARE = 0.15
 
 
 def debiased_line(points: np.ndarray, line: Line, origin: np.ndarray, sigma: float) -> Line:
@@ -47,7 +52,7 @@ def debiased_line(points: np.ndarray, line: Line, origin: np.ndarray, sigma: flo
     sxy = float(c[:, 0] @ c[:, 1]) - w * float(b[:, 0] @ b[:, 1])
     half = math.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
     lam1, lam2 = 0.5 * (sxx + syy) + half, 0.5 * (sxx + syy) - half
-    if lam1 <= 0.0 or abs(lam2) > 0.25 * lam1 or w * k > NOISE_SHARE * lam1:
+    if lam1 <= 0.0 or abs(lam2) > 0.25 * lam1 or w * k > NOISE_SHARE * lam1:  # (chosen)
         # not elongated once the noise is out, or noise a large part of the spread along
         # the wall (a short stretch): the correction itself is then too uncertain
         return line
@@ -67,8 +72,6 @@ def debiased_line(points: np.ndarray, line: Line, origin: np.ndarray, sigma: flo
     return Line(n, d, ends, line.count, float(math.sqrt(max(res @ res / k, 0.0))),
                 line.index, float(np.sum((tt - tt.mean()) ** 2)))
 
-
-NOISE_SHARE = 0.15
 
 
 def debiased_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,

@@ -1,6 +1,6 @@
-"""The chosen reading slid along its axis (docs/perception.md, "A reading slid along its
-axis"): where the scan shows the berth clearly better a little deeper or shallower, it is
-there.
+"""The chosen reading slid along its axis (docs/perception.md, "A wall's line that runs on
+past its end"): where the scan shows the berth clearly better a little deeper or shallower,
+it is there.
 
 A reading's position along the berth's axis comes from the back wall's line, or, with no
 back wall, from the seen extent of the side walls. Both can be wrong by a wall's run-on:
@@ -21,8 +21,9 @@ import numpy as np
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.uscore import Hypothesis, accepted
 
-# m, the shifts tried along the axis: steps of a wall's inlier band (ransac_threshold, 0.25
-# m) up to 3 of them either way, beyond the largest run-on measured (quay_0.5 views: 0.5-0.7 m)
+# the shifts tried along the axis, in wall inlier bands (ransac_threshold, 0.25 m on the
+# paper's sensor): up to 3 either way, beyond the largest run-on measured (chosen; the
+# benchmark's quay_0.5 views: 0.5-0.7 m)
 SLIDE_STEPS = (1, 2, 3)
 
 
