@@ -129,3 +129,35 @@ def test_over_long_line_is_cut_where_another_crosses_it():
     parts = out[2:]
     assert len(parts) == 1
     assert parts[0].length == pytest.approx(4.0, abs=0.05)
+
+
+# moored boxes (dock frame: x, y, yaw, length, width) and the sensor (x, y, heading) of two
+# views of the benchmark's `clutter` condition that found nothing: the walls seen over
+# 1.3-3 m only
+SHORT_WALL_VIEWS = {
+    "a": ((-3.045, 7.328, 0.503), ((-2.723, -2.902, 0.0, 2.516, 0.883),
+                                   (0.593, -3.217, 0.0, 1.116, 1.085),
+                                   (1.521, 3.545, 0.0, 2.983, 0.771))),
+    "c": ((-5.111, -8.076, -2.059), ((0.608, -2.99, 0.0, 1.769, 0.66),
+                                     (-1.498, 2.849, 0.0, 2.014, 1.073),
+                                     (0.703, -4.28, 0.0, 2.76, 0.526),
+                                     (0.113, 2.652, 0.0, 1.721, 0.754))),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHORT_WALL_VIEWS))
+def test_short_walls_with_a_second_wall_seen_are_the_berth(name):
+    """Boats moored beside the berth hide all but 1.3-3 m of its walls: no wall long enough
+    to be read alone, no pair or corner fitted (nothing found on these three scans before).
+    A short wall read alone, supported by the scan on a second wall of the U too, is the
+    berth (shortwall.short_wall_readings)."""
+    (sx, sy, heading), boxes = SHORT_WALL_VIEWS[name]
+    obstacles = []
+    for x, y, yaw, length, width in boxes:
+        p = compose(DOCK.pose, (x, y, yaw))
+        obstacles.append(Box(float(p[0]), float(p[1]), float(p[2]), length, width))
+    for seed in (1, 3, 4):
+        est = detect_dock(view(DOCK, (sx, sy), seed=seed, obstacles=obstacles,
+                               heading=heading), nominal(DOCK))
+        assert est.status != "none"
+        assert _err(est)[0] < 0.3
