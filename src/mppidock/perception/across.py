@@ -33,7 +33,7 @@ def wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np
 
 def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, int]],
                    small: list[np.ndarray], dock: DockConfig, config: PerceptionConfig,
-                   half_t: float, max_len: float, score
+                   half_t: float, max_len: float, score, run_on: bool = False
                    ) -> list[tuple[Hypothesis, list[Line], list[int]]]:
     """Readings whose walls lie in two different candidate groups (docs/perception.md,
     "Walls split across groups").
@@ -48,7 +48,8 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
     both (one wall split between the groups): the U readings (``full``, then ``pair`` and
     ``L``) that use a wall of each group, or a joined one, are scored on the whole scan by
     the same ray consistency as every reading, and kept when accepted and when each of
-    their walls is supported where its returns are (:func:`walls_supported`).
+    their walls is supported where its returns are (:func:`walls_supported`). ``run_on``:
+    as :func:`mppidock.perception.ufit.enumerate_hypotheses`'.
     """
     xrng = np.random.default_rng(config.ransac_seed + 2)  # the earlier draws stay as they were
     sets = list(examined)
@@ -90,7 +91,7 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
                 [(ta, tb)[g] for g in own]
             for kinds in STAGES[:-1]:
                 found = False
-                for h in enumerate_hypotheses(lines, dock, config, kinds):
+                for h in enumerate_hypotheses(lines, dock, config, kinds, run_on):
                     used = {src[k] for k, _ in h.roles}
                     if used == {0} or used == {1}:
                         continue  # read within one group already

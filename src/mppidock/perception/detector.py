@@ -303,7 +303,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
             if kinds == STAGES[-1] and most >= 2:
                 break  # one-wall readings rank below the 2-wall reading already found
             found = False
-            for h in enumerate_hypotheses(center_lines, dock, config, kinds):
+            for h in enumerate_hypotheses(center_lines, dock, config, kinds,
+                                          run_on=bool(ctx.structures)):
                 _score(h)
                 if accepted(h, config):
                     scored.append((h, center_lines, [thin] * len(center_lines)))
@@ -312,7 +313,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                 break
     if (prior is not None or max((h.n_walls for h, _, _ in scored), default=0) < 3) \
             and len(examined) + len(small) > 1:
-        scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score)
+        scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score,
+                                run_on=bool(ctx.structures))
     if not scored and examined:  # no reading at all: a short wall and a second wall seen
         scored = short_wall_readings(examined, dock, config, half_t, _score, returns, stride)
     if ctx.surfaces:  # a surface found in a later group rules out an earlier reading too

@@ -162,9 +162,14 @@ STAGES = (("full",), ("pair", "L"), ("back", "side"))
 
 
 def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: PerceptionConfig,
-                         kinds: tuple[str, ...] = ("full", "pair", "L", "back", "side")
-                         ) -> list[Hypothesis]:
+                         kinds: tuple[str, ...] = ("full", "pair", "L", "back", "side"),
+                         run_on: bool = False) -> list[Hypothesis]:
     """U readings of the (center-line) ``lines`` of the given ``kinds``.
+
+    ``run_on``: the scan shows a straight structure longer than any wall (a quay), into
+    which a side wall's line can run on past the back wall: a side pair seen longer than
+    the wall is then also placed flush with either end (docs/perception.md, "A wall's line
+    that runs on past its end").
 
     ``"full"``: a parallel pair ``width`` apart plus a perpendicular back wall; ``"pair"``:
     the pair alone (both directions); ``"L"``: a side wall and the back wall meeting at a
@@ -177,6 +182,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     # how far a wall's line may reach past the line of the wall it meets at a corner (its
     # face half a thickness beyond, and the line's own band)
     reach = t / 2 + config.ransac_threshold
+    pair_run_on = config.ransac_threshold if run_on else math.inf
     out: list[Hypothesis] = []
     n = len(lines)
 
@@ -240,7 +246,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             # pair alone: both directions, along-axis position from the extents
             for sgn in ((1.0, -1.0) if "pair" in kinds else ()):
                 roles = ((i, lab_i), (j, lab_j)) if sgn > 0 else ((i, lab_j), (j, lab_i))
-                for a0 in _anchors(lo, hi, dock.depth, config.ransac_threshold):
+                for a0 in _anchors(lo, hi, dock.depth, pair_run_on):
                     out.append(_make(lines, roles, sgn * dirp, dock, config, "pair",
                                      priors=((dirp, a0),)))
 
