@@ -352,7 +352,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         if near:
             pick = min(near)[1]
     best, best_lines, best_thin = top[pick]
-    best = slide_along_axis(best, _score, config)  # a wall's run-on placed it too deep
+    if ctx.structures:  # a wall's line ran on into a quay and placed the reading too deep
+        best = slide_along_axis(best, _score, config)
     if ctx.noise_scale > 1.0:  # noisy scan: the walls refit on the returns the reading puts on them
         best, best_lines, best_thin = refit_reading(
             best, best_lines, best_thin, pts.world, pts.origin, dock, config, ctx.noise_sigma,
