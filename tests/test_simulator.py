@@ -199,3 +199,35 @@ def test_thrust_rate_limit_ramps_the_applied_thrust():
     np.testing.assert_array_equal(free.thrust, cmd)
     with pytest.raises(ValueError, match="thrust_rate_limit"):
         PlantOptions(thrust_rate_limit=-1.0)
+
+
+# --- the scalar fast paths give numpy's numbers ---------------------------------------------
+
+def test_dock_errors_and_hypot_pair_give_numpys_numbers():
+    # dock_errors works on Python floats with a compiled hypot; the success criteria and the
+    # logs must see exactly what numpy's scalar formulas give (math.hypot would not).
+    from mppidock.sim.metrics import dock_errors, hypot_pair
+
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        s = np.concatenate([rng.normal(0, 30, 2), rng.uniform(-7, 7, 1), rng.normal(0, 2, 3)])
+        d = np.array([*rng.normal(0, 30, 2), rng.uniform(-4, 4)])
+        dpsi = (s[2] - d[2] + np.pi) % (2 * np.pi) - np.pi
+        want = (float(np.hypot(s[0] - d[0], s[1] - d[1])), float(abs(np.degrees(dpsi))),
+                float(np.hypot(s[3], s[4])), float(abs(s[5])))
+        assert tuple(dock_errors(s, d)) == want
+        a, b = rng.normal(0, 50, 2)
+        assert hypot_pair(a, b, b, a) == (float(np.hypot(a, b)), float(np.hypot(b, a)))
+
+
+@pytest.mark.parametrize("n", [1, 3, 4, 7])
+def test_held_mean_sums_sub_step_by_sub_step(n):
+    from mppidock.sim.simulator import _held_mean
+
+    rng = np.random.default_rng(n)
+    for _ in range(200):
+        cmd = rng.normal(0, 3, 4)
+        total = np.zeros(4)
+        for _ in range(n):
+            total += cmd
+        assert _held_mean(cmd, n).tolist() == (total / n).tolist()

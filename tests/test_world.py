@@ -26,6 +26,7 @@ from mppidock.world.geometry import (
     inverse_transform_points,
     relative,
     transform_points,
+    wrap_angle,
 )
 
 # docs/model.md, "The berth": wall center lines in the dock frame, thickness 0.1 m.
@@ -183,6 +184,16 @@ def test_compose_and_relative_are_inverses(parent, local):
     pts = np.array([[1.0, 2.0], [-3.0, 0.5]])
     np.testing.assert_allclose(inverse_transform_points(transform_points(pts, parent), parent),
                                pts, atol=1e-9)
+
+
+@given(dock_poses, st.tuples(coord, coord, angle))
+def test_relative_gives_the_numbers_of_the_array_transforms(parent, world_pose):
+    # relative() is written out on scalars; it must give inverse_transform_points' and
+    # wrap_angle's numbers to the bit (the observation and the logs depend on them).
+    got = relative(parent, world_pose)
+    xy = inverse_transform_points(np.asarray(world_pose, float)[None, :2], parent)[0]
+    yaw = float(wrap_angle(world_pose[2] - parent[2]))
+    assert got.tolist() == [xy[0], xy[1], yaw]
 
 
 def test_yaw_just_below_minus_pi_wraps_to_minus_pi():

@@ -37,6 +37,7 @@ from mppidock.envs.options import (
 from mppidock.envs.render import RenderMixin
 from mppidock.envs.slots import _NoController, _NoPerception, _one_thread, _TruePerception
 from mppidock.errors import ParameterError, ParameterUnavailable
+from mppidock.sim.metrics import hypot_pair
 
 
 def _clip_velocity(state: np.ndarray) -> np.ndarray:
@@ -292,7 +293,7 @@ class DockingEnv(RenderMixin, gym.Env):
             raise ParameterError("action", "{action} must be 4 numbers (the action space "
                                  "{space}), got shape {got}", space=self.action_space,
                                  got=np.shape(action))
-        if np.isnan(a).any():
+        if any(map(math.isnan, a.tolist())):
             raise ParameterError("action", "{action} contains NaN: {got}", got=a.tolist())
         clipped = np.minimum(np.maximum(a, self._low), self._high)
         n_clipped = int(np.count_nonzero(clipped != a))
@@ -311,10 +312,11 @@ class DockingEnv(RenderMixin, gym.Env):
         if loop.outcome == "error":
             raise RuntimeError(f"the docking loop failed: {loop.error}")
         obs = res.observation if res.observation is not None else self._last_obs
+        x, y, _, u, v, _ = obs.state.tolist()
+        moved, speed = hypot_pair(x - float(prev_state[0]), y - float(prev_state[1]), u, v)
         if res.observation is not None:
-            self._path += float(np.hypot(obs.state[0] - prev_state[0],
-                                         obs.state[1] - prev_state[1]))
-        self._max_speed = max(self._max_speed, float(np.hypot(obs.state[3], obs.state[4])))
+            self._path += moved
+        self._max_speed = max(self._max_speed, speed)
         self._min_clear = min(self._min_clear, float(obs.clearance))
         if self._shaped:
             terms = self._reward_terms(obs.state[None, :], loop.dock_pose,
@@ -380,7 +382,7 @@ class DockingEnv(RenderMixin, gym.Env):
     def _info(self, obs, reward_terms: dict, n_clipped: int) -> dict:
         loop = self.loop
         est = loop.estimate
-        seen = est.status != "none" and bool(np.isfinite(est.pose).all())
+        seen = est.status != "none" and all(map(math.isfinite, est.pose.tolist()))
         e = loop.errors(obs)
         d = loop.spec.disturbance
         info = {

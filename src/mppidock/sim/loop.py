@@ -22,6 +22,7 @@ episode. An exception inside a tick ends it with outcome ``error``.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -322,7 +323,7 @@ class DockingLoop:
                 raise ValueError("target steers the controller; give thrust or target, "
                                  "not both")
             cmd = np.array(thrust, dtype=float).reshape(-1)
-            if cmd.shape != (4,) or not np.isfinite(cmd).all():
+            if cmd.shape != (4,) or not all(map(math.isfinite, cmd.tolist())):
                 raise ValueError(f"thrust must be 4 finite numbers [N], got {cmd.tolist()}")
         if target is not None:
             from mppidock.control.mppi import dock_pose

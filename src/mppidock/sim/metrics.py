@@ -8,9 +8,11 @@ The criteria (``DOCK_*`` and ``STRICT_*``) are applied tick by tick by
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from mppidock.config import COST_TERM_NAMES
@@ -67,8 +69,8 @@ PHASE_COLUMNS = ("phase", "obstacle_cells")
 LOG_COLUMNS = (_BASE_COLUMNS + tuple(f"cost_{name}" for name in COST_TERM_NAMES)
                + DIST_EST_COLUMNS + PHASE_COLUMNS)
 PHASE_CODE = {"search": 0, "approach": 1, "hold": 2}
-_NO_TERMS = np.full(len(COST_TERM_NAMES), np.nan)
-_NO_DIST = np.full(len(DIST_EST_COLUMNS), np.nan)
+_NO_TERMS = (math.nan,) * len(COST_TERM_NAMES)
+_NO_DIST = (math.nan,) * len(DIST_EST_COLUMNS)
 # est_status: the DockEstimate's status as a number.
 STATUS_CODE = {"none": 0, "partial": 1, "full": 2}
 _COL = {name: k for k, name in enumerate(LOG_COLUMNS)}
@@ -85,10 +87,20 @@ class DockErrors(NamedTuple):
 
 def dock_errors(state: np.ndarray, dock_pose: np.ndarray) -> DockErrors:
     """Errors of ``state`` ``(6,)`` against the world ``dock_pose`` ``(3,)``."""
-    pos = float(np.hypot(state[0] - dock_pose[0], state[1] - dock_pose[1]))
-    dpsi = (state[2] - dock_pose[2] + np.pi) % (2 * np.pi) - np.pi
-    return DockErrors(pos, float(abs(np.degrees(dpsi))), float(np.hypot(state[3], state[4])),
-                      float(abs(state[5])))
+    # On Python floats: the numbers of numpy's scalar operations (the same modulo and
+    # degrees; the hypotenuses compiled, as np.hypot: Python's math.hypot rounds
+    # differently), without their overhead on every tick.
+    x, y, psi, u, v, r = np.asarray(state, dtype=float)[:6].tolist()
+    dx, dy, dyaw = np.asarray(dock_pose, dtype=float)[:3].tolist()
+    pos, speed = hypot_pair(x - dx, y - dy, u, v)
+    dpsi = (psi - dyaw + math.pi) % (2 * math.pi) - math.pi
+    return DockErrors(pos, abs(math.degrees(dpsi)), speed, abs(r))
+
+
+@numba.njit(cache=True)
+def hypot_pair(a: float, b: float, c: float, d: float) -> tuple[float, float]:
+    """``(hypot(a, b), hypot(c, d))``, numba's (libm's) hypot: np.hypot's numbers."""
+    return math.hypot(a, b), math.hypot(c, d)
 
 
 def is_docked(e: DockErrors) -> bool:
@@ -125,15 +137,17 @@ def log_row(obs, thrust: np.ndarray, estimate, errors: DockErrors, mppi=None,
         controller without phases) gives NaN.
     """
     seen = estimate.status != "none"
+    # Arrays unpacked through tolist(): the same float64 values, as Python floats (the
+    # row becomes one array row; numpy scalars would cost more to unpack and convert).
     return [
-        obs.t, *obs.state, *thrust, STATUS_CODE[estimate.status],
-        *(estimate.center if seen else (np.nan, np.nan)),
+        obs.t, *obs.state.tolist(), *np.asarray(thrust, dtype=float).tolist(),
+        STATUS_CODE[estimate.status], *(estimate.center if seen else (np.nan, np.nan)),
         estimate.theta if seen else np.nan, float(estimate.stale),
         obs.clearance, errors[0], errors[1], errors[2],
         mppi.temperature if mppi is not None else np.nan,
         mppi.ess if mppi is not None else np.nan,
-        *(mppi.terms if mppi is not None else _NO_TERMS),
-        *(mppi.disturbance[[W_FX, W_FY, W_N]] if mppi is not None else _NO_DIST),
+        *(mppi.terms.tolist() if mppi is not None else _NO_TERMS),
+        *(mppi.disturbance[[W_FX, W_FY, W_N]].tolist() if mppi is not None else _NO_DIST),
         PHASE_CODE.get(phase, np.nan) if phase is not None else np.nan,
         getattr(mppi, "obstacle_cells", np.nan) if mppi is not None else np.nan,
     ]

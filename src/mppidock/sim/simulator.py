@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from mppidock.config import Disturbance, LidarConfig, PlantOptions, VesselParams
@@ -22,6 +23,19 @@ from mppidock.vessel.model import (
 )
 from mppidock.world.frames import wrap_angle_scalar
 from mppidock.world.geometry import World
+
+
+@numba.njit(cache=True)
+def _held_mean(cmd: np.ndarray, n: int) -> np.ndarray:
+    """Mean of ``cmd`` held over ``n`` sub-steps, summed sub-step by sub-step as the
+    lagged / rate-limited loop of :meth:`Simulator.step` sums them (the same numbers)."""
+    out = np.zeros(cmd.shape[0])
+    for _ in range(n):
+        for i in range(cmd.shape[0]):
+            out[i] += cmd[i]
+    for i in range(cmd.shape[0]):
+        out[i] /= n
+    return out
 
 
 @dataclass(frozen=True)
@@ -175,7 +189,7 @@ class Simulator:
             When stepping after a collision (call :meth:`reset`).
         """
         cmd = np.asarray(thrust, dtype=float).reshape(-1)
-        if cmd.shape != (N_THRUST,) or not np.isfinite(cmd).all():
+        if cmd.shape != (N_THRUST,) or not all(map(math.isfinite, cmd.tolist())):
             raise ValueError(f"thrust must be {N_THRUST} finite numbers [N], got {cmd.tolist()}")
         if self.collided:
             raise RuntimeError("the episode ended in a collision; call reset() first")
@@ -184,29 +198,29 @@ class Simulator:
         h = self.dt / self.plant.substeps
         lag = self.plant.thruster_lag_s
         rate = self.plant.thrust_rate_limit
-        applied_sum = np.zeros(N_THRUST)
         n = self.plant.substeps
         if lag <= 0.0 and rate <= 0.0:
             # Ideal thrusters: the command holds over every sub-step, so one compiled call
             # integrates them all (the numbers of the sub-step loop below, one call each).
             self.thrust = cmd
-            for _ in range(n):
-                applied_sum += cmd
+            applied = _held_mean(cmd, n)
             x = self._advance(x, cmd, self._p, self._w, self.dt, n)
-            n = 0
-        for _ in range(n):
-            if lag > 0.0:
-                # Exact first-order response over a sub-step to a constant command.
-                target = cmd + (self.thrust - cmd) * math.exp(-h / lag)
-            else:
-                target = cmd
-            if rate > 0.0:
-                # Rate-limited thruster: at most rate * h [N] of change per sub-step.
-                target = np.clip(target, self.thrust - rate * h, self.thrust + rate * h)
-            self.thrust = target
-            applied_sum += self.thrust
-            x = self._advance(x, self.thrust, self._p, self._w, h, 1)
-        x = x.copy()
+        else:
+            applied_sum = np.zeros(N_THRUST)
+            for _ in range(n):
+                if lag > 0.0:
+                    # Exact first-order response over a sub-step to a constant command.
+                    target = cmd + (self.thrust - cmd) * math.exp(-h / lag)
+                else:
+                    target = cmd
+                if rate > 0.0:
+                    # Rate-limited thruster: at most rate * h [N] of change per sub-step.
+                    target = np.clip(target, self.thrust - rate * h, self.thrust + rate * h)
+                self.thrust = target
+                applied_sum += self.thrust
+                x = self._advance(x, self.thrust, self._p, self._w, h, 1)
+            applied = applied_sum / n
+        # x is the integrators' new array (they copy their input): wrapped in place.
         x[2] = wrap_angle_scalar(float(x[2]))  # wrap_angle's numbers, as a scalar
         self.state = x
         self.steps += 1
@@ -215,8 +229,7 @@ class Simulator:
         self.collided = clearance <= 0.0
         self.backend.sync(self.state, self.thrust)
         scan = self._scan() if self.scans and self.steps % self.scan_every == 0 else None
-        return Observation(self.t, self.state.copy(), applied_sum / self.plant.substeps, scan,
-                           clearance, self.collided)
+        return Observation(self.t, self.state.copy(), applied, scan, clearance, self.collided)
 
     def close(self) -> None:
         """Release the backend."""

@@ -127,6 +127,13 @@ def _hull_clearance(hull: np.ndarray, polys: np.ndarray, circles: np.ndarray) ->
     return best
 
 
+@numba.njit(cache=True)
+def _pose_clearance(x: float, y: float, psi: float, hl: float, hw: float, polys: np.ndarray,
+                    circles: np.ndarray) -> float:
+    """:func:`_hull_clearance` of the hull at ``(x, y, psi)``: one compiled call a step."""
+    return _hull_clearance(_hull_corners(x, y, psi, hl, hw), polys, circles)
+
+
 class CollisionChecker:
     """Exact hull-vs-world clearance for a fixed world (geometry cached once);
     ``obstacles_only``: to the obstacles, not the berth's walls."""
@@ -145,11 +152,13 @@ class CollisionChecker:
         """Least signed distance [m] between the hull at ``pose`` and any obstacle
         (``inf`` in an empty world)."""
         pose = np.asarray(pose, dtype=float)
-        if pose.shape[-1] < 3 or not np.isfinite(pose[:3]).all():
+        if pose.shape[-1] < 3:
             raise ValueError(f"pose must be finite (x, y, psi), got {pose!r}")
-        hull = _hull_corners(float(pose[0]), float(pose[1]), float(pose[2]),
-                             self.params.length / 2, self.params.beam / 2)
-        return float(_hull_clearance(hull, self._polys, self._circles))
+        x, y, psi = float(pose[0]), float(pose[1]), float(pose[2])
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(psi)):
+            raise ValueError(f"pose must be finite (x, y, psi), got {pose!r}")
+        return float(_pose_clearance(x, y, psi, self.params.length / 2, self.params.beam / 2,
+                                     self._polys, self._circles))
 
     def collides(self, pose) -> bool:
         """True when the hull touches or overlaps any obstacle."""

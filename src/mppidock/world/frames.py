@@ -82,9 +82,13 @@ def compose(parent_pose, local_pose) -> np.ndarray:
 
 
 def relative(parent_pose, world_pose) -> np.ndarray:
-    """Inverse of :func:`compose`: ``world_pose`` expressed in the frame ``parent_pose``."""
-    parent_pose = np.asarray(parent_pose, dtype=float)
-    world_pose = np.asarray(world_pose, dtype=float)
-    xy = inverse_transform_points(world_pose[None, :2], parent_pose)[0]
-    yaw = float(wrap_angle(world_pose[2] - parent_pose[2]))
-    return np.array([xy[0], xy[1], yaw])
+    """Inverse of :func:`compose`: ``world_pose`` expressed in the frame ``parent_pose``.
+
+    Written out on scalars: the numbers of :func:`inverse_transform_points` and
+    :func:`wrap_angle` on one pose (the same products and sums; checked bit for bit in
+    tests/world/test_frames.py), without a dozen numpy calls on every observation."""
+    x0, y0, a0 = np.asarray(parent_pose, dtype=float)[:3].tolist()
+    x1, y1, a1 = np.asarray(world_pose, dtype=float)[:3].tolist()
+    c, s = math.cos(a0), math.sin(a0)
+    dx, dy = x1 - x0, y1 - y0
+    return np.array([dx * c + dy * s, dx * -s + dy * c, _wrap_angle_scalar(a1 - a0)])
