@@ -34,6 +34,7 @@ from mppidock.perception.segmentation import (
     scan_points,
     split_oversized,
 )
+from mppidock.perception.shape import misfit
 from mppidock.perception.ufit import (
     STAGES,
     Hypothesis,
@@ -272,6 +273,9 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                          max_range, stride, ctx.dropout)
         h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
         h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
+        if accepted(h, config):  # the shape checks only where they can change the outcome
+            h.misfit = misfit(h.center, h.theta, pts, dock, config, ctx.noise_sigma,
+                              ctx.dropout)
 
     for g in groups:
         if g.size < config.min_support or _spread(pts.world[g]) < config.min_group_spread:

@@ -183,6 +183,9 @@ class Hypothesis:
     # one of its walls is seen through on wall_through_min beams or more, more than
     # wall_through_ratio of that wall's evidence
     seen_through: bool = False
+    # the scan shows the nominal U the wrong size there: a wall's free end short of the
+    # model's, or a side wall running on (shape.misfit)
+    misfit: bool = False
     wall_through: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
 
     @property
@@ -254,7 +257,7 @@ def accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
     contradictions, not blocked across its open face, not crossed by a quay."""
     return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
             and h.blocked < config.max_blocked and not h.crossed and not h.runs_on
-            and not h.seen_through)
+            and not h.seen_through and not h.misfit)
 
 
 def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
@@ -262,7 +265,7 @@ def contradicted(h: Hypothesis, config: PerceptionConfig) -> bool:
     across it), a long straight structure runs through its open water (``h.crossed``), one
     of its walls runs on past its end (``h.runs_on``), or ``min_support`` or more
     contradictions make up more than ``max_contra_ratio`` of its evidence."""
-    if h.blocked >= config.max_blocked or h.crossed or h.runs_on:
+    if h.blocked >= config.max_blocked or h.crossed or h.runs_on or h.misfit:
         return True
     return h.contra >= config.min_support and h.contra_ratio > config.max_contra_ratio
 
