@@ -183,15 +183,16 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
     along it (dock frame), ``near`` the returns within ``band`` (half a wall thickness plus
     ``ransac_threshold``) of it, ``[lo, hi]`` the model wall's extent. The near returns
     beyond ``END_MARGIN_M`` (or 3 ``sigma``, the range noise [m], if more) past an end (up
-    to the longest wall of the U plus ``length_tol`` past it), taken outward from the end, form a run while each follows the last (the first,
-    the end) within ``RUN_GAP_M``. The wall runs on when such a run of ``RUN_MIN_RETURNS`` or
-    more reaches ``runon_min`` or more past the end and the beams between the near return
-    closest to the end (within ``RUN_GAP_M`` of it) and the run's first return show nothing
-    off the line (no occluder in front, no gap seen through) and no run of missing returns
-    longer than the measured dropout explains (``runon.max_missing_run``). A run that long
-    inside the band is straight and parallel to the wall; a face across the line (a quay
-    behind the back wall, a boat's end) is no longer than the band is wide; a quay flush
-    with the back wall's line is seen past the side walls standing in front of it.
+    to the longest wall of the U plus ``length_tol`` past it), taken outward from the end,
+    form a run while each follows the last (the first, the end) within ``RUN_GAP_M``. The
+    wall runs on when such a run of ``RUN_MIN_RETURNS`` or more reaches ``runon_min`` or
+    more past the end and the beams between the near return closest to the end (within
+    ``RUN_GAP_M`` of it) and the run's first return show nothing off the line (no occluder
+    in front, no gap seen through) and no run of missing returns longer than the measured
+    dropout explains (``runon.max_missing_run``). A run that long inside the band is
+    straight and parallel to the wall; a face across the line (a quay behind the back wall,
+    a boat's end) is no longer than the band is wide; a quay flush with the back wall's
+    line is seen past the side walls standing in front of it.
     """
     reach = max(dock.width, dock.depth) + dock.wall_thickness + config.length_tol
     margin = max(END_MARGIN_M, 3.0 * sigma)
