@@ -80,18 +80,26 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     sensor = (c * o[0] + s * o[1], -s * o[0] + c * o[1])
     ht = dock.wall_thickness / 2
     band = ht + config.ransac_threshold
+    seen = []  # side walls (starboard, port) with returns along them
     for kind, line, lo, hi in _walls_local(dock):
         if kind == "side":
             off, along, sens_off = local[:, 1] - line, local[:, 0], sensor[1] - line
         else:
             off, along, sens_off = local[:, 0] - line, local[:, 1], sensor[0] - line
         near = np.abs(off) <= band
+        on = near & (along >= lo) & (along <= hi)
+        if kind == "side":
+            seen.append(int(on.sum()) >= config.line_min_inliers)
         if int(near.sum()) < config.line_min_inliers:
             continue
         if end_shortfall(pts, off, along, near, lo, hi, band, sens_off, sigma, config,
                          dropout) >= END_SHORTFALL_M:
             return True
-        if runs_past(pts, off, along, near, lo, hi, band, sigma, dock, config, dropout):
+        # the back wall past a side wall seen standing at its end: a quay the berth is
+        # built into may go on there (its face flush with the back wall's outer face)
+        ends = (True, True) if kind == "side" else (not seen[0], not seen[1])
+        if runs_past(pts, off, along, near, lo, hi, band, sigma, dock, config, dropout,
+                     ends):
             return True
     return False
 
@@ -175,9 +183,11 @@ def _free(pts, b: int, out: int, steps: int, off: np.ndarray, band: float, sens_
 
 def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: float,
               hi: float, band: float, sigma: float, dock: DockConfig,
-              config: PerceptionConfig, dropout: float = 0.0) -> bool:
-    """Whether returns continue a model wall's line beyond either of its ends, seen without
-    a break from the returns at that end.
+              config: PerceptionConfig, dropout: float = 0.0,
+              ends: tuple[bool, bool] = (True, True)) -> bool:
+    """Whether returns continue a model wall's line beyond either of its ends (those of
+    ``ends``, ``(lo end, hi end)``, that are ``True``), seen without a break from the
+    returns at that end.
 
     ``off`` / ``along`` are every return's offset from the wall's center line and position
     along it (dock frame), ``near`` the returns within ``band`` (half a wall thickness plus
@@ -196,7 +206,9 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
     """
     reach = max(dock.width, dock.depth) + dock.wall_thickness + config.length_tol
     margin = max(END_MARGIN_M, 3.0 * sigma)
-    for dist in (lo - along, along - hi):  # past either end
+    for dist, check in ((lo - along, ends[0]), (along - hi, ends[1])):  # past either end
+        if not check:
+            continue
         sel = np.flatnonzero(near & (dist > margin) & (dist <= reach))
         if sel.size < RUN_MIN_RETURNS:
             continue
