@@ -21,11 +21,6 @@ BERTH = DockConfig(x=30.0, y=-12.0, yaw=0.9)  # the nominal 4 x 4 m berth
 VIEWS = [
     # a U 2.5 m wide: the nominal U reaches 1.5 m past its back wall's free end
     (2.5, 4.0, (-2.9, 17.2), "END_SHORTFALL_M"),
-    # a U 7 m wide: its back wall goes on, unbroken, past the nominal U's corner
-    (7.0, 4.0, (5.4, -23.8), "RUN_MIN_RETURNS"),
-    (7.0, 4.0, (4.0, -16.6), "RUN_MIN_RETURNS"),
-    # a U 8 m deep, from behind: its side wall goes on past the nominal U's open face
-    (4.0, 8.0, (14.1, 3.7), "RUN_MIN_RETURNS"),
 ]
 OFF = {"END_SHORTFALL_M": 1.0e6, "RUN_MIN_RETURNS": 10 ** 6}  # each rule disabled
 
@@ -69,3 +64,26 @@ def test_nothing_is_checked_where_the_noise_is_unknown_or_too_large(monkeypatch)
     assert shape.misfit(*args, ctx.noise_sigma)
     assert not shape.misfit(*args, float("nan"))
     assert not shape.misfit(*args, 0.3)  # 3 sigma reaches END_SHORTFALL_M
+
+
+def test_a_side_wall_going_on_unbroken_past_its_end_runs_on():
+    """Synthetic returns along a side wall's line (dock frame) from the back wall's corner
+    on past the open face: a continuation of 3 m is a run-on, one behind a gap or one only
+    0.5 m long is not."""
+    from mppidock.perception.config import PerceptionConfig
+    from mppidock.perception.segmentation import ScanPoints
+
+    cfg = PerceptionConfig()
+    along = np.concatenate([np.linspace(2.0, -2.0, 40), np.linspace(-2.1, -5.0, 30)])
+    n = along.size
+    off = np.zeros(n)
+    world = np.column_stack([along, off])
+    pts = ScanPoints(world=world, vessel=world, beam=np.arange(n), ranges=np.ones(n),
+                     origin=np.array([0.0, -10.0]), psi=0.0)
+    near = np.ones(n, dtype=bool)
+    args = (pts, off, along, near, -2.0, 2.05, 0.3, 0.1, BERTH, cfg)
+    assert shape.runs_past(*args)
+    short = along > -2.5  # only 0.5 m past the end
+    assert not shape.runs_past(pts, off, along, short, -2.0, 2.05, 0.3, 0.1, BERTH, cfg)
+    gap = (along > -2.0) | (along < -3.2)  # 1.2 m gap after the end
+    assert not shape.runs_past(pts, off, along, gap, -2.0, 2.05, 0.3, 0.1, BERTH, cfg)

@@ -11,11 +11,12 @@ the beams just past them, contradict the berth's size:
   scan's edge), while the model wall reaches on past that end: the real wall ends where the
   berth's would not (an L or a back wall of a U 1.5 m narrower, a pair or a wall seen alone
   too short for the berth);
-* **a wall that runs on** (:func:`runs_past`): returns continue the line of a model wall
-  beyond its end for ``runon_min`` or more, seen without a break from the returns at that
-  end (nothing in front of the line between): a U deeper or wider than the berth read on
-  part of its walls. A quay flush with a berth's back wall is seen past the side walls
-  standing in front of it, so its face does not count.
+* **a side wall that runs on** (:func:`runs_past`): returns continue the line of a model
+  side wall beyond its end for ``runon_min`` or more, seen without a break from the returns
+  at that end (nothing in front of the line between): a U deeper than the berth, or the
+  side walls of a wider U read as its back wall. Back walls are not checked this way: a
+  quay the berth is built into goes on along the back wall's line (``runon.runs_on``, with
+  its unbroken-surface condition, covers them).
 """
 
 from __future__ import annotations
@@ -80,26 +81,21 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     sensor = (c * o[0] + s * o[1], -s * o[0] + c * o[1])
     ht = dock.wall_thickness / 2
     band = ht + config.ransac_threshold
-    seen = []  # side walls (starboard, port) with returns along them
     for kind, line, lo, hi in _walls_local(dock):
         if kind == "side":
             off, along, sens_off = local[:, 1] - line, local[:, 0], sensor[1] - line
         else:
             off, along, sens_off = local[:, 0] - line, local[:, 1], sensor[0] - line
         near = np.abs(off) <= band
-        on = near & (along >= lo) & (along <= hi)
-        if kind == "side":
-            seen.append(int(on.sum()) >= config.line_min_inliers)
         if int(near.sum()) < config.line_min_inliers:
             continue
         if end_shortfall(pts, off, along, near, lo, hi, band, sens_off, sigma, config,
                          dropout) >= END_SHORTFALL_M:
             return True
-        # the back wall past a side wall seen standing at its end: a quay the berth is
-        # built into may go on there (its face flush with the back wall's outer face)
-        ends = (True, True) if kind == "side" else (not seen[0], not seen[1])
-        if runs_past(pts, off, along, near, lo, hi, band, sigma, dock, config, dropout,
-                     ends):
+        # side walls only: a quay the berth is built into goes on along the back wall's line
+        # (its face flush with the back wall's outer face; runon.runs_on covers back walls)
+        if kind == "side" and runs_past(pts, off, along, near, lo, hi, band, sigma, dock,
+                                        config, dropout):
             return True
     return False
 
