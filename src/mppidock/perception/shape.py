@@ -34,6 +34,10 @@ from mppidock.perception.runon import max_missing_run
 # half the issue's 1.5 m size difference, midway between the berth (0) and a U whose width
 # or depth is off by 1.5 m (chosen)
 END_SHORTFALL_M = 0.75
+# -, the least rank correlation between beam order and position along the line of a wall's
+# returns for its ends to be read (chosen: a straight wall's is ~1, a face across the line
+# seen end-on has ~0)
+RANK_MIN = 0.9
 # m, along-line gap allowed between successive returns of a side wall's continuation, and
 # between the model's end and the first of them (chosen: a grazing wall at 40 m shows a
 # return every ~0.5 m)
@@ -113,7 +117,8 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
     when the next ``max_missing_run(dropout) + 1`` beams past it (away from the wall, in beam
     order) all return nothing or a point beyond the wall's line (farther from the sensor than
     ``band``); the end must also be the first or the last of the wall's returns in beam
-    order, and the returns must span ``line_min_length`` along the line. A beam that is
+    order, and the returns must span ``line_min_length`` along the line in beam order (rank
+    correlation of beam order and position along the line ``RANK_MIN`` or more). A beam that is
     unknown (NaN), past the scan's first or last beam, returns on the line (the wall goes on)
     or in front of it (an occluder) leaves the end unknown. At a
     free end the model's excess over the extreme return, less the along-line spacing of the
@@ -128,6 +133,13 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
     order = idx[np.argsort(along[idx])]
     if along[order[-1]] - along[order[0]] < config.line_min_length:
         return 0.0  # a patch across the line (another wall's corner), not a wall along it
+    # a wall along the line is swept in order along it: its returns' rank correlation
+    # between beam order and position along the line is near +-1; a face across the line
+    # seen end-on spreads along it by range noise only, in no order
+    rank_b = np.argsort(np.argsort(pts.beam[idx]))
+    rank_a = np.argsort(np.argsort(along[idx]))
+    if abs(float(np.corrcoef(rank_b, rank_a)[0, 1])) < RANK_MIN:
+        return 0.0
     b_first, b_last = int(beam[idx].min()), int(beam[idx].max())
     steps = max_missing_run(dropout) + 1
     total = 0.0
