@@ -34,10 +34,6 @@ from mppidock.perception.runon import max_missing_run
 # half the issue's 1.5 m size difference, midway between the berth (0) and a U whose width
 # or depth is off by 1.5 m (chosen)
 END_SHORTFALL_M = 0.75
-# -, the least rank correlation between beam order and position along the line of a wall's
-# returns for its ends to be read (chosen: a straight wall's is ~1, a face across the line
-# seen end-on has ~0)
-RANK_MIN = 0.9
 # m, along-line gap allowed between successive returns of a side wall's continuation, and
 # between the model's end and the first of them (chosen: a grazing wall at 40 m shows a
 # return every ~0.5 m)
@@ -87,13 +83,13 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     band = ht + config.ransac_threshold
     for kind, line, lo, hi in _walls_local(dock):
         if kind == "side":
-            off, along, sens_off = local[:, 1] - line, local[:, 0], sensor[1] - line
+            off, along, sens = local[:, 1] - line, local[:, 0], (sensor[0], sensor[1] - line)
         else:
-            off, along, sens_off = local[:, 0] - line, local[:, 1], sensor[0] - line
+            off, along, sens = local[:, 0] - line, local[:, 1], (sensor[1], sensor[0] - line)
         near = np.abs(off) <= band
         if int(near.sum()) < config.line_min_inliers:
             continue
-        if end_shortfall(pts, off, along, near, lo, hi, band, sens_off, sigma, config,
+        if end_shortfall(pts, off, along, near, lo, hi, band, sens, sigma, config,
                          dropout) >= END_SHORTFALL_M:
             return True
         # side walls only: a quay the berth is built into goes on along the back wall's line
@@ -105,25 +101,27 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
 
 
 def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: float,
-                  hi: float, band: float, sens_off: float, sigma: float,
+                  hi: float, band: float, sensor: tuple[float, float], sigma: float,
                   config: PerceptionConfig, dropout: float = 0.0) -> float:
     """How far [m] the model wall ``[lo, hi]`` (along-line coordinates, dock frame) reaches on
     past the free ends of the returns along it, both ends together.
 
     ``off`` / ``along`` are every return's offset from the wall's center line and position
-    along it, ``near`` the returns within ``band`` of the line, ``sens_off`` the sensor's
-    offset. The wall's returns are those near the line within ``END_MARGIN_M`` of the model's
-    extent (``line_min_inliers`` needed). An end (the extreme return along the line) is free
-    when the next ``max_missing_run(dropout) + 1`` beams past it (away from the wall, in beam
-    order) all return nothing or a point beyond the wall's line (farther from the sensor than
-    ``band``); the end must also be the first or the last of the wall's returns in beam
-    order, and the returns must span ``line_min_length`` along the line in beam order (rank
-    correlation of beam order and position along the line ``RANK_MIN`` or more). A beam that is
-    unknown (NaN), past the scan's first or last beam, returns on the line (the wall goes on)
-    or in front of it (an occluder) leaves the end unknown. At a
-    free end the model's excess over the extreme return, less the along-line spacing of the
-    returns there times the beams checked (the real end lies before the first of them that
-    shows open water, and a missing return may be dropout) and 3 ``sigma``, counts.
+    along it, ``near`` the returns within ``band`` of the line, ``sensor`` the sensor's
+    ``(position along, offset)``. The wall's returns are those near the line within
+    ``END_MARGIN_M`` of the model's extent: ``line_min_inliers`` of them, seen from more
+    than ``2 band`` off the line (from on it, the far end hides behind the near one), and
+    spanning ``line_min_length`` along the line plus 6 ``sigma`` times the beams' mean
+    |cosine| with it (the scatter range noise alone gives them along it: a face across the
+    line seen end-on). An end (the extreme return along the line, also the first or the
+    last of them in beam order) is free when the next ``max_missing_run(dropout) + 1``
+    beams past it (away from the wall, in beam order) all return nothing or a point beyond
+    the wall's line (farther from the sensor than ``band``). A beam that is unknown (NaN),
+    filtered out, past the scan's first or last beam, on the line (the wall goes on) or in
+    front of it (an occluder) leaves the end unknown. At a free end the model's excess over
+    the extreme return counts, less the along-line spacing of the returns there times the
+    beams checked (the real end lies before the first of them that shows open water, and a
+    missing return may be dropout) and 3 ``sigma``.
     """
     idx = np.flatnonzero(near & (along >= lo - END_MARGIN_M) & (along <= hi + END_MARGIN_M))
     if idx.size < config.line_min_inliers:
@@ -131,15 +129,16 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
     beam = pts.beam
     n_beams = pts.ranges.size
     order = idx[np.argsort(along[idx])]
-    if along[order[-1]] - along[order[0]] < config.line_min_length:
+    sens_along, sens_off = sensor
+    if abs(sens_off) <= 2.0 * band:
+        return 0.0  # the sensor on the wall's line: its far end is hidden behind its near end
+    # the returns' scatter along the line from range noise: sigma times the beams' mean
+    # |cosine| with the line (a face across the line seen end-on spreads along it that way)
+    da, do = along[idx] - sens_along, off[idx] - sens_off
+    cos_along = np.abs(da) / np.maximum(np.hypot(da, do), 1e-9)
+    if along[order[-1]] - along[order[0]] < config.line_min_length + \
+            6.0 * sigma * float(np.mean(cos_along)):
         return 0.0  # a patch across the line (another wall's corner), not a wall along it
-    # a wall along the line is swept in order along it: its returns' rank correlation
-    # between beam order and position along the line is near +-1; a face across the line
-    # seen end-on spreads along it by range noise only, in no order
-    rank_b = np.argsort(np.argsort(pts.beam[idx]))
-    rank_a = np.argsort(np.argsort(along[idx]))
-    if abs(float(np.corrcoef(rank_b, rank_a)[0, 1])) < RANK_MIN:
-        return 0.0
     b_first, b_last = int(beam[idx].min()), int(beam[idx].max())
     steps = max_missing_run(dropout) + 1
     total = 0.0
