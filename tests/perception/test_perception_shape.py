@@ -10,7 +10,7 @@ import pytest
 from _perception_helpers import nominal, view
 
 from mppidock.config import DockConfig
-from mppidock.perception import PerceptionConfig, detect_dock
+from mppidock.perception import PerceptionConfig, detect_dock, shape
 from mppidock.perception.detector import prepare_scan
 from mppidock.perception.lines import extract_lines
 from mppidock.perception.runon import max_missing_run, unbroken
@@ -75,13 +75,16 @@ THROUGH_OFF = PerceptionConfig(wall_through_min=10 ** 6)  # the see-through rule
 
 
 @pytest.mark.parametrize("local", [(6.5, 11.1), (3.3, -3.5), (3.3, 2.2), (7.1, 15.9)])
-def test_a_narrower_u_seen_by_its_corner_is_not_the_berth(local):
+def test_a_narrower_u_seen_by_its_corner_is_not_the_berth(local, monkeypatch):
     """A U 2.5 m wide seen from behind one side shows a corner of a 4 m side wall and its
     2.5 m back wall: the nominal U's L on that corner has a back wall 1.5 m longer than the
-    real one, and the beams past the real wall's end see open water through it."""
+    real one, and the beams past the real wall's end see open water through it (its free
+    end is short of the model's too: perception/shape.py, switched off here as well)."""
     narrow = dataclasses.replace(BERTH, width=2.5)
     scan = view(narrow, local, seed=5)
-    assert detect_dock(scan, nominal(BERTH), THROUGH_OFF).status != "none"
+    with monkeypatch.context() as m:
+        m.setattr(shape, "END_SHORTFALL_M", 1.0e6)
+        assert detect_dock(scan, nominal(BERTH), THROUGH_OFF).status != "none"
     assert detect_dock(scan, nominal(BERTH)).status == "none"
     est = detect_dock(view(BERTH, local, seed=5), nominal(BERTH))  # the berth itself
     assert est.status != "none"

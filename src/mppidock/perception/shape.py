@@ -81,21 +81,27 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     sensor = (c * o[0] + s * o[1], -s * o[0] + c * o[1])
     ht = dock.wall_thickness / 2
     band = ht + config.ransac_threshold
+    seen: list[bool] = []  # the side walls (starboard, port): returns along them
     for kind, line, lo, hi in _walls_local(dock):
         if kind == "side":
             off, along, sens = local[:, 1] - line, local[:, 0], (sensor[0], sensor[1] - line)
         else:
             off, along, sens = local[:, 0] - line, local[:, 1], (sensor[1], sensor[0] - line)
         near = np.abs(off) <= band
+        if kind == "side":
+            seen.append(int(np.sum(near & (along >= lo) & (along <= hi)))
+                        >= config.line_min_inliers)
         if int(near.sum()) < config.line_min_inliers:
             continue
         if end_shortfall(pts, off, along, near, lo, hi, band, sens, sigma, config,
                          dropout) >= END_SHORTFALL_M:
             return True
-        # side walls only: a quay the berth is built into goes on along the back wall's line
-        # (its face flush with the back wall's outer face; runon.runs_on covers back walls)
-        if kind == "side" and runs_past(pts, off, along, near, lo, hi, band, sigma, dock,
-                                        config, dropout):
+        # the back wall not past a side wall seen standing at that end: a quay the berth is
+        # built into goes on along the back wall's line there (its face flush with the back
+        # wall's outer face, seen past the side wall from beside the berth)
+        ends = (True, True) if kind == "side" else (not seen[0], not seen[1])
+        if runs_past(pts, off, along, near, lo, hi, band, sigma, dock, config, dropout,
+                     ends):
             return True
     return False
 
@@ -203,8 +209,8 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
     to the longest wall of the U plus ``length_tol`` past it), taken outward from the end,
     form a run while each follows the last (the first, the end) within ``RUN_GAP_M``. The
     wall runs on when such a run of ``RUN_MIN_RETURNS`` or more reaches ``runon_min`` or
-    more past the end and the beams between the near return closest to the end (within
-    ``RUN_GAP_M`` of it) and the run's first return show nothing off the line (no occluder
+    more past the end and the beams between the near return farthest inside the wall within
+    ``RUN_GAP_M`` of the end and the run's first return show nothing off the line (no occluder
     in front, no gap seen through) and no run of missing returns longer than the measured
     dropout explains (``runon.max_missing_run``). A run that long inside the band is
     straight and parallel to the wall; a face across the line (a quay behind the back wall,
@@ -229,7 +235,7 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
         at_end = np.flatnonzero(near & (dist <= margin) & (dist >= -RUN_GAP_M))
         if at_end.size == 0:
             continue
-        anchor = int(at_end[np.argmax(dist[at_end])])
+        anchor = int(at_end[np.argmin(dist[at_end])])  # from up to RUN_GAP_M inside
         if _unbroken_between(pts, int(pts.beam[anchor]), int(pts.beam[sel[0]]), off, band,
                              dropout):
             return True
