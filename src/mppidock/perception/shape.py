@@ -207,7 +207,8 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
     ``ransac_threshold``) of it, ``[lo, hi]`` the model wall's extent. The near returns
     beyond ``END_MARGIN_M`` (or 3 ``sigma``, the range noise [m], if more) past an end (up
     to the longest wall of the U plus ``length_tol`` past it), taken outward from the end,
-    form a run while each follows the last (the first, the end) within ``RUN_GAP_M``. The
+    form a run while each follows the last (the first, the wall's last return at that end,
+    or the end if that lies inside) within ``RUN_GAP_M``. The
     wall runs on when such a run of ``RUN_MIN_RETURNS`` or more reaches ``runon_min`` or
     more past the end and the beams between the near return farthest inside the wall within
     ``RUN_GAP_M`` of the end and the run's first return show nothing off the line (no occluder
@@ -225,15 +226,17 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
         sel = np.flatnonzero(near & (dist > margin) & (dist <= reach))
         if sel.size < RUN_MIN_RETURNS:
             continue
+        at_end = np.flatnonzero(near & (dist <= margin) & (dist >= -RUN_GAP_M))
+        if at_end.size == 0:
+            continue  # the wall is not seen at that end
         sel = sel[np.argsort(dist[sel])]
         dsel = dist[sel]
-        gaps = np.diff(np.concatenate([[0.0], dsel]))
+        # the run follows the wall's last return at the end (or the end itself)
+        start = max(0.0, float(dist[at_end].max()))
+        gaps = np.diff(np.concatenate([[start], dsel]))
         breaks = np.flatnonzero(gaps > RUN_GAP_M)
         stop = int(breaks[0]) if breaks.size else dsel.size
         if stop < RUN_MIN_RETURNS or dsel[stop - 1] < config.runon_min:
-            continue
-        at_end = np.flatnonzero(near & (dist <= margin) & (dist >= -RUN_GAP_M))
-        if at_end.size == 0:
             continue
         anchor = int(at_end[np.argmin(dist[at_end])])  # from up to RUN_GAP_M inside
         if _unbroken_between(pts, int(pts.beam[anchor]), int(pts.beam[sel[0]]), off, band,
