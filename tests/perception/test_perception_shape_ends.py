@@ -21,6 +21,10 @@ BERTH = DockConfig(x=30.0, y=-12.0, yaw=0.9)  # the nominal 4 x 4 m berth
 VIEWS = [
     # a U 2.5 m wide: the nominal U reaches 1.5 m past its back wall's free end
     (2.5, 4.0, (-2.9, 17.2), "END_SHORTFALL_M"),
+    (2.5, 4.0, (5.4, -23.8), "END_SHORTFALL_M"),
+    # a U 8 m deep from behind: its side wall goes on, unbroken, past the nominal open face
+    (4.0, 8.0, (19.5, 4.8), "RUN_MIN_RETURNS"),
+    (4.0, 8.0, (22.2, -4.0), "RUN_MIN_RETURNS"),
 ]
 OFF = {"END_SHORTFALL_M": 1.0e6, "RUN_MIN_RETURNS": 10 ** 6}  # each rule disabled
 
