@@ -184,7 +184,7 @@ class Hypothesis:
     # wall_through_ratio of that wall's evidence
     seen_through: bool = False
     # the scan shows the nominal U the wrong size there: a wall's free end short of the
-    # model's, or a side wall running on (shape.misfit)
+    # model's, or a wall running on past its end (shape.misfit)
     misfit: bool = False
     wall_through: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=np.int64))
 
@@ -254,7 +254,8 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
 
 def accepted(h: Hypothesis, config: PerceptionConfig) -> bool:
     """A scored reading the detector may report: enough support, few enough
-    contradictions, not blocked across its open face, not crossed by a quay."""
+    contradictions, not blocked across its open face, not crossed by a quay, not the wrong
+    size by its walls' ends (``h.misfit``)."""
     return (h.support >= config.min_support and h.contra_ratio <= config.max_contra_ratio
             and h.blocked < config.max_blocked and not h.crossed and not h.runs_on
             and not h.seen_through and not h.misfit)
