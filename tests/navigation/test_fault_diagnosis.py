@@ -344,3 +344,52 @@ def test_two_lost_thrusters_abort_stating_the_authority_left():
     m = run_episode(spec).metrics
     assert m["outcome"] == "aborted"
     assert m["faults"]["abort_reason"].endswith("(least authority 0.00 N along +X)")
+
+
+def _small_loss_run(det, noise=0.0, onset=3.0, steps=60, seed=2):
+    """A front approach's last metres (true state, a plant that is the model): surge
+    thrusters at ~0.8 N, sway thruster 2 asked for only 0.08-0.12 N, and it is lost at
+    ``onset``; white noise of ``noise`` [m/s, rad/s] on the velocities the detector sees.
+    Returns the (thruster, time) hits."""
+    p = param_vector(V)
+    rng = np.random.default_rng(seed)
+    x = np.zeros(6)
+    seen_prev = x.copy()
+    hits = []
+    for k in range(steps):
+        t = (k + 1) * DT
+        cmd = np.array([0.8 + 0.1 * math.sin(0.2 * k), 0.8 - 0.1 * math.sin(0.2 * k),
+                        0.1 + 0.02 * math.sin(0.5 * k), -0.05 + 0.02 * math.cos(0.3 * k)])
+        applied = det.delivered(cmd)
+        if t - DT >= onset:
+            applied[2] = 0.0
+        x_new = rk4_single(x, applied, p, np.zeros(5), DT, 4)
+        seen = x_new.copy()
+        seen[3:6] += noise * rng.standard_normal(3)
+        hit = det.update(t, seen_prev, cmd, seen, np.zeros(5))
+        if hit is not None:
+            hits.append((hit, t))
+        x, seen_prev = x_new, seen
+    return hits
+
+
+def test_a_small_loss_is_found_when_the_quiet_residual_allows():
+    # a sway thruster asked for 0.1 N is lost: below the fixed 0.15 N it was never
+    # diagnosed (8 of 13 late front detections of the 50-per-family campaign); with the
+    # quiet residual ~0 the threshold is the 0.05 N floor and it is found within 1 s
+    det = _detector()
+    hits = _small_loss_run(det)
+    assert len(hits) == 1 and hits[0][0] == 2 and 0.0 < hits[0][1] - 3.0 <= 1.0
+    assert det.failed == {2: 0.0}
+    assert det.noise_threshold() == pytest.approx(0.05)
+
+
+def test_a_noisy_residual_keeps_the_fixed_threshold():
+    # velocity noise of 0.2 mm/s (a quiet residual of ~0.07 N RMS; navigation from sensors
+    # gives 0.2-1 N): 3 x that RMS is beyond the configured 0.15 N, which stays the
+    # threshold, and a 0.1 N loss within that noise is not declared
+    det = _detector()
+    hits = _small_loss_run(det, noise=0.0002)
+    assert det._quiet_n >= 10  # the RMS is measured, not the fallback
+    assert det.noise_threshold() == pytest.approx(0.15)
+    assert hits == []

@@ -5,8 +5,10 @@ the previous state and the command, with a *reference* disturbance; the residual
 ``tau = M (nu - nu_pred) / dt`` is what the model did not explain. The reference is the
 controller's disturbance estimate of ``n + MIN_TICKS`` ticks before (older than a fault's
 first effect) while the residual is quiet, and it is **frozen** from the first tick whose
-residual exceeds ``detect_threshold_n`` and ``SUSPECT_K`` times the RMS of the quiet ticks'
-residual (the noise of the navigation estimate: docs/navigation.md), a *suspicion*: from
+residual exceeds the detection threshold (:meth:`ThrusterFaultDetector.noise_threshold`:
+``SUSPECT_K`` times the quiet residual's RMS within ``[THRESHOLD_FLOOR,
+detect_threshold_n]``) and ``SUSPECT_K`` times the RMS of the quiet ticks' residual (the
+noise of the navigation estimate: docs/navigation.md), a *suspicion*: from
 then on the disturbance observer's growing absorption of the fault (docs/mppi.md) cannot
 bias the fit. The suspicion's ticks (at most ``detect_window_s``) are the diagnosis
 window; over it the detector compares hypotheses, least-squares fits with forces and
@@ -35,7 +37,7 @@ little better than zero is taken as zero. The best hypothesis must explain ``EXP
 of the window's residual energy, a *reduced* one also ``MARGIN`` more than the mismatch (a
 single thruster's share and a whole-plant thrust mismatch look alike when one thruster
 does all the work), and the thrust not delivered must average more than
-``detect_threshold_n``. A fault that leaves no less of the window unexplained than the
+the detection threshold. A fault that leaves no less of the window unexplained than the
 bounded mismatch, and whose own signature (the residual it predicts from the commands) that
 mismatch reproduces within ``DISTINCT_N``, is *unresolved*: the window holds too little
 change of the suspected thruster's command to tell the fault from a plant that is not the
@@ -76,6 +78,15 @@ CONFIRM = 3  # consecutive ticks the same first fault must be the best hypothesi
 CONFIRM_MORE = 6  # the same, for a fault while another is known (or a re-fit)
 SUSPECT_K = 3.0  # -, a suspicion needs this many times the quiet residual's RMS too
 NOISE_TAU = 100  # ticks, the time constant of that RMS (updated on quiet ticks)
+# N: the least detection threshold. Where the quiet residual is small (the true state, or a
+# plant that is the model) the threshold is SUSPECT_K x that residual's RMS, between this
+# floor and ``detect_threshold_n``: sway thrusters lost while asked for 0.04-0.13 N, the
+# residual exactly the loss, were not diagnosed within 2 s under the fixed 0.15 N (10 of
+# the 13 thruster-loss episodes of the 50-per-family campaign that missed it:
+# docs/faults.md, "Detection threshold"). The floor is the information criterion's noise
+# floor: below it a residual counts as noise.
+THRESHOLD_FLOOR = NOISE_FLOOR
+NOISE_MIN_TICKS = 10  # quiet ticks before that RMS is trusted (until then the fixed one)
 # N: the thrust a second fault, a pair or a re-fit must leave undelivered on average (a
 # stale reference or a plant mismatch near the berth, where the commands are tenths of a
 # newton, looked like both surge thrusters lost)
@@ -135,6 +146,7 @@ class ThrusterFaultDetector:
         self._suspect_ticks = 0
         self._streak: tuple | None = None  # (hypothesis key, consecutive ticks)
         self._ms = 0.0  # mean square of the residual's norm on quiet ticks [N^2]
+        self._quiet_n = 0  # quiet ticks seen (for the unbiased RMS)
         self.reference: np.ndarray | None = None  # after a diagnosis: reset the estimate to
         self.failed: dict[int, float] = {}  # stuck thruster -> delivered thrust [N]
         self.gains: dict[int, float] = {}  # reduced thruster -> delivered fraction
@@ -293,10 +305,22 @@ class ThrusterFaultDetector:
             G[:, j] = x1[3:6] - pred[3:6]
         return np.linalg.solve(G, nu - pred[3:6])
 
-    def _qualifies(self, h: tuple | None) -> bool:
+    def noise_threshold(self) -> float:
+        """The detection threshold now [N]: ``SUSPECT_K`` times the quiet residual's RMS
+        (its exponential average corrected for its start at zero), within
+        ``[THRESHOLD_FLOOR, threshold]``; ``threshold`` until ``NOISE_MIN_TICKS`` quiet
+        ticks have been seen. With navigation from sensors the RMS is 0.2-1 N and this is
+        ``threshold``."""
+        if self._quiet_n < NOISE_MIN_TICKS:
+            return self.threshold
+        ms = self._ms / (1.0 - (1.0 - 1.0 / NOISE_TAU) ** self._quiet_n)
+        return min(self.threshold, max(THRESHOLD_FLOOR, SUSPECT_K * math.sqrt(ms)))
+
+    def _qualifies(self, h: tuple | None, threshold: float | None = None) -> bool:
+        threshold = self.noise_threshold() if threshold is None else threshold
         if h is None or h[0] in ("none", "mismatch", "unresolved"):
             return False
-        return h[3] >= EXPLAINED and h[4] > self.threshold
+        return h[3] >= EXPLAINED and h[4] > threshold
 
     # ------------------------------------------------------------------ per tick
     def update(self, t: float, prev_state: np.ndarray, prev_cmd: np.ndarray,
@@ -313,10 +337,12 @@ class ThrusterFaultDetector:
         entry = (tau * self._wt, f, self._d * x0[3:6] * self._wt)
         if len(self.faulty) >= 4:
             return None
+        thr = self.noise_threshold()
         if self._ref is None:
             norm = float(np.linalg.norm(entry[0]))
-            if norm <= max(self.threshold, SUSPECT_K * math.sqrt(self._ms)):
+            if norm <= max(thr, SUSPECT_K * math.sqrt(self._ms)):
                 self._ms += (norm * norm - self._ms) / NOISE_TAU
+                self._quiet_n += 1
                 return None  # quiet
             self._ref = ref.copy()  # a suspicion: freeze the reference from before it
             self._res.clear()
@@ -331,9 +357,9 @@ class ThrusterFaultDetector:
         Dn = np.array([d for _, _, d in self._res])
         h = self.diagnose(R, F, Dn)
         self.last_hypothesis = None if h is None else h[:3]
-        if not self._qualifies(h):
+        if not self._qualifies(h, thr):
             self._streak = None
-            quiet = float(np.max(np.linalg.norm(R, axis=1))) <= self.threshold
+            quiet = float(np.max(np.linalg.norm(R, axis=1))) <= thr
             if quiet and len(self._res) >= self.n or self._suspect_ticks >= RELEASE * self.n:
                 self._ref = None  # nothing there, or nothing a fault explains: drop it
                 self._res.clear()
