@@ -43,12 +43,7 @@ def test_berth_half_a_metre_before_a_quay_is_not_placed_too_deep(local):
     """Seen from in front and beside, the port wall's line runs on 0.5-0.7 m into the quay
     face; the pair was placed at the middle of that extent (0.3 m too deep), or read with
     the quay face beside the wall as the back wall (0.55 m too deep). Now within 0.1 m."""
-    for seed in (1, 2):
-        est = detect_dock(view(DOCK, local, seed=seed, obstacles=(_quay(0.5),)),
-                          nominal(DOCK))
-        assert est.status != "none"
-        c, o = _err(est)
-        assert c < 0.1 and o < 2.0
+    _found_before_quay(local, 0.1)
 
 
 @pytest.mark.parametrize("local", [(-2.5, -5.6)])
@@ -56,12 +51,18 @@ def test_quay_face_beyond_a_wall_end_is_not_the_berth_corner(local):
     """Seen from outside the starboard wall, its line runs on into the quay face 0.5 m past
     the back wall: cut where the quay face crosses it (crossing.cut_at_crossings), and the
     quay face that crosses the wall's line is no side wall of an L turned 90 deg."""
+    _found_before_quay(local, 0.15)
+
+
+def _found_before_quay(local, center_tol: float) -> None:
+    """The berth with a quay face 0.5 m behind it, seen from ``local`` (two noise seeds):
+    found, its center within ``center_tol`` [m] and its heading within 2 deg."""
     for seed in (1, 2):
         est = detect_dock(view(DOCK, local, seed=seed, obstacles=(_quay(0.5),)),
                           nominal(DOCK))
         assert est.status != "none"
         c, o = _err(est)
-        assert c < 0.15 and o < 2.0
+        assert c < center_tol and o < 2.0
 
 
 def _wall_returns(sigma: float, rng: np.random.Generator, r0: float = 20.0,
