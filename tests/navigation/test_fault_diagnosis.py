@@ -393,3 +393,40 @@ def test_a_noisy_residual_keeps_the_fixed_threshold():
     assert det._quiet_n >= 10  # the RMS is measured, not the fallback
     assert det.noise_threshold() == pytest.approx(0.15)
     assert hits == []
+
+
+class _AlwaysBounded(ThrusterFaultDetector):
+    """The detector with the bounded mismatch fit on every window (the rule before the
+    unbounded lower bound decided when it is needed)."""
+
+    def _mismatch_floor(self, X, Bf, Dn):
+        return float(np.sum(self._mismatch_left(X, Bf, Dn)[1] ** 2))
+
+
+def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
+    # noise, faults, mismatches and mixtures: the diagnosis (kind, thrusters, parameter,
+    # share explained, thrust missing) is the same number for number as with the bounded
+    # fit on every window
+    rng = np.random.default_rng(11)
+    fast, ref = _detector(), _AlwaysBounded(V, DT, 0.15, 1.0)
+    calls = []
+    bounded = fast._mismatch_left
+    fast._mismatch_left = lambda *a: calls.append(1) or bounded(*a)
+    for case in range(300):
+        n = int(rng.integers(3, 15))
+        F = _commands(n, rng, lo=-4.0, hi=4.0)
+        R = rng.normal(0.0, rng.choice([0.05, 0.3, 1.0]), (n, 3))
+        kind = case % 4
+        if kind == 1:  # a lost thruster
+            R += np.outer(-F[:, case % 3], fast._Bw[:, case % 3])
+        elif kind == 2:  # a plant 30 % off: thrust delivered short, damping off
+            R += -0.3 * (F @ fast._Bw.T) + rng.normal(0.0, 0.5) * rng.normal(0, 1, (n, 3))
+        elif kind == 3:  # a constant body force
+            R += rng.normal(0.0, 2.0, 3)
+        Dn = rng.normal(0.0, 1.0, (n, 3))
+        got, want = fast.diagnose(R, F, Dn), ref.diagnose(R, F, Dn)
+        if want is None:
+            assert got is None
+            continue
+        assert got == want
+    assert 0 < len(calls) < 300  # skipped on some windows, not on all

@@ -194,9 +194,13 @@ class ThrusterFaultDetector:
         Bf = F @ self._Bw.T
         Dn = np.asarray(Dn, float)
         n_t = R.shape[0]
-        alpha, left = self._mismatch_left(R, Bf, Dn)
-        ss_nuis = float(np.sum(left ** 2))
-        hyps.append(("mismatch", (), alpha, ss_nuis, 5, 0.0))
+        # The bounded fit (scipy's lsq_linear, ~4 ms) only where its value can matter: first
+        # the unbounded least squares, whose residual no bounded fit can beat (a lower
+        # bound, less a 1e-9 relative margin for rounding); the bounded one below when the
+        # mismatch could come first on it, or the winner's residual is not below it (the
+        # "unresolved" test). Elsewhere the outcome is the same with either value.
+        ss_low = self._mismatch_floor(R, Bf, Dn)
+        hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
         A2 = np.column_stack([Bf.ravel(), Dn.ravel()])
         c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
@@ -244,6 +248,12 @@ class ThrusterFaultDetector:
                 hyps.append(("pair", (i, j), 0.0, float(np.sum((R - model) ** 2)), 0,
                              float(np.mean(np.abs(F[:, i]) + np.abs(F[:, j])))))
         scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
+        ss_nuis = ss_low
+        if scored[0][0] == "mismatch" or (scored[0][0] != "none" and scored[0][3] >= ss_low):
+            alpha, left = self._mismatch_left(R, Bf, Dn)
+            ss_nuis = float(np.sum(left ** 2))
+            hyps[1] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
+            scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
         kind, thr, par, ss, _, miss = scored[0]
         explained = 1.0 - ss / total
         if kind == "stuck" and abs(par) < ZERO_BAND:
@@ -262,6 +272,15 @@ class ThrusterFaultDetector:
             if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
                 kind = "unresolved"
         return kind, thr, par, explained, miss
+
+    def _mismatch_floor(self, X: np.ndarray, Bf: np.ndarray, Dn: np.ndarray) -> float:
+        """A lower bound of the residual sum of squares :meth:`_mismatch_left` leaves: the
+        unbounded least-squares fit's, less 1e-9 of it (its rounding)."""
+        n_t = X.shape[0]
+        A = np.column_stack([Bf.ravel(), Dn.ravel(), np.kron(np.ones((n_t, 1)), np.eye(3))])
+        coef, *_ = np.linalg.lstsq(A, X.ravel(), rcond=None)
+        r = X.ravel() - A @ coef
+        return float(r @ r) * (1.0 - 1e-9)
 
     def _mismatch_left(self, X: np.ndarray, Bf: np.ndarray,
                        Dn: np.ndarray) -> tuple[float, np.ndarray]:
