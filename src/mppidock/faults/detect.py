@@ -273,11 +273,18 @@ class ThrusterFaultDetector:
                 kind = "unresolved"
         return kind, thr, par, explained, miss
 
+    @staticmethod
+    def _mismatch_design(Bf: np.ndarray, Dn: np.ndarray) -> np.ndarray:
+        """The mismatch hypothesis' design matrix ``(3 n, 5)`` for weighted thrust forces
+        ``Bf`` and damping forces ``Dn`` ``(n, 3)``: columns alpha, beta and the constant
+        body force per axis."""
+        ones = np.kron(np.ones((Bf.shape[0], 1)), np.eye(3))  # (3 n, 3): the constant per axis
+        return np.column_stack([Bf.ravel(), Dn.ravel(), ones])
+
     def _mismatch_floor(self, X: np.ndarray, Bf: np.ndarray, Dn: np.ndarray) -> float:
         """A lower bound of the residual sum of squares :meth:`_mismatch_left` leaves: the
         unbounded least-squares fit's, less 1e-9 of it (its rounding)."""
-        n_t = X.shape[0]
-        A = np.column_stack([Bf.ravel(), Dn.ravel(), np.kron(np.ones((n_t, 1)), np.eye(3))])
+        A = self._mismatch_design(Bf, Dn)
         coef, *_ = np.linalg.lstsq(A, X.ravel(), rcond=None)
         r = X.ravel() - A @ coef
         return float(r @ r) * (1.0 - 1e-9)
@@ -287,8 +294,7 @@ class ThrusterFaultDetector:
         """The bounded mismatch hypothesis ``alpha B f + beta D nu + c`` fitted to a window
         ``X`` (n, 3): ``(alpha, what is left (n, 3))``."""
         n_t = X.shape[0]
-        ones = np.kron(np.ones((n_t, 1)), np.eye(3))  # (3 n, 3): the constant per axis
-        A = np.column_stack([Bf.ravel(), Dn.ravel(), ones])
+        A = self._mismatch_design(Bf, Dn)
         # bounded least squares (|alpha| <= ALPHA_MAX, |beta| <= BETA_MAX, |c| <= OFFSET_MAX
         # per axis): a clipped unbounded fit could leave more than no fit at all
         lim = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
