@@ -19,6 +19,7 @@ from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.segmentation import ScanPoints, dock_diameter
 from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
+from mppidock.world.frames import frame_xy
 
 
 def wall_candidates(q: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
@@ -119,11 +120,8 @@ def _place_pair(h: Hypothesis, pts: ScanPoints, dock: DockConfig, config: Percep
     scores at least as well."""
     hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
     c, s = math.cos(h.theta), math.sin(h.theta)
-    d = pts.world - h.center
-    x = c * d[:, 0] + s * d[:, 1]
-    y = -s * d[:, 0] + c * d[:, 1]
-    so = pts.origin - h.center
-    face = hd - ht if c * so[0] + s * so[1] < hd else hd + ht
+    x, y = frame_xy(pts.world, h.center, h.theta)
+    face = hd - ht if frame_xy(pts.origin[None, :2], h.center, h.theta)[0][0] < hd else hd + ht
     sel = (np.abs(y) < hw - ht - config.structure_margin) & \
         (np.abs(x - face) < config.score_range_tol)
     if int(sel.sum()) < config.line_min_inliers:

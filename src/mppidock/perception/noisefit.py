@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from mppidock.perception.lines import Line
+from mppidock.world.frames import frame_xy
 
 # -, the most of a line's spread along it the noise's own may be for the correction to be
 # made: sigma^2 12 / L^2 <= 0.15, a stretch of 2.7 m or more at sigma 0.3 m (chosen: on
@@ -98,13 +99,8 @@ def wall_returns(points: np.ndarray, origin: np.ndarray, center, theta: float, l
     wall at the noisy positions would keep the returns pushed one way more often than the
     others near the cut, turning the fit."""
     hd, hw, ht = dock.depth / 2, dock.width / 2, dock.wall_thickness / 2
-    c, s = math.cos(theta), math.sin(theta)
-    cx, cy = float(center[0]), float(center[1])
-    d = points - np.array([cx, cy])
-    x = c * d[:, 0] + s * d[:, 1]
-    y = -s * d[:, 0] + c * d[:, 1]
-    ox = c * (float(origin[0]) - cx) + s * (float(origin[1]) - cy)
-    oy = -s * (float(origin[0]) - cx) + c * (float(origin[1]) - cy)
+    x, y = frame_xy(points, center, theta)
+    (ox,), (oy,) = frame_xy(np.asarray(origin, dtype=float)[None, :2], center, theta)
     if label == "back":
         across_c, along, o_across, o_along = x, y, ox, oy
         at, lo, hi = hd, -hw + ht + corner, hw - ht - corner

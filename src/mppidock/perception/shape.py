@@ -28,6 +28,7 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.runon import max_missing_run
+from mppidock.world.frames import frame_xy
 
 # m, a free end of a wall more than this short of the model's end (all free ends of the
 # wall together, after the beam spacing and 3 sigma of range noise) rules the reading out:
@@ -74,11 +75,9 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     sigma = max(config.range_sigma, float(noise_sigma))
     if 3.0 * sigma >= END_SHORTFALL_M:
         return False  # the ends cannot be placed to the tolerance the checks need
-    c, s = math.cos(theta), math.sin(theta)
-    d = world - np.asarray(center, dtype=float)[:2]
-    local = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
-    o = np.asarray(pts.origin, dtype=float) - np.asarray(center, dtype=float)[:2]
-    sensor = (c * o[0] + s * o[1], -s * o[0] + c * o[1])
+    local = np.column_stack(frame_xy(world, center, theta))
+    ox, oy = frame_xy(np.asarray(pts.origin, dtype=float)[None, :2], center, theta)
+    sensor = (ox[0], oy[0])
     ht = dock.wall_thickness / 2
     band = ht + config.ransac_threshold
     seen: list[bool] = []  # the side walls (starboard, port): returns along them

@@ -65,6 +65,17 @@ def inverse_transform_points(points: np.ndarray, pose) -> np.ndarray:
     return (np.asarray(points, dtype=float) - pose[:2]) @ rotation(pose[2])
 
 
+def frame_xy(points, center, theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)``, each ``(N,)``: world ``points (N, 2)`` in the frame at ``center``
+    ``(x, y)``, heading ``theta`` [rad], written out element by element (``c dx + s dy``,
+    ``-s dx + c dy``). The same transform as :func:`inverse_transform_points`, whose matrix
+    product rounds differently in the last digits: the perception's per-reading geometry
+    uses this form, so that its numbers do not depend on the BLAS."""
+    c, s = math.cos(theta), math.sin(theta)
+    d = np.asarray(points, dtype=float) - np.asarray(center, dtype=float)[:2]
+    return c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+
+
 def transform_segments(segments: np.ndarray, center, theta: float) -> np.ndarray:
     """``(S, 4)`` segments ``[x0, y0, x1, y1]`` from the frame at ``(center, theta)`` into its
     parent (both end points mapped as by :func:`transform_points`)."""
