@@ -421,3 +421,48 @@ def test_mppi_policy_in_the_harbour_reproduces_mppidock_run():
     assert np.array_equal(ref[:, :-1], got)
     assert max(cells) > 0  # the policy did map obstacles
     assert cells == ref[:len(cells), -1].astype(int).tolist()
+
+
+@pytest.mark.parametrize("low, high", [(-1.0, 1.0), (-2.5, 4.0),
+                                       (np.array([-1.0, 0.0, -3.0, 0.1], np.float32),
+                                        np.array([1.0, 2.0, 0.5, 0.2], np.float32))])
+def test_action_box_samples_what_gymnasium_box_samples(low, high):
+    """The fast ``sample`` draws Gymnasium's values bit for bit from the same seed."""
+    from gymnasium import spaces
+
+    from mppidock.envs.action_box import ActionBox
+
+    fast = ActionBox(low, high, (4,), dtype=np.float32)
+    ref = spaces.Box(low, high, (4,), dtype=np.float32)
+    fast.seed(11)
+    ref.seed(11)
+    a = np.array([fast.sample() for _ in range(2000)])
+    b = np.array([ref.sample() for _ in range(2000)])
+    assert a.dtype == b.dtype == np.float32
+    assert np.array_equal(a, b)
+    assert all(fast.contains(x) for x in a[:50])
+
+
+def test_action_box_takes_gymnasiums_path_for_other_boxes():
+    """A box that is not bounded on both sides, or a mask, goes to ``Box.sample``."""
+    from gymnasium import spaces
+
+    from mppidock.envs.action_box import ActionBox
+
+    half = ActionBox(np.array([0.0, -np.inf]), np.array([1.0, 2.0]), dtype=np.float64)
+    ref = spaces.Box(np.array([0.0, -np.inf]), np.array([1.0, 2.0]), dtype=np.float64)
+    half.seed(4)
+    ref.seed(4)
+    assert np.array_equal(np.array([half.sample() for _ in range(200)]),
+                          np.array([ref.sample() for _ in range(200)]))
+    with pytest.raises(gym.error.Error, match="mask"):
+        ActionBox(-1.0, 1.0, (4,), dtype=np.float32).sample(mask=np.ones(4))
+
+
+def test_environment_action_space_is_the_fast_box():
+    from mppidock.envs.action_box import ActionBox
+
+    for env_id in ("mppidock/DockingState-v0", "mppidock/Docking-v0"):
+        env = gym.make(env_id)
+        assert isinstance(env.action_space, ActionBox)
+        env.close()

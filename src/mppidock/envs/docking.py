@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from mppidock.envs.action_box import ActionBox
 from mppidock.envs.options import (
     _WALL_CLOCK_KEYS,
     ACTION_SCALES,
@@ -184,7 +185,7 @@ class DockingEnv(RenderMixin, gym.Env):
             self._low, self._high = -1.0, 1.0
         else:
             self._low, self._high = float(v.thrust_min), float(v.thrust_max)
-        self.action_space = spaces.Box(self._low, self._high, (4,), dtype=np.float32)
+        self.action_space = ActionBox(self._low, self._high, (4,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
         self.loop = None
         self._loop_key = None
