@@ -430,3 +430,51 @@ def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
             continue
         assert got == want
     assert 0 < len(calls) < 300  # skipped on some windows, not on all
+
+
+class _ScipyTRF(ThrusterFaultDetector):
+    """The detector as it was: scipy's lsq_linear (TRF) for the bounded mismatch fit, on
+    every window."""
+
+    def _mismatch_left(self, X, Bf, Dn):
+        from scipy.optimize import lsq_linear
+
+        A = self._mismatch_design(Bf, Dn)
+        lim = np.array([0.5, 1.0, 0.5, 0.5, 0.5])  # ALPHA_MAX, BETA_MAX, OFFSET_MAX x 3
+        coef = lsq_linear(A, X.ravel(), bounds=(-lim, lim)).x
+        return float(coef[0]), X - (A @ coef).reshape(X.shape[0], 3)
+
+    def _mismatch_floor(self, X, Bf, Dn):
+        return float(np.sum(self._mismatch_left(X, Bf, Dn)[1] ** 2))
+
+
+def test_the_exact_bounded_fit_gives_the_diagnoses_scipy_gave():
+    # the same windows as above against the former TRF fit on every window: the same
+    # hypothesis, thrusters and parameter; a mismatch's thrust factor and share explained
+    # to TRF's tolerance (its answer is an approximation, the exact one leaves no more)
+    rng = np.random.default_rng(11)
+    fast, ref = _detector(), _ScipyTRF(V, DT, 0.15, 1.0)
+    kinds = set()
+    for case in range(300):
+        n = int(rng.integers(3, 15))
+        F = _commands(n, rng, lo=-4.0, hi=4.0)
+        R = rng.normal(0.0, rng.choice([0.05, 0.3, 1.0]), (n, 3))
+        if case % 4 == 1:
+            R += np.outer(-F[:, case % 3], fast._Bw[:, case % 3])
+        elif case % 4 == 2:
+            R += -0.3 * (F @ fast._Bw.T) + rng.normal(0.0, 0.5) * rng.normal(0, 1, (n, 3))
+        elif case % 4 == 3:
+            R += rng.normal(0.0, 2.0, 3)
+        Dn = rng.normal(0.0, 1.0, (n, 3))
+        got, want = fast.diagnose(R, F, Dn), ref.diagnose(R, F, Dn)
+        if want is None:
+            assert got is None
+            continue
+        kinds.add(got[0])
+        assert got[:2] == want[:2]
+        if got[0] == "mismatch":
+            assert got[2] == pytest.approx(want[2], abs=1e-5)
+            assert got[3] == pytest.approx(want[3], abs=1e-9) and got[4] == want[4]
+        else:
+            assert got[2:] == want[2:]
+    assert {"mismatch", "lost", "none"} <= kinds

@@ -61,9 +61,9 @@ import math
 from collections import deque
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from mppidock.config import VesselParams
+from mppidock.faults.boxlsq import box_lsq
 from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
 
 EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
@@ -103,6 +103,8 @@ OFFSET_MAX = 0.5
 # commanded a steady 1.4-1.6 N, looked stuck at 1.67 N: its signature differed by 0.055 N;
 # a thruster halved while commanded 3 N sines differs by 0.11-0.3 N within 0.4-1 s)
 DISTINCT_N = 0.1
+# the mismatch fit's bounds: alpha, beta, the constant per axis
+_MISMATCH_LIM = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
 
 
 class ThrusterFaultDetector:
@@ -194,7 +196,7 @@ class ThrusterFaultDetector:
         Bf = F @ self._Bw.T
         Dn = np.asarray(Dn, float)
         n_t = R.shape[0]
-        # The bounded fit (scipy's lsq_linear, ~4 ms) only where its value can matter: first
+        # The bounded fit (exact, mppidock.faults.boxlsq) only where its value can matter: first
         # the unbounded least squares, whose residual no bounded fit can beat (a lower
         # bound, less a 1e-9 relative margin for rounding); the bounded one below when the
         # mismatch could come first on it, or the winner's residual is not below it (the
@@ -296,9 +298,15 @@ class ThrusterFaultDetector:
         n_t = X.shape[0]
         A = self._mismatch_design(Bf, Dn)
         # bounded least squares (|alpha| <= ALPHA_MAX, |beta| <= BETA_MAX, |c| <= OFFSET_MAX
-        # per axis): a clipped unbounded fit could leave more than no fit at all
-        lim = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
-        coef = lsq_linear(A, X.ravel(), bounds=(-lim, lim)).x
+        # per axis): a clipped unbounded fit could leave more than no fit at all. The
+        # unbounded fit where it is within the bounds (numpy's lstsq, as scipy's lsq_linear
+        # did first), else the exact box-constrained minimiser (mppidock.faults.boxlsq; it
+        # replaced lsq_linear's iterative TRF, ~3-4 ms a call and 1e-9 of the residual
+        # short of the optimum: docs/faults.md, "Cost")
+        b = X.ravel()
+        coef = np.linalg.lstsq(A, b, rcond=-1)[0]
+        if not np.all((coef >= -_MISMATCH_LIM) & (coef <= _MISMATCH_LIM)):
+            coef = box_lsq(A, b, -_MISMATCH_LIM, _MISMATCH_LIM)
         left = X - (A @ coef).reshape(n_t, 3)
         return float(coef[0]), left
 
