@@ -17,8 +17,10 @@ e.g. ``--config realistic --episodes 5 --seed 1 --workers 1 --quiet --out /tmp/x
 
 from __future__ import annotations
 
+import json
 import sys
 import types
+from pathlib import Path
 
 from scipy.optimize import lsq_linear
 
@@ -31,8 +33,7 @@ _diagnose = detect.ThrusterFaultDetector.diagnose
 _box = detect.box_lsq
 
 
-def _former_left(self, X, Bf, Dn):
-    A = self._mismatch_design(Bf, Dn)
+def _former_left(self, X, A):
     coef = lsq_linear(A, X.ravel(), bounds=(-detect._MISMATCH_LIM, detect._MISMATCH_LIM)).x
     return float(coef[0]), X - (A @ coef).reshape(X.shape[0], 3)
 
@@ -82,7 +83,14 @@ def main(argv: list[str]) -> int:
           f"{counts['differ']}")
     for got, want in examples:
         print("  exact:", got, " scipy:", want)
-    return rc if counts["differ"] == 0 else 1
+    # an episode that failed (an error inside) is a failed check, not a pass
+    out = Path(argv[argv.index("--out") + 1]) / "episodes.jsonl" if "--out" in argv else None
+    errors = 0
+    if out is not None and out.is_file():
+        errors = sum(1 for line in out.read_text().splitlines()
+                     if not json.loads(line).get("metrics"))
+    print(f"episodes that failed: {errors}")
+    return rc if counts["differ"] == 0 and errors == 0 else 1
 
 
 if __name__ == "__main__":

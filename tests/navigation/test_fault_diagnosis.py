@@ -399,8 +399,8 @@ class _AlwaysBounded(ThrusterFaultDetector):
     """The detector with the bounded mismatch fit on every window (the rule before the
     unbounded lower bound decided when it is needed)."""
 
-    def _mismatch_floor(self, X, Bf, Dn):
-        return float(np.sum(self._mismatch_left(X, Bf, Dn)[1] ** 2))
+    def _mismatch_floor(self, X, A):
+        return float(np.sum(self._mismatch_left(X, A)[1] ** 2))
 
 
 def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
@@ -436,16 +436,15 @@ class _ScipyTRF(ThrusterFaultDetector):
     """The detector as it was: scipy's lsq_linear (TRF) for the bounded mismatch fit, on
     every window."""
 
-    def _mismatch_left(self, X, Bf, Dn):
+    def _mismatch_left(self, X, A):
         from scipy.optimize import lsq_linear
 
-        A = self._mismatch_design(Bf, Dn)
         lim = np.array([0.5, 1.0, 0.5, 0.5, 0.5])  # ALPHA_MAX, BETA_MAX, OFFSET_MAX x 3
         coef = lsq_linear(A, X.ravel(), bounds=(-lim, lim)).x
         return float(coef[0]), X - (A @ coef).reshape(X.shape[0], 3)
 
-    def _mismatch_floor(self, X, Bf, Dn):
-        return float(np.sum(self._mismatch_left(X, Bf, Dn)[1] ** 2))
+    def _mismatch_floor(self, X, A):
+        return float(np.sum(self._mismatch_left(X, A)[1] ** 2))
 
 
 def test_the_exact_bounded_fit_gives_the_diagnoses_scipy_gave():

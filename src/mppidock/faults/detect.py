@@ -105,6 +105,7 @@ OFFSET_MAX = 0.5
 DISTINCT_N = 0.1
 # the mismatch fit's bounds: alpha, beta, the constant per axis
 _MISMATCH_LIM = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
+_EYE3 = np.eye(3)
 
 
 class ThrusterFaultDetector:
@@ -181,7 +182,7 @@ class ThrusterFaultDetector:
         empty residual. Pure: no state is changed."""
         R = np.asarray(R, float)
         F = np.asarray(F, float)
-        total = float(np.sum(R * R))
+        total = float((R * R).sum())
         if total <= 1e-12:
             return None
         N = R.size
@@ -201,14 +202,16 @@ class ThrusterFaultDetector:
         # bound, less a 1e-9 relative margin for rounding); the bounded one below when the
         # mismatch could come first on it, or the winner's residual is not below it (the
         # "unresolved" test). Elsewhere the outcome is the same with either value.
-        ss_low = self._mismatch_floor(R, Bf, Dn)
+        A = self._mismatch_design(Bf, Dn)
+        ss_low = self._mismatch_floor(R, A)
         hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
         A2 = np.column_stack([Bf.ravel(), Dn.ravel()])
         c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
         a2 = float(np.clip(c2[0], -ALPHA_MAX, ALPHA_MAX))
         b2 = float(np.clip(c2[1], -BETA_MAX, BETA_MAX))
-        ss_mis = float(np.sum((R - a2 * Bf - b2 * Dn) ** 2))
+        ss_mis = float(((R - a2 * Bf - b2 * Dn) ** 2).sum())
+        # (the means as sum / n and each sum once: the same numbers as numpy's mean)
         for i in range(4):
             if i in self.gains:
                 continue
@@ -218,41 +221,48 @@ class ThrusterFaultDetector:
             proj = R @ b / bb  # (n,) thrust delivered beyond the known one, per tick
             perp = total - bb * float(proj @ proj)  # what no hypothesis of i explains
             # stuck: proj = v - f  ->  v = mean(proj + f)
-            v = float(np.mean(proj + fi))
-            ss_s = perp + bb * float(np.sum((proj + fi - v) ** 2))
+            pf = proj + fi
+            v = float(pf.sum()) / n_t
+            dev = float(((pf - v) ** 2).sum())
+            ss_s = perp + bb * dev
             if i in self.failed:  # a failed thruster: only its value is fitted again
-                hyps.append(("refit", (i,), v, ss_s, 1,
-                             float(np.mean(np.abs(v - fi)))))
+                hyps.append(("refit", (i,), v, ss_s, 1, float(np.abs(v - fi).sum()) / n_t))
                 continue
-            ss_l = perp + bb * float(np.sum((proj + fi) ** 2))
+            ss_l = perp + bb * float((pf ** 2).sum())
             # lost unless the stuck value is clearly not zero: beyond the zero band and
             # STUCK_T standard errors (of the thrust it delivers, over the window's ticks)
-            n = len(fi)
-            var = max(float(np.sum((proj + fi - v) ** 2)) / max(n - 1, 1), NOISE_FLOOR ** 2)
-            if abs(v) > ZERO_BAND and n * v * v > STUCK_T ** 2 * var:
-                hyps.append(("stuck", (i,), v, ss_s, 1, float(np.mean(np.abs(v - fi)))))
+            var = max(dev / max(n_t - 1, 1), NOISE_FLOOR ** 2)
+            if abs(v) > ZERO_BAND and n_t * v * v > STUCK_T ** 2 * var:
+                hyps.append(("stuck", (i,), v, ss_s, 1, float(np.abs(v - fi).sum()) / n_t))
             else:
-                hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.mean(np.abs(fi)))))
+                hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.abs(fi).sum()) / n_t))
             ff = float(fi @ fi)
             if ff > 1e-9:
                 g1 = float(proj @ fi) / ff
-                ss_r = perp + bb * float(np.sum((proj - g1 * fi) ** 2))
+                ss_r = perp + bb * float(((proj - g1 * fi) ** 2).sum())
                 # below LOST_GAIN the lost hypothesis stands for it; above REDUCED_MAX it
                 # delivers (about) what it is told
                 if LOST_GAIN <= 1.0 + g1 <= REDUCED_MAX:
-                        hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
-                                 float(np.mean(np.abs(g1 * fi)))))
+                    hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
+                                 float(np.abs(g1 * fi).sum()) / n_t))
         live = [i for i in range(4) if i not in self.failed and i not in self.gains]
-        for a in range(len(live)):
-            for c in range(a + 1, len(live)):
-                i, j = live[a], live[c]
-                model = -(np.outer(F[:, i], self._Bw[:, i]) + np.outer(F[:, j], self._Bw[:, j]))
-                hyps.append(("pair", (i, j), 0.0, float(np.sum((R - model) ** 2)), 0,
-                             float(np.mean(np.abs(F[:, i]) + np.abs(F[:, j])))))
+        pairs = [(live[a], live[c]) for a in range(len(live)) for c in range(a + 1, len(live))]
+        if pairs:
+            # every pair at once, element by element as one pair's -(f_i b_i + f_j b_j) and
+            # each sum over one contiguous row (the same numbers as pair by pair)
+            pi, pj = [p[0] for p in pairs], [p[1] for p in pairs]
+            fb = F[:, :, None] * self._Bw.T[None, :, :]  # (n, 4, 3): f_ik b_i
+            left = (R[:, None, :] - -(fb[:, pi, :] + fb[:, pj, :])) ** 2  # (n, pairs, 3)
+            ss_p = np.ascontiguousarray(left.transpose(1, 0, 2)).reshape(len(pairs), -1)
+            ss_p = ss_p.sum(axis=1)
+            aF = np.abs(F)
+            miss_p = np.ascontiguousarray((aF[:, pi] + aF[:, pj]).T).sum(axis=1) / n_t
+            for k, (i, j) in enumerate(pairs):
+                hyps.append(("pair", (i, j), 0.0, float(ss_p[k]), 0, float(miss_p[k])))
         scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
         ss_nuis = ss_low
         if scored[0][0] == "mismatch" or (scored[0][0] != "none" and scored[0][3] >= ss_low):
-            alpha, left = self._mismatch_left(R, Bf, Dn)
+            alpha, left = self._mismatch_left(R, A)
             ss_nuis = float(np.sum(left ** 2))
             hyps[1] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
             scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
@@ -270,7 +280,7 @@ class ThrusterFaultDetector:
             # this fault from a healthy plant that is not the model (commands too small or
             # too steady on the suspected thruster); wait for more excitation
             sig = self._signature(kind, thr, par, F)
-            _, sig_left = self._mismatch_left(sig, Bf, Dn)
+            _, sig_left = self._mismatch_left(sig, A)
             if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
                 kind = "unresolved"
         return kind, thr, par, explained, miss
@@ -280,23 +290,26 @@ class ThrusterFaultDetector:
         """The mismatch hypothesis' design matrix ``(3 n, 5)`` for weighted thrust forces
         ``Bf`` and damping forces ``Dn`` ``(n, 3)``: columns alpha, beta and the constant
         body force per axis."""
-        ones = np.kron(np.ones((Bf.shape[0], 1)), np.eye(3))  # (3 n, 3): the constant per axis
-        return np.column_stack([Bf.ravel(), Dn.ravel(), ones])
+        n = Bf.shape[0]
+        A = np.empty((3 * n, 5))
+        A[:, 0] = Bf.ravel()
+        A[:, 1] = Dn.ravel()
+        A[:, 2:] = _EYE3.reshape(1, 3, 3).repeat(n, axis=0).reshape(3 * n, 3)  # the constant
+        return A
 
-    def _mismatch_floor(self, X: np.ndarray, Bf: np.ndarray, Dn: np.ndarray) -> float:
-        """A lower bound of the residual sum of squares :meth:`_mismatch_left` leaves: the
-        unbounded least-squares fit's, less 1e-9 of it (its rounding)."""
-        A = self._mismatch_design(Bf, Dn)
+    def _mismatch_floor(self, X: np.ndarray, A: np.ndarray) -> float:
+        """A lower bound of the residual sum of squares :meth:`_mismatch_left` leaves for
+        the design ``A`` (:meth:`_mismatch_design`): the unbounded least-squares fit's,
+        less 1e-9 of it (its rounding)."""
         coef, *_ = np.linalg.lstsq(A, X.ravel(), rcond=None)
         r = X.ravel() - A @ coef
         return float(r @ r) * (1.0 - 1e-9)
 
-    def _mismatch_left(self, X: np.ndarray, Bf: np.ndarray,
-                       Dn: np.ndarray) -> tuple[float, np.ndarray]:
-        """The bounded mismatch hypothesis ``alpha B f + beta D nu + c`` fitted to a window
-        ``X`` (n, 3): ``(alpha, what is left (n, 3))``."""
+    def _mismatch_left(self, X: np.ndarray, A: np.ndarray) -> tuple[float, np.ndarray]:
+        """The bounded mismatch hypothesis ``alpha B f + beta D nu + c`` (design ``A``,
+        :meth:`_mismatch_design`) fitted to a window ``X`` (n, 3): ``(alpha, what is left
+        (n, 3))``."""
         n_t = X.shape[0]
-        A = self._mismatch_design(Bf, Dn)
         # bounded least squares (|alpha| <= ALPHA_MAX, |beta| <= BETA_MAX, |c| <= OFFSET_MAX
         # per axis): a clipped unbounded fit could leave more than no fit at all. The
         # unbounded fit where it is within the bounds (numpy's lstsq, as scipy's lsq_linear
