@@ -1,6 +1,10 @@
 """Closed-loop speed: real-time factor of whole episodes (LiDAR, perception, MPPI, plant).
 
-Usage: python benchmarks/closed_loop.py [--scenario front] [--seeds 3] [--config default]
+Usage: python benchmarks/closed_loop.py [--scenario front] [--seeds 3] [--config default] [--cpu]
+
+``--cpu``: also the real-time factor on the process's CPU time (``time.process_time``) of
+each whole ``run_episode`` call, its start-up included, after a 2 s warm-up episode that
+loads the compiled kernels; less sensitive to a shared machine's load than the wall time.
 
 "One core": sets NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 before numpy/numba are imported.
 Real-time factor = sim_time_s / wall_time_s, excluding start-up (README, Benchmarks).
@@ -14,6 +18,7 @@ print("set NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 (one core)")
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
+import time  # noqa: E402
 
 from mppidock.config import load_config  # noqa: E402
 from mppidock.sim.episode import EpisodeSpec, run_episode  # noqa: E402
@@ -26,25 +31,39 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--config", default=None)
     ap.add_argument("--oracle-dock", action="store_true")
+    ap.add_argument("--cpu", action="store_true",
+                    help="also the real-time factor on process CPU time (after a warm-up)")
     args = ap.parse_args()
     cfg = load_config(args.config)
     dock = tuple(cfg.dock.pose)
     start = tuple(scenario_start(args.scenario, dock))
     rtfs = []
+    cpu_rtfs = []
+    if args.cpu:
+        run_episode(EpisodeSpec(config=cfg, start=start, dock=dock, seed=0,
+                                scenario=args.scenario, duration=2.0,
+                                oracle_dock=args.oracle_dock))
     print(f"{'seed':>4} {'outcome':>9} {'sim_s':>7} {'wall_s':>7} {'RTF':>6} {'startup_s':>9} "
-          f"{'percep ms/scan':>14} {'ctrl ms/step':>12} {'plant ms/step':>13}")
+          f"{'percep ms/scan':>14} {'ctrl ms/step':>12} {'plant ms/step':>13}"
+          + (f" {'cpu_s':>6} {'cpu RTF':>7}" if args.cpu else ""))
     for seed in range(args.seeds):
+        c0 = time.process_time()
         m = run_episode(EpisodeSpec(config=cfg, start=start, dock=dock, seed=seed,
                                     scenario=args.scenario,
                                     oracle_dock=args.oracle_dock)).metrics
+        cpu = time.process_time() - c0
+        cpu_rtfs.append(m["sim_time_s"] / cpu)
         rtf = m["sim_time_s"] / m["wall_time_s"]
         rtfs.append(rtf)
         t = m["timing_ms"]
         print(f"{seed:>4} {m['outcome']:>9} {m['sim_time_s']:7.1f} {m['wall_time_s']:7.2f} "
               f"{rtf:6.1f} {m['startup_s']:9.2f} {t['perception_per_scan']:14.2f} "
-              f"{t['control_per_step']:12.2f} {t['plant_lidar_per_step']:13.2f}")
+              f"{t['control_per_step']:12.2f} {t['plant_lidar_per_step']:13.2f}"
+              + (f" {cpu:6.2f} {cpu_rtfs[-1]:7.1f}" if args.cpu else ""))
     print(f"median real-time factor ({args.scenario}, config {cfg.name}): "
           f"{statistics.median(rtfs):.1f}x (target >= 20x)")
+    if args.cpu:
+        print(f"median real-time factor on CPU time: {statistics.median(cpu_rtfs):.1f}x")
     print(f"load average: {os.getloadavg()[0]:.2f}")
 
 
