@@ -396,22 +396,21 @@ def test_a_noisy_residual_keeps_the_fixed_threshold():
 
 
 class _AlwaysBounded(ThrusterFaultDetector):
-    """The detector with the bounded mismatch fit on every window (the rule before the
-    unbounded lower bound decided when it is needed)."""
+    """The detector with the bounded mismatch fit's value on every window (the rule before
+    the unbounded lower bound decided when it is needed)."""
 
-    def _mismatch_floor(self, X, A):
-        return float(np.sum(self._mismatch_left(X, A)[1] ** 2))
+    def _window_fits(self, X, A):
+        _, c2, alpha, left = super()._window_fits(X, A)
+        return float(np.sum(left ** 2)), c2, alpha, left
 
 
 def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
     # noise, faults, mismatches and mixtures: the diagnosis (kind, thrusters, parameter,
     # share explained, thrust missing) is the same number for number as with the bounded
-    # fit on every window
+    # fit's value on every window
     rng = np.random.default_rng(11)
     fast, ref = _detector(), _AlwaysBounded(V, DT, 0.15, 1.0)
-    calls = []
-    bounded = fast._mismatch_left
-    fast._mismatch_left = lambda *a: calls.append(1) or bounded(*a)
+    below = 0
     for case in range(300):
         n = int(rng.integers(3, 15))
         F = _commands(n, rng, lo=-4.0, hi=4.0)
@@ -429,12 +428,15 @@ def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
             assert got is None
             continue
         assert got == want
-    assert 0 < len(calls) < 300  # skipped on some windows, not on all
+        A = fast._mismatch_design(F @ fast._Bw.T, Dn)
+        low, _, _, left = fast._window_fits(R, A)
+        below += float(np.sum(left ** 2)) > low * (1.0 + 1e-6)
+    assert below > 30  # the lower bound was not the bounded value on many windows
 
 
 class _ScipyTRF(ThrusterFaultDetector):
-    """The detector as it was: scipy's lsq_linear (TRF) for the bounded mismatch fit, on
-    every window."""
+    """The detector as it was: numpy's least squares for the unbounded fits and scipy's
+    lsq_linear (TRF) for the bounded mismatch fit."""
 
     def _mismatch_left(self, X, A):
         from scipy.optimize import lsq_linear
@@ -443,14 +445,20 @@ class _ScipyTRF(ThrusterFaultDetector):
         coef = lsq_linear(A, X.ravel(), bounds=(-lim, lim)).x
         return float(coef[0]), X - (A @ coef).reshape(X.shape[0], 3)
 
-    def _mismatch_floor(self, X, A):
-        return float(np.sum(self._mismatch_left(X, A)[1] ** 2))
+    def _window_fits(self, X, A):
+        b = X.ravel()
+        coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+        r = b - A @ coef
+        c2, *_ = np.linalg.lstsq(A[:, :2], b, rcond=None)
+        alpha, left = self._mismatch_left(X, A)
+        return float(r @ r) * (1.0 - 1e-9), c2, alpha, left
 
 
 def test_the_exact_bounded_fit_gives_the_diagnoses_scipy_gave():
-    # the same windows as above against the former TRF fit on every window: the same
-    # hypothesis, thrusters and parameter; a mismatch's thrust factor and share explained
-    # to TRF's tolerance (its answer is an approximation, the exact one leaves no more)
+    # the same windows as above against the former fits (numpy's unbounded least squares,
+    # scipy's TRF for the bounded one): the same hypothesis, thrusters and parameter; a
+    # mismatch's thrust factor and share explained to TRF's tolerance (its answer is an
+    # approximation, the exact one leaves no more)
     rng = np.random.default_rng(11)
     fast, ref = _detector(), _ScipyTRF(V, DT, 0.15, 1.0)
     kinds = set()

@@ -4,16 +4,22 @@
 ``min |A x - b|^2`` subject to ``lo <= x <= hi``, solved by enumerating the faces of the
 box: each variable free, at its lower or at its upper bound (``3^n`` faces, 243 for the
 fault detector's five-parameter mismatch fit). On each face the free variables' unbounded
-least squares is solved (Householder QR); a face whose free columns are (numerically)
-dependent, or whose solution leaves the box, is passed over, and the feasible solution
-that leaves the least is the minimiser. This is exact, not iterative: the problem is
-convex, so an optimum lies in the relative interior of some face, where it is that face's
-unbounded minimiser; a face with dependent free columns can be passed over because moving
-along the null direction (the objective unchanged) until a bound is met takes an optimum
-onto a smaller face. Every candidate is feasible, so none leaves less than the optimum.
+least squares is solved (Householder QR of the triangular factor); a face whose free
+columns are (numerically) dependent, or whose solution leaves the box, is passed over, and
+the feasible solution that leaves the least is the minimiser. This is exact, not
+iterative: the problem is convex, so an optimum lies in the relative interior of some
+face, where it is that face's unbounded minimiser; a face with dependent free columns can
+be passed over because moving along the null direction (the objective unchanged) until a
+bound is met takes an optimum onto a smaller face. Every candidate is feasible, so none
+leaves less than the optimum.
 
-About 20 microseconds compiled for five variables and 30 rows, where scipy's
-``lsq_linear`` (TRF, iterative, a strictly feasible approximation) took 3-4 ms.
+First, a short active-set walk from the unbounded minimiser's face (fix the variable
+furthest out of the box, free the one whose bound holds the objective back most) stops at
+the first face whose minimiser is feasible and meets the optimality (KKT) conditions:
+sufficient for a convex problem, so that face's minimiser is the optimum; only when the
+walk does not get there within ``4 n`` faces are all faces enumerated. A few microseconds
+compiled for five variables and 30 rows (the enumeration ~30), where scipy's
+``lsq_linear`` (TRF, iterative, a strictly feasible approximation) took 2-4 ms.
 """
 
 from __future__ import annotations
@@ -71,13 +77,12 @@ def _qr_solve(M: np.ndarray, rhs: np.ndarray, k: int, tol: float, y: np.ndarray)
 
 
 @numba.njit(cache=True)
-def box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The exact minimiser ``x`` (n,) of ``|A x - b|^2`` over ``lo <= x <= hi`` for ``A``
-    (m, n), ``n <= MAX_VARS``, ``lo <= hi`` finite (module docstring). Where the minimiser
-    is not unique (dependent columns) one of them."""
+def _triangular(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    """Householder QR of ``[A | b]`` (m, n + 1): ``(R (n, n), c (n,), tol, full)`` with
+    ``|A x - b|^2 = |R x - c|^2 + const``, ``tol`` the pivot below which a column counts
+    as dependent and ``full`` whether every pivot of ``R`` is beyond it."""
     m, n = A.shape
     rows = max(m, n)
-    # QR of [A | b] once: |A x - b|^2 = |R x - c|^2 + const, R (n, n) upper triangular
     W = np.zeros((rows, n + 1))
     for i in range(m):
         for j in range(n):
@@ -90,15 +95,14 @@ def box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.
             s += A[i, j] * A[i, j]
         scale = max(scale, np.sqrt(s))
     tol = RANK_TOL * max(scale, 1e-300)
-    y = np.zeros(n)
-    R = np.zeros((n, n))
-    c = np.zeros(n)
-    # Householder on the whole [A | b] (as in _qr_solve), R and c its top rows
+    full = True
     for j in range(n):
         s = 0.0
         for i in range(j, rows):
             s += W[i, j] * W[i, j]
         norm = np.sqrt(s)
+        if norm <= tol:
+            full = False
         if norm == 0.0:
             continue
         alpha = -norm if W[j, j] >= 0.0 else norm
@@ -116,68 +120,196 @@ def box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.
         W[j, j] = alpha
         for i in range(j + 1, rows):
             W[i, j] = 0.0
+    R = np.zeros((n, n))
+    c = np.zeros(n)
     for i in range(n):
         for j in range(n):
             R[i, j] = W[i, j]
         c[i] = W[i, n]
+    return R, c, tol, full
+
+
+@numba.njit(cache=True)
+def _face(R: np.ndarray, c: np.ndarray, state: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+          tol: float, x: np.ndarray) -> float:
+    """The face ``state`` (per variable 0 free, 1 at ``lo``, 2 at ``hi``): its free
+    variables' unbounded least squares into ``x`` (the fixed ones at their bounds).
+    Returns the sum of squares left beyond the constant, or -1.0 for dependent free
+    columns (``x`` then not set)."""
+    n = R.shape[0]
+    free = np.empty(n, dtype=np.int64)
+    k = 0
+    for j in range(n):
+        if state[j] == 0:
+            free[k] = j
+            k += 1
+        elif state[j] == 1:
+            x[j] = lo[j]
+        else:
+            x[j] = hi[j]
+    rhs = np.empty(n)
+    if k == 0:
+        left = 0.0
+        for i in range(n):
+            r = -c[i]
+            for j in range(i, n):
+                r += R[i, j] * x[j]
+            left += r * r
+        return left
+    M = np.empty((n, k))
+    for i in range(n):
+        r = c[i]
+        for j in range(n):
+            if state[j] != 0:
+                r -= R[i, j] * x[j]
+        rhs[i] = r
+        for f in range(k):
+            M[i, f] = R[i, free[f]]
+    y = np.empty(k)
+    left = _qr_solve(M, rhs, k, tol, y)
+    if left >= 0.0:
+        for f in range(k):
+            x[free[f]] = y[f]
+    return left
+
+
+@numba.njit(cache=True)
+def _enumerate(R: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+               tol: float) -> np.ndarray:
+    """Every face (module docstring): the feasible face minimiser that leaves the least."""
+    n = R.shape[0]
     best = np.inf
     x_best = np.minimum(np.maximum(np.zeros(n), lo), hi)
     x = np.empty(n)
-    free = np.empty(n, dtype=np.int64)
-    M = np.empty((n, n))
-    rhs = np.empty(n)
-    faces = 3 ** n
-    for code in range(faces):
-        k = 0
+    state = np.empty(n, dtype=np.int64)
+    for code in range(3 ** n):
         q = code
         for j in range(n):
-            s = q % 3
+            state[j] = q % 3
             q //= 3
-            if s == 0:
-                free[k] = j
-                k += 1
-            elif s == 1:
-                x[j] = lo[j]
-            else:
-                x[j] = hi[j]
-        if k == 0:
-            # a vertex: what it leaves, directly
-            left = 0.0
-            for i in range(n):
-                r = -c[i]
-                for j in range(i, n):
-                    r += R[i, j] * x[j]
-                left += r * r
-        else:
-            for i in range(n):
-                r = c[i]
-                q = 0
-                for j in range(n):
-                    if q < k and free[q] == j:
-                        q += 1
-                    else:
-                        r -= R[i, j] * x[j]
-                rhs[i] = r
-                for f in range(k):
-                    M[i, f] = R[i, free[f]]
-            left = _qr_solve(M, rhs, k, tol, y)
-            if left < 0.0:
-                continue  # dependent free columns: an optimum lies on a smaller face
-            feasible = True
-            for f in range(k):
-                j = free[f]
-                if y[f] < lo[j] or y[f] > hi[j]:
-                    feasible = False
-                    break
-            if not feasible:
-                continue
-            for f in range(k):
-                x[free[f]] = y[f]
-        if left < best:
+        left = _face(R, c, state, lo, hi, tol, x)
+        if left < 0.0:
+            continue  # dependent free columns: an optimum lies on a smaller face
+        feasible = True
+        for j in range(n):
+            if state[j] == 0 and (x[j] < lo[j] or x[j] > hi[j]):
+                feasible = False
+                break
+        if feasible and left < best:
             best = left
             for j in range(n):
                 x_best[j] = x[j]
     return x_best
+
+
+@numba.njit(cache=True)
+def _active_set(R: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float,
+                state: np.ndarray, x: np.ndarray) -> bool:
+    """From the face ``state``: fix the free variable furthest out of the box at its bound,
+    or free the fixed one whose bound holds the objective back most, until a face's
+    minimiser is feasible and meets the optimality (KKT) conditions, then ``x`` is the
+    minimiser (convex: those conditions are sufficient). False when that does not happen
+    within a few steps (the caller enumerates)."""
+    n = R.shape[0]
+    g = np.empty(n)
+    r = np.empty(n)
+    cn = 0.0
+    for i in range(n):
+        cn += c[i] * c[i]
+    for _ in range(4 * n):
+        if _face(R, c, state, lo, hi, tol, x) < 0.0:
+            return False
+        worst, jw = 0.0, -1
+        for j in range(n):
+            if state[j] == 0:
+                out = max(lo[j] - x[j], x[j] - hi[j])
+                if out > worst:
+                    worst, jw = out, j
+        if jw >= 0:
+            state[jw] = 1 if x[jw] < lo[jw] else 2
+            continue
+        # the gradient R^T (R x - c) at the fixed variables
+        xn = 0.0
+        for i in range(n):
+            s = -c[i]
+            for j in range(i, n):
+                s += R[i, j] * x[j]
+            r[i] = s
+            xn = max(xn, abs(x[i]))
+        worst, jw = 0.0, -1
+        for j in range(n):
+            s = 0.0
+            col = 0.0
+            for i in range(j + 1):
+                s += R[i, j] * r[i]
+                col += R[i, j] * R[i, j]
+            g[j] = s
+            # rounding of the gradient: 1e-12 of its scale
+            eps = 1e-12 * np.sqrt(col) * (np.sqrt(cn) + np.sqrt(col) * xn) + 1e-300
+            if state[j] == 1 and -g[j] > eps and -g[j] > worst:
+                worst, jw = -g[j], j
+            elif state[j] == 2 and g[j] > eps and g[j] > worst:
+                worst, jw = g[j], j
+        if jw < 0:
+            return True
+        state[jw] = 0
+    return False
+
+
+@numba.njit(cache=True)
+def _solve(R: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float,
+           full: bool) -> np.ndarray:
+    n = R.shape[0]
+    x = np.empty(n)
+    state = np.zeros(n, dtype=np.int64)
+    if full:
+        # the unbounded minimiser's box violations as the first face
+        _face(R, c, state, lo, hi, tol, x)
+        for j in range(n):
+            if x[j] < lo[j]:
+                state[j] = 1
+            elif x[j] > hi[j]:
+                state[j] = 2
+        if _active_set(R, c, lo, hi, tol, state, x):
+            return x
+    return _enumerate(R, c, lo, hi, tol)
+
+
+@numba.njit(cache=True)
+def box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The exact minimiser ``x`` (n,) of ``|A x - b|^2`` over ``lo <= x <= hi`` for ``A``
+    (m, n), ``n <= MAX_VARS``, ``lo <= hi`` finite (module docstring): an active-set walk
+    over the faces that stops only at a point meeting the optimality conditions, else
+    every face. Where the minimiser is not unique (dependent columns) one of them."""
+    R, c, tol, full = _triangular(A, b)
+    return _solve(R, c, lo, hi, tol, full)
+
+
+@numba.njit(cache=True)
+def mismatch_fits(A: np.ndarray, b: np.ndarray, lo: np.ndarray,
+                  hi: np.ndarray) -> tuple[bool, float, np.ndarray, np.ndarray]:
+    """The fault detector's three fits of one window from one QR (docs/faults.md,
+    "Cost"): ``(full, ss, c2, x)`` with ``ss`` the sum of squares the unbounded least
+    squares on all of ``A``'s columns leaves, ``c2`` (2,) the unbounded least squares on
+    its first two columns alone and ``x`` the box-constrained minimiser (:func:`box_lsq`);
+    ``full`` False where ``A``'s columns are (numerically) dependent, and then only ``x``
+    is set."""
+    m, n = A.shape
+    R, c, tol, full = _triangular(A, b)
+    c2 = np.zeros(2)
+    ss = 0.0
+    if full:
+        xu = np.empty(n)
+        _face(R, c, np.zeros(n, dtype=np.int64), lo, hi, tol, xu)
+        for i in range(m):
+            r = b[i]
+            for j in range(n):
+                r -= A[i, j] * xu[j]
+            ss += r * r
+        # the first two Householder steps are the QR of the first two columns
+        c2[1] = c[1] / R[1, 1]
+        c2[0] = (c[0] - R[0, 1] * c2[1]) / R[0, 0]
+    return full, ss, c2, _solve(R, c, lo, hi, tol, full)
 
 
 def kkt_violation(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,

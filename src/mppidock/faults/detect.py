@@ -63,7 +63,7 @@ from collections import deque
 import numpy as np
 
 from mppidock.config import VesselParams
-from mppidock.faults.boxlsq import box_lsq
+from mppidock.faults.boxlsq import box_lsq, mismatch_fits
 from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
 
 EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
@@ -197,19 +197,17 @@ class ThrusterFaultDetector:
         Bf = F @ self._Bw.T
         Dn = np.asarray(Dn, float)
         n_t = R.shape[0]
-        # The bounded fit (exact, mppidock.faults.boxlsq) only where its value can matter: first
-        # the unbounded least squares, whose residual no bounded fit can beat (a lower
-        # bound, less a 1e-9 relative margin for rounding); the bounded one below when the
-        # mismatch could come first on it, or the winner's residual is not below it (the
-        # "unresolved" test). Elsewhere the outcome is the same with either value.
+        # The bounded fit's value only where it can matter: first the unbounded least
+        # squares' residual, which no bounded fit can beat (a lower bound, less a 1e-9
+        # relative margin for rounding); the bounded one below when the mismatch could
+        # come first on it, or the winner's residual is not below it (the "unresolved"
+        # test). Elsewhere the outcome is the same with either value.
         A = self._mismatch_design(Bf, Dn)
-        ss_low = self._mismatch_floor(R, A)
+        ss_low, c2, alpha, mis_left = self._window_fits(R, A)
         hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
-        A2 = np.column_stack([Bf.ravel(), Dn.ravel()])
-        c2, *_ = np.linalg.lstsq(A2, R.ravel(), rcond=None)
-        a2 = float(np.clip(c2[0], -ALPHA_MAX, ALPHA_MAX))
-        b2 = float(np.clip(c2[1], -BETA_MAX, BETA_MAX))
+        a2 = min(max(float(c2[0]), -ALPHA_MAX), ALPHA_MAX)
+        b2 = min(max(float(c2[1]), -BETA_MAX), BETA_MAX)
         ss_mis = float(((R - a2 * Bf - b2 * Dn) ** 2).sum())
         # (the means as sum / n and each sum once: the same numbers as numpy's mean)
         for i in range(4):
@@ -252,8 +250,8 @@ class ThrusterFaultDetector:
             # each sum over one contiguous row (the same numbers as pair by pair)
             pi, pj = [p[0] for p in pairs], [p[1] for p in pairs]
             fb = F[:, :, None] * self._Bw.T[None, :, :]  # (n, 4, 3): f_ik b_i
-            left = (R[:, None, :] - -(fb[:, pi, :] + fb[:, pj, :])) ** 2  # (n, pairs, 3)
-            ss_p = np.ascontiguousarray(left.transpose(1, 0, 2)).reshape(len(pairs), -1)
+            sq = (R[:, None, :] - -(fb[:, pi, :] + fb[:, pj, :])) ** 2  # (n, pairs, 3)
+            ss_p = np.ascontiguousarray(sq.transpose(1, 0, 2)).reshape(len(pairs), -1)
             ss_p = ss_p.sum(axis=1)
             aF = np.abs(F)
             miss_p = np.ascontiguousarray((aF[:, pi] + aF[:, pj]).T).sum(axis=1) / n_t
@@ -262,8 +260,7 @@ class ThrusterFaultDetector:
         scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
         ss_nuis = ss_low
         if scored[0][0] == "mismatch" or (scored[0][0] != "none" and scored[0][3] >= ss_low):
-            alpha, left = self._mismatch_left(R, A)
-            ss_nuis = float(np.sum(left ** 2))
+            ss_nuis = float(np.sum(mis_left ** 2))
             hyps[1] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
             scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
         kind, thr, par, ss, _, miss = scored[0]
@@ -297,31 +294,35 @@ class ThrusterFaultDetector:
         A[:, 2:] = _EYE3.reshape(1, 3, 3).repeat(n, axis=0).reshape(3 * n, 3)  # the constant
         return A
 
-    def _mismatch_floor(self, X: np.ndarray, A: np.ndarray) -> float:
-        """A lower bound of the residual sum of squares :meth:`_mismatch_left` leaves for
-        the design ``A`` (:meth:`_mismatch_design`): the unbounded least-squares fit's,
-        less 1e-9 of it (its rounding)."""
-        coef, *_ = np.linalg.lstsq(A, X.ravel(), rcond=None)
-        r = X.ravel() - A @ coef
-        return float(r @ r) * (1.0 - 1e-9)
+    def _window_fits(self, X: np.ndarray, A: np.ndarray) -> tuple:
+        """The window's least-squares fits for the design ``A`` (:meth:`_mismatch_design`)
+        and residual ``X`` (n, 3), from one QR (mppidock.faults.boxlsq.mismatch_fits):
+        ``(ss_low, c2, alpha, left)``: a lower bound of what the bounded mismatch leaves
+        (the unbounded fit's residual less 1e-9 of it, its rounding), the unbounded fit of
+        the first two columns (alpha, beta without the constant), and the bounded fit's
+        alpha and what it leaves (n, 3). Where ``A``'s columns are dependent (a window of
+        constant commands and no motion) the two unbounded fits are numpy's minimum-norm
+        least squares."""
+        b = X.ravel()
+        full, ss, c2, coef = mismatch_fits(A, b, -_MISMATCH_LIM, _MISMATCH_LIM)
+        if not full:
+            coef_u, *_ = np.linalg.lstsq(A, b, rcond=None)
+            r = b - A @ coef_u
+            ss = float(r @ r)
+            c2, *_ = np.linalg.lstsq(A[:, :2], b, rcond=None)
+        left = X - (A @ coef).reshape(X.shape[0], 3)
+        return float(ss) * (1.0 - 1e-9), c2, float(coef[0]), left
 
     def _mismatch_left(self, X: np.ndarray, A: np.ndarray) -> tuple[float, np.ndarray]:
         """The bounded mismatch hypothesis ``alpha B f + beta D nu + c`` (design ``A``,
         :meth:`_mismatch_design`) fitted to a window ``X`` (n, 3): ``(alpha, what is left
-        (n, 3))``."""
-        n_t = X.shape[0]
-        # bounded least squares (|alpha| <= ALPHA_MAX, |beta| <= BETA_MAX, |c| <= OFFSET_MAX
-        # per axis): a clipped unbounded fit could leave more than no fit at all. The
-        # unbounded fit where it is within the bounds (numpy's lstsq, as scipy's lsq_linear
-        # did first), else the exact box-constrained minimiser (mppidock.faults.boxlsq; it
-        # replaced lsq_linear's iterative TRF, ~3-4 ms a call and 1e-9 of the residual
-        # short of the optimum: docs/faults.md, "Cost")
-        b = X.ravel()
-        coef = np.linalg.lstsq(A, b, rcond=-1)[0]
-        if not np.all((coef >= -_MISMATCH_LIM) & (coef <= _MISMATCH_LIM)):
-            coef = box_lsq(A, b, -_MISMATCH_LIM, _MISMATCH_LIM)
-        left = X - (A @ coef).reshape(n_t, 3)
-        return float(coef[0]), left
+        (n, 3))``. Bounded least squares (``|alpha| <= ALPHA_MAX``, ``|beta| <= BETA_MAX``,
+        ``|c| <= OFFSET_MAX`` per axis: a clipped unbounded fit could leave more than no
+        fit at all), solved exactly (mppidock.faults.boxlsq; it replaced scipy's
+        lsq_linear, iterative TRF, ~2-4 ms a call and up to 1e-9 of the residual short of
+        the optimum: docs/faults.md, "Cost")."""
+        coef = box_lsq(A, X.ravel(), -_MISMATCH_LIM, _MISMATCH_LIM)
+        return float(coef[0]), X - (A @ coef).reshape(X.shape[0], 3)
 
     def _signature(self, kind: str, thr: tuple, par: float, F: np.ndarray) -> np.ndarray:
         """The weighted residual (n, 3) hypothesis ``kind`` of thrusters ``thr`` with
