@@ -68,3 +68,34 @@ def test_degenerate_columns_and_a_vertex():
     # within the box: the unbounded least squares
     b3 = A2 @ (0.3 * LIM)
     assert np.allclose(box_lsq(A2, b3, -LIM, LIM), 0.3 * LIM, atol=1e-12)
+
+
+def test_the_active_set_walk_ends_where_every_face_does():
+    from mppidock.faults.boxlsq import _enumerate, _triangular
+
+    rng = np.random.default_rng(9)
+    for _ in range(300):
+        A, b = _problem(rng)
+        R, c, tol, _ = _triangular(A, b)
+        assert np.max(np.abs(box_lsq(A, b, -LIM, LIM) - _enumerate(R, c, -LIM, LIM, tol))) \
+            < 1e-12
+
+
+def test_the_window_fits_from_one_qr_are_numpys_least_squares():
+    from mppidock.faults.boxlsq import mismatch_fits
+
+    rng = np.random.default_rng(13)
+    for _ in range(200):
+        A, b = _problem(rng)
+        full, ss, c2, x = mismatch_fits(A, b, -LIM, LIM)
+        coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+        c2_np, *_ = np.linalg.lstsq(A[:, :2], b, rcond=None)
+        assert full
+        assert ss == pytest.approx(_ss(A, b, coef), rel=1e-10, abs=1e-12)
+        assert np.allclose(c2, c2_np, rtol=1e-10, atol=1e-12)
+        assert np.array_equal(x, box_lsq(A, b, -LIM, LIM))
+    # dependent columns (no damping force): flagged, the bounded fit still given
+    A, b = _problem(rng)
+    A[:, 1] = 0.0
+    full, _, _, x = mismatch_fits(A, b, -LIM, LIM)
+    assert not full and np.all(np.abs(x) <= LIM)
