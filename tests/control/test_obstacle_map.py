@@ -230,3 +230,80 @@ def test_explained_is_the_disc_or_wall_band_test_point_for_point():
                 wall_clearance(local, dock) < tol)
             got = explained(pts, pose, dock, tol)
             assert np.array_equal(got, want) and 0 < got.sum() < got.size
+
+
+def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
+    from mppidock.control.obstacles import _distance_field, _distance_field_update
+
+    rng = np.random.default_rng(11)
+    occ = rng.random((60, 70)) < 0.03
+    occ[0, 0] = occ[59, 69] = True  # windows cut at the edges
+    D = np.empty(occ.shape)
+    _distance_field(D, *(a.astype(np.int64) for a in np.nonzero(occ)), 0.25, 3.0)
+    for _ in range(30):  # a few cells added and removed per step, as per scan
+        new = occ.copy()
+        flip = rng.integers(0, occ.size, rng.integers(1, 8))
+        new.flat[flip] = ~new.flat[flip]
+        ai, aj = np.nonzero(new & ~occ)
+        ri, rj = np.nonzero(occ & ~new)
+        ci, cj = np.nonzero(new)
+        _distance_field_update(D, ci.astype(np.int64), cj.astype(np.int64),
+                               ai.astype(np.int64), aj.astype(np.int64),
+                               ri.astype(np.int64), rj.astype(np.int64), 0.25, 3.0)
+        want = np.empty(occ.shape)
+        _distance_field(want, ci.astype(np.int64), cj.astype(np.int64), 0.25, 3.0)
+        assert np.array_equal(D, want)
+        occ = new
+
+
+def _evidence_reference(E, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
+                        max_range, every, margin, gain, max_level, free_factor):
+    """The evidence update as the module docstring states it, cell by cell in Python: hits
+    first (once per cell), then each ray's cells in turn, each cell freed once per scan."""
+    nx, ny = E.shape
+    hits, freed = set(), set()
+    for x, y in zip(hx, hy):
+        i, j = int(math.floor((x - ox) / h + 0.5)), int(math.floor((y - oy) / h + 0.5))
+        if border <= i < nx - border and border <= j < ny - border and (i, j) not in hits:
+            hits.add((i, j))
+            E[i, j] = min(max_level, E[i, j] + gain)
+            seen[i, j] = True
+    for b in range(0, len(angles), every):
+        r = ranges[b] if math.isfinite(ranges[b]) else max_range
+        if r - margin <= 0.0:
+            continue
+        dx, dy = math.cos(psi + angles[b]), math.sin(psi + angles[b])
+        for m in range(int((r - margin) / h) + 1):
+            t = m * h
+            i = int(math.floor((sx + t * dx - ox) / h + 0.5))
+            j = int(math.floor((sy + t * dy - oy) / h + 0.5))
+            if not (0 <= i < nx and 0 <= j < ny):
+                break
+            if (i, j) not in hits and (i, j) not in freed:
+                freed.add((i, j))
+                E[i, j] *= free_factor
+                seen[i, j] = True
+
+
+def test_the_compiled_evidence_update_is_the_cell_by_cell_one():
+    from mppidock.control.obstacles import _update_evidence
+
+    rng = np.random.default_rng(4)
+    n_beams = 720
+    angles = -math.pi + 2 * math.pi * np.arange(n_beams) / n_beams
+    for h in (0.25, 0.3):  # a power of two (multiplied by 1 / h) and not
+        E = rng.uniform(0.0, 4.0, (90, 80))
+        seen = rng.random(E.shape) < 0.5
+        ranges = rng.uniform(0.2, 14.0, n_beams)
+        ranges[rng.random(n_beams) < 0.3] = np.inf  # no return: freed up to max_range
+        sx, sy, psi = 10.3, 12.1, 0.7
+        ok = np.isfinite(ranges)
+        hx = sx + ranges[ok] * np.cos(psi + angles[ok])
+        hy = sy + ranges[ok] * np.sin(psi + angles[ok])
+        args = (0.1, -0.2, h, 3, hx, hy, sx, sy, psi, angles, ranges, 15.0, 3, 0.5, 1.0,
+                5.0, 0.7)
+        Ew, seen_w = E.copy(), seen.copy()
+        _evidence_reference(Ew, seen_w, *args)
+        mark = np.full(E.shape, 7, dtype=np.uint8)  # scratch: whatever it held before
+        _update_evidence(E, mark, seen, *args)
+        assert np.array_equal(E, Ew) and np.array_equal(seen, seen_w)

@@ -81,11 +81,20 @@ def hull_obstacle_distance(states, field: ObstacleField, hull: np.ndarray) -> np
 
 
 @numba.njit(cache=True)
-def _update_evidence(E, stamp, seen, scan_id, ox, oy, h, border, hx, hy, sx, sy, psi,
-                     angles, ranges, max_range, every, margin, gain, max_level, free_factor):
+def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
+                     max_range, every, margin, gain, max_level, free_factor):
+    """One scan's evidence: the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped
+    at ``max_level``), then every cell a freeing ray passes through and no return hit keeps
+    ``free_factor`` of its evidence, each cell once per scan (the module docstring).
+
+    ``mark`` ``(nx, ny)`` uint8 is scratch (0 untouched, 1 hit, 2 freed this scan). The
+    rays only mark cells; the freed cells' evidence is scaled in one pass over the grid
+    afterwards (a freed cell is never a hit cell of the same scan, so its evidence is the
+    same number there as when its ray reached it): the rays' loop then reads the 1-byte
+    marks alone, without a branch (measured: 1.6 -> 0.7 ms per harbour scan; the same
+    evidence grid bit for bit)."""
     nx, ny = E.shape
-    hit_mark = 2 * scan_id
-    free_mark = 2 * scan_id + 1
+    mark[:, :] = 0
     # v / h as v * (1 / h) where h is a power of two: the same number (both are the exact
     # quotient, rounded once), without a division in the ray loop
     inv = 1.0 / h
@@ -98,8 +107,8 @@ def _update_evidence(E, stamp, seen, scan_id, ox, oy, h, border, hx, hy, sx, sy,
             i = int(math.floor((hx[q] - ox) / h + 0.5))
             j = int(math.floor((hy[q] - oy) / h + 0.5))
         if border <= i < nx - border and border <= j < ny - border:
-            if stamp[i, j] != hit_mark:
-                stamp[i, j] = hit_mark
+            if mark[i, j] == 0:
+                mark[i, j] = 1
                 E[i, j] = min(max_level, E[i, j] + gain)
                 seen[i, j] = True
     for b in range(0, angles.shape[0], every):
@@ -123,18 +132,25 @@ def _update_evidence(E, stamp, seen, scan_id, ox, oy, h, border, hx, hy, sx, sy,
                 j = int(math.floor((sy + t * dy - oy) / h + 0.5))
             if i < 0 or j < 0 or i >= nx or j >= ny:
                 break
-            if stamp[i, j] != hit_mark and stamp[i, j] != free_mark:
-                stamp[i, j] = free_mark
-                E[i, j] *= free_factor
-                seen[i, j] = True
+            mark[i, j] |= 2 if mark[i, j] == 0 else 0
+    Ef = E.ravel()
+    Mf = mark.ravel()
+    Vf = seen.ravel()
+    for c in range(Ef.shape[0]):
+        if Mf[c] == 2:
+            Ef[c] *= free_factor
+            Vf[c] = True
+
+
+# the most removed cells for which ObstacleMap._publish updates the distance field in place
+_MAX_REMOVED_INCREMENTAL = 64
 
 
 @numba.njit(cache=True)
-def _distance_field(D, ci, cj, h, cap):
-    """``D`` ``(nx, ny)``: at every cell the least of ``cap`` and ``h sqrt(di^2 + dj^2)``
-    over the cells ``(ci, cj)`` within ``ceil(cap / h)`` cells along each axis."""
-    nx, ny = D.shape
-    D[:, :] = cap
+def _offset_table(h, cap):
+    """``(reach, table)``: ``reach = ceil(cap / h)`` and the distance ``h sqrt(di^2 + dj^2)``
+    of every offset ``(di, dj)`` within ``reach`` along each axis, ``table[di + reach,
+    dj + reach]``."""
     reach = int(math.ceil(cap / h))
     w = 2 * reach + 1
     table = np.empty((w, w))  # the distance of every offset, computed once
@@ -143,19 +159,59 @@ def _distance_field(D, ci, cj, h, cap):
             di = a - reach
             dj = b - reach
             table[a, b] = h * math.sqrt(di * di + dj * dj)
+    return reach, table
+
+
+@numba.njit(inline="always", cache=True)
+def _stamp_window(D, table, reach, i0, j0):
+    """``D = min(D, table)`` over the window of cell ``(i0, j0)`` (clipped to the grid)."""
+    nx, ny = D.shape
+    w = 2 * reach + 1
+    a0 = max(0, reach - i0)
+    a1 = min(w, nx + reach - i0)
+    b0 = max(0, reach - j0)
+    b1 = min(w, ny + reach - j0)
+    for a in range(a0, a1):
+        row = D[i0 + a - reach]
+        t = table[a]
+        off = j0 - reach
+        for b in range(b0, b1):
+            row[off + b] = min(row[off + b], t[b])
+
+
+@numba.njit(cache=True)
+def _distance_field(D, ci, cj, h, cap):
+    """``D`` ``(nx, ny)``: at every cell the least of ``cap`` and ``h sqrt(di^2 + dj^2)``
+    over the cells ``(ci, cj)`` within ``ceil(cap / h)`` cells along each axis."""
+    D[:, :] = cap
+    reach, table = _offset_table(h, cap)
     for q in range(ci.shape[0]):
-        i0 = ci[q]
-        j0 = cj[q]
-        a0 = max(0, reach - i0)
-        a1 = min(w, nx + reach - i0)
-        b0 = max(0, reach - j0)
-        b1 = min(w, ny + reach - j0)
-        for a in range(a0, a1):
-            row = D[i0 + a - reach]
-            t = table[a]
-            off = j0 - reach
-            for b in range(b0, b1):
-                row[off + b] = min(row[off + b], t[b])
+        _stamp_window(D, table, reach, ci[q], cj[q])
+
+
+@numba.njit(cache=True)
+def _distance_field_update(D, ci, cj, ai, aj, ri, rj, h, cap):
+    """:func:`_distance_field` of the cells ``(ci, cj)`` from ``D``, that of an earlier set
+    of cells, where ``(ai, aj)`` are the cells added since and ``(ri, rj)`` those removed
+    (the same numbers: a value is the least of the same offsets' distances). A removed
+    cell's window is reset to ``cap`` and stamped again by every cell within twice the
+    reach of it (all that reach into that window); the added cells are stamped."""
+    nx, ny = D.shape
+    reach, table = _offset_table(h, cap)
+    for q in range(ri.shape[0]):
+        i0 = ri[q]
+        j0 = rj[q]
+        for i in range(max(0, i0 - reach), min(nx, i0 + reach + 1)):
+            for j in range(max(0, j0 - reach), min(ny, j0 + reach + 1)):
+                D[i, j] = cap
+    if ri.shape[0]:
+        for q in range(ci.shape[0]):
+            for r in range(ri.shape[0]):
+                if abs(ci[q] - ri[r]) <= 2 * reach and abs(cj[q] - rj[r]) <= 2 * reach:
+                    _stamp_window(D, table, reach, ci[q], cj[q])
+                    break
+    for q in range(ai.shape[0]):
+        _stamp_window(D, table, reach, ai[q], aj[q])
 
 
 @numba.njit(cache=True)
@@ -284,8 +340,7 @@ class ObstacleMap:
     def reset(self) -> None:
         """Forget everything (the grid is placed at the next scan)."""
         self.E: np.ndarray | None = None
-        self._stamp: np.ndarray | None = None
-        self._scans = 0
+        self._mark: np.ndarray | None = None  # the evidence update's per-scan scratch
         self._t_last: float | None = None
         self.field: ObstacleField | None = None
         self.cells = np.zeros((0, 2))  # (M, 2) world centers of the obstacle cells
@@ -303,7 +358,7 @@ class ObstacleMap:
         cfg = self.config
         n = int(round(2 * cfg.half_extent / cfg.cell)) + 1
         self.E = np.zeros((n, n))
-        self._stamp = np.full((n, n), -1, dtype=np.int64)
+        self._mark = np.zeros((n, n), dtype=np.uint8)
         self.x0 = x - cfg.half_extent
         self.y0 = y - cfg.half_extent
         self.mask = np.zeros((n, n), dtype=bool)
@@ -336,14 +391,13 @@ class ObstacleMap:
             return out
 
         self.E = shifted(self.E, 0.0)
-        self._stamp = shifted(self._stamp, -1)
         self.seen = shifted(self.seen, False)
         b = self._border
-        for a, fill in ((self.E, 0.0), (self._stamp, -1)):
-            a[:b, :] = fill
-            a[-b:, :] = fill
-            a[:, :b] = fill
-            a[:, -b:] = fill
+        a = self.E
+        a[:b, :] = 0.0
+        a[-b:, :] = 0.0
+        a[:, :b] = 0.0
+        a[:, -b:] = 0.0
         self.x0 += di * cfg.cell
         self.y0 += dj * cfg.cell
         return self._publish(self.E >= cfg.occupied_level, reuse=False)
@@ -391,13 +445,12 @@ class ObstacleMap:
             keep[q[near <= cfg.min_neighbors]] = False
         pts = np.ascontiguousarray(pts[keep])
         self.last_scan = scan
-        _update_evidence(self.E, self._stamp, self.seen, self._scans, self.x0, self.y0,
-                         cfg.cell, self._border, pts[:, 0].copy(), pts[:, 1].copy(), float(pose[0]),
+        _update_evidence(self.E, self._mark, self.seen, self.x0, self.y0, cfg.cell,
+                         self._border, pts[:, 0].copy(), pts[:, 1].copy(), float(pose[0]),
                          float(pose[1]), float(pose[2]), np.asarray(scan.angles, float),
                          np.asarray(scan.ranges, float), float(scan.max_range),
                          cfg.free_every, cfg.free_margin, cfg.hit_gain, cfg.max_level,
                          cfg.free_factor)
-        self._scans += 1
         occ = np.empty(self.E.shape, dtype=bool)
         ii, jj = _occupied(self.E, float(cfg.occupied_level), occ)
         if dock_pose is not None and ii.size:
@@ -416,6 +469,7 @@ class ObstacleMap:
         distance field (``reuse``: into the current field's buffer; ``idx``: ``(ii, jj)``
         ``np.nonzero(occ)`` when the caller has it). Returns True."""
         cfg = self.config
+        old = self.mask
         self.mask = occ
         ii, jj = np.nonzero(occ) if idx is None else idx
         self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
@@ -423,8 +477,23 @@ class ObstacleMap:
         if ii.size == 0:
             self.field = None
             return True
-        D = (self.field.data if reuse and self.field is not None else np.empty_like(self.E))
-        _distance_field(D, ii.astype(np.int64), jj.astype(np.int64), cfg.cell, cfg.field_cap)
+        ci, cj = ii.astype(np.int64), jj.astype(np.int64)
+        ri = rj = None
+        if reuse and self.field is not None:
+            ri, rj = np.nonzero(old & ~occ)
+        # The current field is that of the previous cells (self.field is None whenever there
+        # were none): only the windows of the cells that changed are redone, while few were
+        # removed (a scan changes a few cells; the update's search for the cells around a
+        # removed one takes a pass over all cells per removed cell).
+        if ri is not None and ri.size <= _MAX_REMOVED_INCREMENTAL:
+            D = self.field.data
+            ai, aj = np.nonzero(occ & ~old)
+            _distance_field_update(D, ci, cj, ai.astype(np.int64), aj.astype(np.int64),
+                                   ri.astype(np.int64), rj.astype(np.int64), cfg.cell,
+                                   cfg.field_cap)
+        else:
+            D = np.empty_like(self.E)
+            _distance_field(D, ci, cj, cfg.cell, cfg.field_cap)
         self.field = ObstacleField(data=D, x0=self.x0, y0=self.y0, h=cfg.cell,
                                    cap=cfg.field_cap)
         return True
