@@ -233,7 +233,7 @@ def test_explained_is_the_disc_or_wall_band_test_point_for_point():
 
 
 def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
-    from mppidock.control.obstacles import _distance_field, _distance_field_update
+    from mppidock.control.obstacles import _distance_field, _distance_field_update, _mask_diff
 
     rng = np.random.default_rng(11)
     occ = rng.random((60, 70)) < 0.03
@@ -246,6 +246,8 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
         new.flat[flip] = ~new.flat[flip]
         ai, aj = np.nonzero(new & ~occ)
         ri, rj = np.nonzero(occ & ~new)
+        got = _mask_diff(new, occ)
+        assert all(np.array_equal(g, w) for g, w in zip(got, (ai, aj, ri, rj)))
         ci, cj = np.nonzero(new)
         _distance_field_update(D, ci.astype(np.int64), cj.astype(np.int64),
                                ai.astype(np.int64), aj.astype(np.int64),

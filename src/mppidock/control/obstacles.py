@@ -239,6 +239,42 @@ def _occupied(E, level, occ):
 
 
 @numba.njit(cache=True)
+def _mask_diff(new, old):
+    """The cells set in ``new`` and not ``old`` ``(ai, aj)`` and those set in ``old`` and not
+    ``new`` ``(ri, rj)``, each in C order (as ``np.nonzero`` orders them)."""
+    nx, ny = new.shape
+    na = 0
+    nr = 0
+    for i in range(nx):
+        for j in range(ny):
+            if new[i, j] != old[i, j]:
+                if new[i, j]:
+                    na += 1
+                else:
+                    nr += 1
+    ai = np.empty(na, dtype=np.int64)
+    aj = np.empty(na, dtype=np.int64)
+    ri = np.empty(nr, dtype=np.int64)
+    rj = np.empty(nr, dtype=np.int64)
+    if na + nr == 0:
+        return ai, aj, ri, rj
+    a = 0
+    r = 0
+    for i in range(nx):
+        for j in range(ny):
+            if new[i, j] != old[i, j]:
+                if new[i, j]:
+                    ai[a] = i
+                    aj[a] = j
+                    a += 1
+                else:
+                    ri[r] = i
+                    rj[r] = j
+                    r += 1
+    return ai, aj, ri, rj
+
+
+@numba.njit(cache=True)
 def _neighbor_counts(px, py, query, radius):
     """For every ``k`` in ``query``: the points ``(px, py)`` (itself included) at squared
     distance ``(px - px[k])^2 + (py - py[k])^2 <= radius^2``, summed in that order (as
@@ -460,14 +496,16 @@ class ObstacleMap:
                 self.E[ii[mine], jj[mine]] = 0.0
                 occ[ii[mine], jj[mine]] = False
                 ii, jj = ii[~mine], jj[~mine]
-        if np.array_equal(occ, self.mask):
+        diff = _mask_diff(occ, self.mask)
+        if diff[0].size + diff[2].size == 0:
             return False
-        return self._publish(occ, reuse=True, idx=(ii, jj))
+        return self._publish(occ, reuse=True, idx=(ii, jj), diff=diff)
 
-    def _publish(self, occ: np.ndarray, *, reuse: bool, idx=None) -> bool:
+    def _publish(self, occ: np.ndarray, *, reuse: bool, idx=None, diff=None) -> bool:
         """Make the occupied cells ``occ`` the map's: its mask, cell centers, version and
-        distance field (``reuse``: into the current field's buffer; ``idx``: ``(ii, jj)``
-        ``np.nonzero(occ)`` when the caller has it). Returns True."""
+        distance field (``reuse``: from the current field, in its buffer; ``idx``:
+        ``(ii, jj)`` ``np.nonzero(occ)`` and ``diff``: :func:`_mask_diff` of ``occ`` and the
+        current mask, when the caller has them). Returns True."""
         cfg = self.config
         old = self.mask
         self.mask = occ
@@ -478,19 +516,16 @@ class ObstacleMap:
             self.field = None
             return True
         ci, cj = ii.astype(np.int64), jj.astype(np.int64)
-        ri = rj = None
+        ri = None
         if reuse and self.field is not None:
-            ri, rj = np.nonzero(old & ~occ)
+            ai, aj, ri, rj = _mask_diff(occ, old) if diff is None else diff
         # The current field is that of the previous cells (self.field is None whenever there
         # were none): only the windows of the cells that changed are redone, while few were
         # removed (a scan changes a few cells; the update's search for the cells around a
         # removed one takes a pass over all cells per removed cell).
         if ri is not None and ri.size <= _MAX_REMOVED_INCREMENTAL:
             D = self.field.data
-            ai, aj = np.nonzero(occ & ~old)
-            _distance_field_update(D, ci, cj, ai.astype(np.int64), aj.astype(np.int64),
-                                   ri.astype(np.int64), rj.astype(np.int64), cfg.cell,
-                                   cfg.field_cap)
+            _distance_field_update(D, ci, cj, ai, aj, ri, rj, cfg.cell, cfg.field_cap)
         else:
             D = np.empty_like(self.E)
             _distance_field(D, ci, cj, cfg.cell, cfg.field_cap)
