@@ -154,3 +154,37 @@ def test_field_lookup_equals_the_kernels_bilinear_including_off_grid(field):
     # it is 10 m more (the extra rule: value at the clamped point plus the distance to it).
     g = field.lookup(np.array([[30.0, 0.0], [40.0, 0.0]]))[:, C_CTG]
     assert g[1] - g[0] == pytest.approx(10.0, abs=1e-9)
+
+
+def _numpy_channels(ctg, free, ii, jj, dist, floor, clear, h):
+    """The numpy expressions the compiled fill_unreached and field_channels replaced."""
+    g = np.maximum(np.where(free, ctg, ctg[ii, jj] + 2.0 * dist) + h, floor)
+    dx, dy = np.gradient(g, h, h)
+    norm = np.hypot(dx, dy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dirx = np.where(norm > 1e-9, -dx / norm, 0.0)
+        diry = np.where(norm > 1e-9, -dy / norm, 0.0)
+    return np.stack([g, dirx, diry, clear], axis=-1)
+
+
+def test_the_compiled_field_channels_are_the_numpy_ones():
+    import skfmm
+    from scipy import ndimage
+
+    from mppidock.control.field import _grid, field_channels, fill_unreached
+
+    rng = np.random.default_rng(8)
+    h, half = 0.25, 10.0
+    xs, gx, gy, radius, clear = _grid(DOCK.width, DOCK.depth, DOCK.wall_thickness, h, half)
+    for density in (0.0, 0.02, 0.2):  # walls only; scattered obstacles; pockets cut off
+        blocked = (clear < 0.3) | (rng.random(radius.shape) < density)
+        blocked[radius < 2 * h] = False
+        ctg = np.ma.filled(skfmm.distance(np.ma.MaskedArray(radius - h, mask=blocked), dx=h),
+                           np.nan)
+        free = np.isfinite(ctg)
+        dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
+        got = field_channels(fill_unreached(ctg, free, ii, jj, dist, radius, h), clear, h)
+        want = _numpy_channels(ctg, free, ii, jj, dist, radius, clear, h)
+        assert got.flags.c_contiguous and np.array_equal(got, want)
+    flat = np.full((5, 4), 2.0)  # no gradient anywhere: direction 0
+    assert np.array_equal(field_channels(flat, flat, 0.5)[..., 1:3], np.zeros((5, 4, 2)))

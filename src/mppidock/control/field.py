@@ -15,8 +15,10 @@ nearest wall box [m], not inflated; negative inside a wall).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from mppidock.config import CostConfig, DockConfig
@@ -169,13 +171,62 @@ def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: fl
     # distance to it, so rollouts that graze the inflation are ranked, not flat.
     free = np.isfinite(ctg)
     dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
-    ctg = np.where(free, ctg, ctg[ii, jj] + 2.0 * dist)
-    ctg = np.maximum(ctg + h, radius)  # undo the seed offset; never below Euclid
-    dx, dy = np.gradient(ctg, h, h)
-    norm = np.hypot(dx, dy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dirx = np.where(norm > 1e-9, -dx / norm, 0.0)
-        diry = np.where(norm > 1e-9, -dy / norm, 0.0)
-    data = np.ascontiguousarray(np.stack([ctg, dirx, diry, clear], axis=-1))
+    data = field_channels(fill_unreached(ctg, free, ii, jj, dist, radius, h), clear, h)
     return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h),
                      walls=wall_boxes(dock))
+
+
+@numba.njit(cache=True)
+def fill_unreached(ctg, free, ii, jj, dist, floor, h):
+    """The cost-to-go ``(n, m)`` from the fast march's ``ctg`` (seeded at ``h`` inside the
+    center; not finite where it did not reach, ``free`` False): a cell not reached takes
+    the value of the nearest reached one (``ii, jj``, at ``dist`` [m], from
+    ``ndimage.distance_transform_edt``) plus ``2 dist``; then ``h`` is added back and the
+    value held at least ``floor`` (the Euclidean distance to the center). The same numbers
+    as ``np.maximum(np.where(free, ctg, ctg[ii, jj] + 2.0 * dist) + h, floor)``."""
+    n, m = ctg.shape
+    g = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            v = ctg[i, j] if free[i, j] else ctg[ii[i, j], jj[i, j]] + 2.0 * dist[i, j]
+            v = v + h
+            f = floor[i, j]
+            # np.maximum: the larger, NaN if either is NaN
+            g[i, j] = f if (f != f or not (v >= f or v != v)) else v
+    return g
+
+
+@numba.njit(cache=True)
+def field_channels(g, clear, h):
+    """``data`` ``(n, m, 4)`` of a cost field (n, m >= 2) from its cost-to-go ``g``
+    ``(n, m)`` on cells ``h`` [m] apart and the clearance ``clear``: ``g``, its unit descent
+    direction (minus the gradient over its norm, 0 where the norm is below 1e-9) and
+    ``clear``. The same numbers as ``np.gradient(g, h, h)`` (central differences,
+    one-sided at the edges), ``np.hypot`` and ``np.where(norm > 1e-9, -d / norm, 0.0)``
+    stacked: ~2 ms on the harbour's 225 x 225 grid, ~0.2 ms here."""
+    n, m = g.shape
+    if n < 2 or m < 2:
+        raise ValueError("field_channels: the grid needs at least 2 x 2 cells")
+    data = np.empty((n, m, 4))
+    two_h = 2.0 * h
+    for i in range(n):
+        for j in range(m):
+            if i == 0:
+                dx = (g[1, j] - g[0, j]) / h
+            elif i == n - 1:
+                dx = (g[n - 1, j] - g[n - 2, j]) / h
+            else:
+                dx = (g[i + 1, j] - g[i - 1, j]) / two_h
+            if j == 0:
+                dy = (g[i, 1] - g[i, 0]) / h
+            elif j == m - 1:
+                dy = (g[i, m - 1] - g[i, m - 2]) / h
+            else:
+                dy = (g[i, j + 1] - g[i, j - 1]) / two_h
+            norm = math.hypot(dx, dy)
+            big = norm > 1e-9
+            data[i, j, C_CTG] = g[i, j]
+            data[i, j, C_DIRX] = -dx / norm if big else 0.0
+            data[i, j, C_DIRY] = -dy / norm if big else 0.0
+            data[i, j, C_CLEAR] = clear[i, j]
+    return data

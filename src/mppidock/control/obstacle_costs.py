@@ -76,7 +76,7 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
     import skfmm
     from scipy import ndimage
 
-    from mppidock.control.field import CostField
+    from mppidock.control.field import CostField, field_channels, fill_unreached
 
     h = avoid.grid_resolution
     half = avoid.grid_half_extent
@@ -101,17 +101,11 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
         ctg = np.ma.filled(skfmm.distance(phi, dx=h), np.nan)
         free = np.isfinite(ctg)
         dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
-        ctg = np.where(free, ctg, ctg[ii, jj] + 2.0 * dist)
-        ctg = np.maximum(ctg + h, euclid)
+        ctg = fill_unreached(ctg, free, ii, jj, dist, euclid, h)
     else:
         ctg = euclid
-    ddx, ddy = np.gradient(ctg, h, h)
-    norm = np.hypot(ddx, ddy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dirx = np.where(norm > 1e-9, -ddx / norm, 0.0)
-        diry = np.where(norm > 1e-9, -ddy / norm, 0.0)
     far = np.full_like(ctg, 1e3)  # no walls: never within reach of one
-    data = np.ascontiguousarray(np.stack([ctg, dirx, diry, far], axis=-1))
+    data = field_channels(ctg, far, h)
     walls = np.array([[1e6, 0.0, 1.0, 1.0], [1e6, 10.0, 1.0, 1.0], [1e6, 20.0, 1.0, 1.0]])
     return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h), walls=walls)
 
