@@ -45,8 +45,13 @@ STAGES = (
     ("join_collinear (across)", "mppidock.perception.across", "join_collinear", 3),
     ("rescore modes", "mppidock.perception.tracker", "DockPerception._rescore", 1),
     ("obstacle map update", "mppidock.control.obstacles", "ObstacleMap.update", 0),
+    ("evidence rays", "mppidock.control.obstacles", "_update_evidence", 1),
+    ("cells and distance field", "mppidock.control.obstacles", "ObstacleMap._publish", 1),
     ("controller command", "mppidock.control.mppi", "MPPIController.command", 0),
     ("obstacle cost-to-go", "mppidock.control.obstacle_costs", "obstacle_cost_field", 1),
+    ("fast marches (scikit-fmm, every field)", "skfmm", "distance", 1),
+    ("noise draw", "mppidock.control.mppi", "standard_normal_f32", 1),
+    ("perturb", "mppidock.control.kernel", "perturb", 1),
     ("rollout_costs (kernel)", "mppidock.control.kernel", "rollout_costs", 1),
     ("plant + LiDAR step", "mppidock.sim.simulator", "Simulator.step", 0),
 )
