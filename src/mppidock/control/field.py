@@ -203,7 +203,8 @@ def field_channels(g, clear, h):
     direction (minus the gradient over its norm, 0 where the norm is below 1e-9) and
     ``clear``. The same numbers as ``np.gradient(g, h, h)`` (central differences,
     one-sided at the edges), ``np.hypot`` and ``np.where(norm > 1e-9, -d / norm, 0.0)``
-    stacked: ~2 ms on the harbour's 225 x 225 grid, ~0.2 ms here."""
+    stacked (with the fill above: 1.8 ms on the harbour's 225 x 225 grid, 1.0 ms here, most
+    of it the 50 000 ``hypot`` calls both make)."""
     n, m = g.shape
     if n < 2 or m < 2:
         raise ValueError("field_channels: the grid needs at least 2 x 2 cells")
