@@ -236,13 +236,15 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
     from mppidock.control.obstacles import _distance_field, _distance_field_update, _mask_diff
 
     rng = np.random.default_rng(11)
-    occ = rng.random((60, 70)) < 0.03
-    occ[0, 0] = occ[59, 69] = True  # windows cut at the edges
+    occ = rng.random((61, 70)) < 0.03  # 4270 cells: 533 words of 8 and 6 past them
+    occ[0, 0] = occ[60, 69] = True  # windows cut at the edges
     D = np.empty(occ.shape)
     _distance_field(D, *(a.astype(np.int64) for a in np.nonzero(occ)), 0.25, 3.0)
-    for _ in range(30):  # a few cells added and removed per step, as per scan
+    for step in range(30):  # a few cells added and removed per step, as per scan
         new = occ.copy()
         flip = rng.integers(0, occ.size, rng.integers(1, 8))
+        if step % 3 == 0:
+            flip = np.append(flip, occ.size - 1 - step // 3)  # the cells past the last word
         new.flat[flip] = ~new.flat[flip]
         ai, aj = np.nonzero(new & ~occ)
         ri, rj = np.nonzero(occ & ~new)

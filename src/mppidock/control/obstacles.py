@@ -241,14 +241,30 @@ def _occupied(E, level, occ):
 @numba.njit(cache=True)
 def _mask_diff(new, old):
     """The cells set in ``new`` and not ``old`` ``(ai, aj)`` and those set in ``old`` and not
-    ``new`` ``(ri, rj)``, each in C order (as ``np.nonzero`` orders them)."""
-    nx, ny = new.shape
+    ``new`` ``(ri, rj)``, each in C order (as ``np.nonzero`` orders them), of two C-ordered
+    bool grids of one shape. The grids are compared 8 cells (one 64-bit word) at a time and
+    only the words that differ are looked into (a scan changes a few cells of 130 000)."""
+    nf = new.ravel()
+    of = old.ravel()
+    n = nf.shape[0]
+    ny = new.shape[1]
+    nw = n // 8
+    w_new = nf[: 8 * nw].view(np.uint64)
+    w_old = of[: 8 * nw].view(np.uint64)
+    # The cells to look at, as ranges: the differing words, then the cells past the last
+    # whole word.
+    starts = np.empty(nw + 1, dtype=np.int64)
+    m = 0
+    for w in range(nw):
+        starts[m] = 8 * w
+        m += w_new[w] != w_old[w]
+    starts[m] = 8 * nw
     na = 0
     nr = 0
-    for i in range(nx):
-        for j in range(ny):
-            if new[i, j] != old[i, j]:
-                if new[i, j]:
+    for q in range(m + 1):
+        for c in range(starts[q], starts[q] + 8 if q < m else n):
+            if nf[c] != of[c]:
+                if nf[c]:
                     na += 1
                 else:
                     nr += 1
@@ -256,20 +272,18 @@ def _mask_diff(new, old):
     aj = np.empty(na, dtype=np.int64)
     ri = np.empty(nr, dtype=np.int64)
     rj = np.empty(nr, dtype=np.int64)
-    if na + nr == 0:
-        return ai, aj, ri, rj
     a = 0
     r = 0
-    for i in range(nx):
-        for j in range(ny):
-            if new[i, j] != old[i, j]:
-                if new[i, j]:
-                    ai[a] = i
-                    aj[a] = j
+    for q in range(m + 1):
+        for c in range(starts[q], starts[q] + 8 if q < m else n):
+            if nf[c] != of[c]:
+                if nf[c]:
+                    ai[a] = c // ny
+                    aj[a] = c % ny
                     a += 1
                 else:
-                    ri[r] = i
-                    rj[r] = j
+                    ri[r] = c // ny
+                    rj[r] = c % ny
                     r += 1
     return ai, aj, ri, rj
 
