@@ -1,9 +1,11 @@
 """Wall candidates from lines that run on past a wall or are broken by a shadow."""
 
+import math
+
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.linejoin import cut_long_lines, join_collinear
+from mppidock.perception.linejoin import cut_long_lines, join_collinear, step_parts
 from mppidock.perception.lines import extract_lines
 
 CFG = PerceptionConfig()
@@ -81,3 +83,31 @@ def test_a_side_wall_tilted_by_a_boat_past_the_open_face_is_refit():
     # two walls parallel within their fit noise are left alone
     assert refit_near_parallel(pts, [_make_line(wall, np.arange(wall.shape[0]), origin),
                                      partner], 4.0, 0.1, 4.7, origin, CFG) == []
+
+
+def test_a_wall_continued_by_a_face_beside_its_line_is_cut_at_the_step():
+    rng = np.random.default_rng(6)
+    # a 4.1 m wall and, right after its end with no gap, a 1.2 m boat face 0.15 m beside
+    # its line (inside the inlier band): one line 5.3 m long that no gap cut can split
+    pts = np.vstack([_run(0.0, 4.1, 0.03, rng), _run(4.1, 5.3, 0.03, rng, y=0.15)])
+    lines = extract_lines(pts, ORIGIN, CFG, np.random.default_rng(7))
+    assert len(lines) == 1 and lines[0].length > 5.0
+    a, b = step_parts(pts, lines[0], ORIGIN, CFG)
+    assert abs(a.length - 4.1) < 0.1 and abs(b.length - 1.2) < 0.1
+    pieces = cut_long_lines(pts, lines, 4.7, ORIGIN, CFG)[len(lines):]
+    assert any(abs(ln.length - 4.1) < 0.1 for ln in pieces)
+    # the same with the face turned 8 deg instead of offset: also two surfaces
+    x = np.arange(4.1, 5.3, 0.03)
+    turned = np.column_stack([x, (x - 4.1) * math.tan(math.radians(8.0))
+                              + rng.normal(0.0, 0.03, x.size)])
+    pts2 = np.vstack([_run(0.0, 4.1, 0.03, rng), turned])
+    line2 = extract_lines(pts2, ORIGIN, CFG, np.random.default_rng(7))[0]
+    assert step_parts(pts2, line2, ORIGIN, CFG) is not None
+
+
+def test_a_straight_wall_has_no_step():
+    for seed in range(5):
+        rng = np.random.default_rng(10 + seed)
+        pts = _run(0.0, 6.0, 0.03, rng)
+        lines = extract_lines(pts, ORIGIN, CFG, np.random.default_rng(seed))
+        assert step_parts(pts, lines[0], ORIGIN, CFG) is None

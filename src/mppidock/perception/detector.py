@@ -16,7 +16,7 @@ from mppidock.config import DockConfig
 from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
-from mppidock.perception.linejoin import refit_near_parallel
+from mppidock.perception.linejoin import refit_near_parallel, step_parts
 from mppidock.perception.lines import Line, extract_lines
 from mppidock.perception.noisefit import debiased_lines, refit_reading
 from mppidock.perception.quality import (
@@ -293,7 +293,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         if not lines:
             continue
         ctx.surfaces.extend(ln for ln in lines
-                            if ln.length > max_len and unbroken(pts, ln, config, ctx.dropout))
+                            if ln.length > max_len and unbroken(pts, ln, config, ctx.dropout)
+                            and step_parts(q, ln, pts.origin, config) is None)
         lines = wall_candidates(q, lines, max_len, pts.origin, config)
         lines += [ln for _, _, a, b in refit_near_parallel(
             q, lines, dock.width, dock.wall_thickness, max_len, pts.origin, config)

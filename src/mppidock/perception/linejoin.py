@@ -45,6 +45,12 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
         gaps = np.diff(t[order])
         if gaps.size < 2:
             continue
+        # two surfaces one beside the other (a boat's face flush with a wall's): its parts
+        # too, whether or not a gap cuts it
+        for new in step_parts(points, ln, origin, config) or ():
+            out.append(new)
+            if new.length > max_len and depth < 1:
+                todo.append((new, depth + 1))
         k = int(np.argmax(gaps))
         if gaps[k] < max(min_gap, 3.0 * float(np.median(gaps))):
             continue
@@ -58,6 +64,68 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
             if new.length > max_len and depth < 1:
                 todo.append((new, depth + 1))
     return out
+
+
+# -, the F statistic (two TLS lines against one, 3 more parameters) from which a line longer
+# than any wall of the U is taken for two surfaces, one beside the other, and cut at the
+# step (docs/perception.md, "A wall continued by a surface beside it")
+STEP_F = 20.0
+
+
+def _tls_rss(n, sx, sy, sxx, sxy, syy):
+    """TLS residual sums of squares (the scatter's smaller eigenvalue) from running sums."""
+    mx, my = sx / n, sy / n
+    a = sxx - n * mx * mx
+    b = sxy - n * mx * my
+    c = syy - n * my * my
+    tr, det = a + c, a * c - b * b
+    return np.maximum(0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0)), 0.0)
+
+
+def band_returns(points: np.ndarray, ln: Line, config: PerceptionConfig) -> np.ndarray:
+    """Indices of ``points`` in ``ln``'s inlier band between its ends, ordered along it."""
+    te = ln.ends @ ln.direction
+    t_all = points @ ln.direction
+    band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < config.ransac_threshold)
+                          & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
+    return band[np.argsort(t_all[band], kind="stable")]
+
+
+def step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: PerceptionConfig
+               ) -> tuple[Line, Line] | None:
+    """The two lines ``ln``'s band returns make when they are two straight surfaces, one
+    continuing the other slightly offset or turned, rather than one (docs/perception.md, "A
+    wall continued by a surface beside it"): over every split along the line leaving
+    ``line_min_inliers`` returns and ``line_min_length`` either side, the one where two TLS
+    lines fit best; taken when its F statistic against the single line, ``((RSS1 - RSS2) /
+    3) / (RSS2 / (K - 4))``, reaches ``STEP_F``. ``None`` otherwise."""
+    idx = band_returns(points, ln, config)
+    m = config.line_min_inliers
+    k_n = idx.size
+    if k_n < 2 * m:
+        return None
+    q = points[idx]
+    t = q @ ln.direction
+    x, y = q[:, 0] - q[:, 0].mean(), q[:, 1] - q[:, 1].mean()
+    sums = [np.concatenate(([0.0], np.cumsum(v))) for v in (np.ones(k_n), x, y, x * x, x * y,
+                                                             y * y)]
+    k = np.arange(m, k_n - m + 1)
+    ok = (t[k - 1] - t[0] >= config.line_min_length) & (t[-1] - t[k] >= config.line_min_length)
+    if not ok.any():
+        return None
+    left = [c[k] for c in sums]
+    right = [c[-1] - c_k for c, c_k in zip(sums, left, strict=True)]
+    rss2 = _tls_rss(*left) + _tls_rss(*right)
+    rss1 = float(_tls_rss(*(c[-1] for c in sums)))
+    f = np.where(ok, ((rss1 - rss2) / 3.0) / np.maximum(rss2 / (k_n - 4), 1e-12), -np.inf)
+    j = int(np.argmax(f))
+    if f[j] < STEP_F:
+        return None
+    a = _make_line(points[idx[:k[j]]], idx[:k[j]], origin)
+    b = _make_line(points[idx[k[j]:]], idx[k[j]:], origin)
+    if a is None or b is None:
+        return None
+    return a, b
 
 
 def _short_pairs(lines: list[Line], max_len: float):

@@ -387,6 +387,7 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
     ``structures``, when given, receives the long structures' lines (world frame): a berth
     cannot lie across one (``uscore.crosses_structure``).
     """
+    from mppidock.perception.linejoin import step_parts
     from mppidock.perception.lines import extract_lines
 
     if idx.size < config.line_min_inliers:
@@ -396,7 +397,14 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
     thin = max(1, -(-idx.size // config.max_fit_points))
     sub = idx[::thin]
     lines = extract_lines(points[sub], origin, config, rng)
-    long = [ln for ln in lines if ln.length > max_len]
+    long = []
+    for ln in lines:
+        if ln.length <= max_len:
+            continue
+        # two surfaces, one continuing the other beside its line (a boat's face flush with
+        # the back wall's), are no one long structure: only a part longer than any wall is
+        parts = step_parts(points[sub], ln, origin, config)
+        long += [ln] if parts is None else [p for p in parts if p.length > max_len]
     if structures is not None:
         structures.extend(long)
     p = points[idx]
