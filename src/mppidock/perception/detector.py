@@ -321,7 +321,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score,
                                 run_on=bool(ctx.structures))
     if not scored and examined:  # no reading at all: a short wall and a second wall seen
-        scored = short_wall_readings(examined, dock, config, half_t, _score, returns, stride)
+        scored = short_wall_readings(examined, dock, config, half_t, _score, returns, stride,
+                                     pts)
     if ctx.surfaces:  # a surface found in a later group rules out an earlier reading too
         scored = [hl for hl in scored
                   if not runs_on(hl[0].center, hl[0].theta, dock, ctx.surfaces, config)]

@@ -23,8 +23,9 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.across import walls_supported
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.lines import Line
-from mppidock.perception.ufit import Hypothesis, enumerate_hypotheses
+from mppidock.perception.lines import Line, _make_line
+from mppidock.perception.noisefit import wall_returns
+from mppidock.perception.ufit import Hypothesis, _make, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
 
 # m, the shortest wall line read this way (chosen: a quarter of the wall; the benchmark's
@@ -35,7 +36,8 @@ SHORT_MIN_LENGTH = 1.0
 
 def short_wall_readings(examined: list[tuple[list[Line], np.ndarray, int]], dock: DockConfig,
                         config: PerceptionConfig, half_t: float, score, returns: np.ndarray,
-                        stride: int = 1) -> list[tuple[Hypothesis, list[Line], list[int]]]:
+                        stride: int = 1, pts=None
+                        ) -> list[tuple[Hypothesis, list[Line], list[int]]]:
     """The single-wall readings of the examined groups' lines shorter than
     ``single_wall_min_length`` (and at least ``SHORT_MIN_LENGTH``) that are accepted and
     supported on two walls (see the module docstring). ``examined`` holds each group's
@@ -56,10 +58,72 @@ def short_wall_readings(examined: list[tuple[list[Line], np.ndarray, int]], dock
             if _walls_near(h, returns, dock, config) * stride < config.min_support // 2:
                 continue  # no second wall's returns where the reading has one: cheap test
             score(h)
-            if accepted(h, config) and int(np.sum(h.wall_support >= config.min_support)) >= 2 \
-                    and walls_supported(h, center, thins):
+            if _kept(h, center, thins, config):
                 out.append((h, center, thins))
+            elif pts is not None and _near_miss(h, config):
+                two = _on_two_walls(h, pts, dock, config, half_t)
+                if two is not None:
+                    score(two[0])
+                    if _kept(*two, config):
+                        out.append(two)
     return out
+
+
+def _kept(h: Hypothesis, lines: list[Line], thins: list[int], config: PerceptionConfig
+          ) -> bool:
+    return accepted(h, config) and int(np.sum(h.wall_support >= config.min_support)) >= 2 \
+        and walls_supported(h, lines, thins)
+
+
+def _near_miss(h: Hypothesis, config: PerceptionConfig) -> bool:
+    """A reading refused only narrowly, by its contradictions: enough support, at most twice
+    ``max_contra_ratio``, nothing else against it. Only such a reading is fitted again on
+    two walls (a pose off by a short line's tilt; the refit costs a score per reading)."""
+    return (h.support >= config.min_support
+            and h.contra_ratio <= 2.0 * config.max_contra_ratio
+            and h.blocked < config.max_blocked and not h.crossed and not h.runs_on
+            and not h.seen_through)
+
+
+_LABELS = ("side_starboard", "side_port", "back")  # ufit's model wall order
+
+
+def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig,
+                  half_t: float) -> tuple[Hypothesis, list[Line], list[int]] | None:
+    """The single-wall reading ``h`` fitted again on two walls: its own wall's line and the
+    model wall with the most returns on it (``noisefit.wall_returns``, at least
+    ``line_min_inliers``), each refit by TLS on the returns the reading puts on that wall,
+    and the pose solved from both (a pair placed along its axis where ``h`` is). A short
+    line fixes its own direction poorly (a degree per ~0.1 m of tilt over 1.3 m); the second
+    wall the pass requires anyway fixes it better. ``None`` when a wall has too few
+    returns."""
+    (_, own), = h.roles
+    lines, roles = [], []
+    best = None
+    for label in _LABELS:
+        idx = wall_returns(pts.world, pts.origin, h.center, h.theta, label, dock,
+                           config.ransac_threshold, config.corner_exclusion)
+        if idx.size < config.line_min_inliers:
+            if label == own:
+                return None
+            continue
+        if label == own:
+            lines.insert(0, idx)
+        elif best is None or idx.size > best[1].size:
+            best = (label, idx)
+    if best is None:
+        return None
+    for idx in (lines[0], best[1]):
+        ln = _make_line(pts.world[idx], idx, pts.origin)
+        if ln is None:
+            return None
+        roles.append(ln.shifted(half_t))
+    labels = [own, best[0]]
+    kind = "pair" if "back" not in labels else "L"
+    u = np.array([math.cos(h.theta), math.sin(h.theta)])
+    priors = ((u, float(u @ h.center)),) if kind == "pair" else ()
+    two = _make(roles, [(0, labels[0]), (1, labels[1])], u, dock, config, kind, priors)
+    return two, roles, [1, 1]
 
 
 def _walls_near(h: Hypothesis, returns: np.ndarray, dock: DockConfig,
