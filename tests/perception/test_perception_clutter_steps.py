@@ -71,11 +71,12 @@ def test_a_short_wall_reading_is_refit_on_its_second_wall():
     h = Hypothesis(center=np.array([-0.06, -0.14]), theta=tilt, roles=((0, "side_starboard"),),
                    kind="side", covariance=np.zeros((3, 3)))
     two, lines, thins = _on_two_walls(h, pts, dock, PerceptionConfig(), 0.05)
-    assert two.kind == "pair" and {label for _, label in two.roles} == {"side_starboard",
-                                                                         "side_port"}
+    # the pose from both walls; the reading is still its own wall's (ranked as before)
+    assert two.kind == "side" and two.roles == ((0, "side_starboard"),)
     assert angle_error(two.theta, 0.0) < math.radians(1.0)
     assert abs(two.center[1]) < 0.05  # across the axis; along it the pair keeps h's place
-    assert len(lines) == 2 and thins == [1, 1]
+    assert len(lines) == 1 and thins == [1]
+    assert abs(float(lines[0].normal @ np.array([0.0, -2.0])) - lines[0].offset) < 0.03
     # no second wall with returns on it: nothing to fit on
     alone = SimpleNamespace(world=world[:43], origin=pts.origin)
     assert _on_two_walls(h, alone, dock, PerceptionConfig(), 0.05) is None

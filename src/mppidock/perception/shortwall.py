@@ -93,10 +93,10 @@ def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig
     """The single-wall reading ``h`` fitted again on two walls: its own wall's line and the
     model wall with the most returns on it (``noisefit.wall_returns``, at least
     ``line_min_inliers``), each refit by TLS on the returns the reading puts on that wall,
-    and the pose solved from both (a pair placed along its axis where ``h`` is). A short
-    line fixes its own direction poorly (a degree per ~0.1 m of tilt over 1.3 m); the second
-    wall the pass requires anyway fixes it better. ``None`` when a wall has too few
-    returns."""
+    and the pose solved from both (a pair placed along its axis where ``h`` is); the
+    reading keeps its own wall alone (``(reading, [own line], [1])``). A short line fixes
+    its own direction poorly (a degree per ~0.1 m of tilt over 1.3 m); the second wall the
+    pass requires anyway fixes it better. ``None`` when a wall has too few returns."""
     (_, own), = h.roles
     lines, roles = [], []
     best = None
@@ -123,7 +123,12 @@ def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig
     u = np.array([math.cos(h.theta), math.sin(h.theta)])
     priors = ((u, float(u @ h.center)),) if kind == "pair" else ()
     two = _make(roles, [(0, labels[0]), (1, labels[1])], u, dock, config, kind, priors)
-    return two, roles, [1, 1]
+    # only the pose is refit: the reading stays the single-wall reading it was (its own
+    # wall), ranked as one among the pass's others; a second wall as thin as the pass
+    # requires is no evidence that it is the right one of them (the readings of a square
+    # berth 90 deg apart are all supported on two walls)
+    return Hypothesis(center=two.center, theta=two.theta, roles=((0, own),), kind=h.kind,
+                      covariance=two.covariance), roles[:1], [1]
 
 
 def _walls_near(h: Hypothesis, returns: np.ndarray, dock: DockConfig,
