@@ -68,7 +68,10 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
 
 # -, the F statistic (two TLS lines against one, 3 more parameters) from which a line longer
 # than any wall of the U is taken for two surfaces, one beside the other, and cut at the
-# step (docs/perception.md, "A wall continued by a surface beside it")
+# step (docs/perception.md, "A wall continued by a surface beside it"). Chosen: on the
+# benchmark's lines longer than a wall (100 cases per condition) a straight surface's best
+# split gives 1-8 (7-8 m walls of the no_dock_shapes Us <= 7.8, quays 2 m behind <= 7.1);
+# back walls continued by flush boats 23-120
 STEP_F = 20.0
 
 

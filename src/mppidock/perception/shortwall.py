@@ -98,8 +98,7 @@ def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig
     its own direction poorly (a degree per ~0.1 m of tilt over 1.3 m); the second wall the
     pass requires anyway fixes it better. ``None`` when a wall has too few returns."""
     (_, own), = h.roles
-    lines, roles = [], []
-    best = None
+    own_idx, best = None, None
     for label in _LABELS:
         idx = wall_returns(pts.world, pts.origin, h.center, h.theta, label, dock,
                            config.ransac_threshold, config.corner_exclusion)
@@ -108,27 +107,28 @@ def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig
                 return None
             continue
         if label == own:
-            lines.insert(0, idx)
+            own_idx = idx
         elif best is None or idx.size > best[1].size:
             best = (label, idx)
     if best is None:
         return None
-    for idx in (lines[0], best[1]):
+    fitted = []  # the two walls' center lines
+    for idx in (own_idx, best[1]):
         ln = _make_line(pts.world[idx], idx, pts.origin)
         if ln is None:
             return None
-        roles.append(ln.shifted(half_t))
+        fitted.append(ln.shifted(half_t))
     labels = [own, best[0]]
     kind = "pair" if "back" not in labels else "L"
     u = np.array([math.cos(h.theta), math.sin(h.theta)])
     priors = ((u, float(u @ h.center)),) if kind == "pair" else ()
-    two = _make(roles, [(0, labels[0]), (1, labels[1])], u, dock, config, kind, priors)
+    two = _make(fitted, [(0, labels[0]), (1, labels[1])], u, dock, config, kind, priors)
     # only the pose is refit: the reading stays the single-wall reading it was (its own
     # wall), ranked as one among the pass's others; a second wall as thin as the pass
     # requires is no evidence that it is the right one of them (the readings of a square
     # berth 90 deg apart are all supported on two walls)
     return Hypothesis(center=two.center, theta=two.theta, roles=((0, own),), kind=h.kind,
-                      covariance=two.covariance), roles[:1], [1]
+                      covariance=two.covariance), fitted[:1], [1]
 
 
 def _walls_near(h: Hypothesis, returns: np.ndarray, dock: DockConfig,
