@@ -152,3 +152,39 @@ def test_wrong_single_wall_start_is_replaced_by_an_unambiguous_view():
     assert not est.stale and est.hypotheses == ()
     assert err(est, dock) < 0.15
     assert angle_error(est.theta, dock.yaw) < math.radians(1.0)
+
+
+def _arc_drive(dock_seen: DockConfig, r0: float, b0: float, turn: float, n: int, seed: int):
+    """The tracker's estimates along an arc at 1 m/s, 5 Hz, ``r0`` [m] from the origin (the
+    U's center), starting at bearing ``b0`` [rad], heading along the arc."""
+    from mppidock.config import LidarConfig
+    from mppidock.sensors.lidar import Lidar
+    from mppidock.world.geometry import World
+
+    lidar = Lidar(World(dock=dock_seen), LidarConfig())
+    tr = DockPerception(nominal(DockConfig(x=0.0, y=0.0, yaw=0.0)))
+    out = []
+    for k in range(n):
+        b = b0 + turn * 0.2 * k / r0
+        pose = np.array([r0 * math.cos(b), r0 * math.sin(b), b + turn * math.pi / 2])
+        out.append(tr.update(lidar.scan(pose, 0.2 * k, np.random.default_rng(100 * seed + k))))
+    return out, tr
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_wrong_size_u_the_views_rule_out_is_dropped(seed):
+    """A U 7 m wide (not the berth) passed along its port side (a drive of the
+    wrong-size U measurement, docs/perception.md "Ambiguous views and the tracker"): its
+    4 m side wall alone is read as the berth's, then the views see that wall and its 7 m
+    back wall running on past where the berth's corner would be. The reading is held while
+    the views cannot tell, then dropped (before: held to the end, with no alternative)."""
+    wide = DockConfig(x=0.0, y=0.0, yaw=0.0, width=7.0, depth=4.0)
+    est, tr = _arc_drive(wide, 8.066, 1.7150, -1.0, 36, seed)
+    assert sum(e.status != "none" for e in est[:18]) == 18
+    assert est[-1].status == "none" and not tr.has_track
+
+
+def test_the_berth_on_the_same_drive_keeps_its_track():
+    est, _ = _arc_drive(DockConfig(x=0.0, y=0.0, yaw=0.0), 8.066, 1.7150, -1.0, 36, 0)
+    assert all(e.status != "none" for e in est[2:])
+    assert err(est[-1], DockConfig(x=0.0, y=0.0, yaw=0.0)) < 0.1

@@ -65,6 +65,9 @@ class Mode:
     confirmed: bool = False  # an unambiguous measurement has been fused
     consistent: int = 0  # scans that showed it without contradicting it
     strikes: int = 0  # consecutive scans that contradicted it
+    # consecutive scans that contradicted it while showing it (min_support supporting
+    # beams): they see what it was read from and rule it out; a blind or empty scan does not
+    refuting: int = 0
 
     def same(self, other: Mode) -> bool:
         return self.same_pose(other.x)

@@ -171,7 +171,8 @@ class DockPerception:
             self._rescore(ctx)
             origin = np.asarray(scan.pose, dtype=float)[:2]
             self._switch_and_prune(origin)
-            self._prefer_nearest(origin)
+            if self._modes:
+                self._prefer_nearest(origin)
         if ctx is not None:
             self._remember(ctx)
         return self._output(t)
@@ -230,9 +231,12 @@ class DockPerception:
             h = score_pose(ctx, m.x[:2], float(m.x[2]), self.dock, cfg)
             if contradicted(h, cfg):
                 m.strikes += 1
-            elif h.support >= cfg.min_support:
-                m.strikes = 0
-                m.consistent += 1
+                m.refuting = m.refuting + 1 if h.support >= cfg.min_support else 0
+            else:
+                m.refuting = 0
+                if h.support >= cfg.min_support:
+                    m.strikes = 0
+                    m.consistent += 1
 
     def _fuse(self, meas: DockEstimate, t: float) -> None:
         """Associate the readings with the modes and update them (or re-start the track
@@ -302,6 +306,15 @@ class DockPerception:
                     cands = [m for m in seen if length[id(m)] <= near + 1e-6]
                 self._promote(max(cands, key=lambda m: (m.consistent, m.t_update)))
                 self._rejects = 0
+            elif prim.refuting >= cfg.track_switch_after:
+                # the scans see what the primary was read from and keep ruling it out, and no
+                # reading held stands: there is no berth there (docs/perception.md,
+                # "Ambiguous views and the tracker"); the next reading alive, or none
+                self._refute(prim)
+                self._modes.pop(0)
+                if not self._modes:
+                    return
+                self._promote(min(self._modes, key=lambda m: (m.strikes, -m.consistent)))
         # drop alternatives contradicted as long, and duplicates of better modes
         keep = [self._modes[0]]
         for m in self._modes[1:]:
