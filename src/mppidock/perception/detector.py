@@ -41,6 +41,7 @@ from mppidock.perception.slide import slide_along_axis
 from mppidock.perception.ufit import (
     STAGES,
     Hypothesis,
+    contradicted,
     crosses_structure,
     enumerate_hypotheses,
     score_hypothesis,
@@ -219,6 +220,27 @@ def score_pose(ctx: ScanContext, center, theta: float, dock: DockConfig,
     return h
 
 
+def pose_contradicted(ctx: ScanContext, center, theta: float, dock: DockConfig,
+                      config: PerceptionConfig = _DEFAULT) -> tuple[bool, Hypothesis]:
+    """``(ufit.contradicted(h), h)`` for ``h = score_pose(ctx, center, theta, dock, config)``,
+    with the structure and run-on tests (``h.crossed``, ``h.runs_on``) made only where they
+    can change that answer: each can only add a reason to contradict, so a pose the ray
+    counts contradict already is not tested further (its ``crossed`` / ``runs_on`` are then
+    left ``False``)."""
+    h = Hypothesis(center=np.asarray(center, dtype=float)[:2].copy(), theta=float(theta),
+                   roles=(), kind="pose", covariance=np.zeros((3, 3)))
+    cfg = _scaled(ctx, config)
+    score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
+                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
+    if contradicted(h, cfg):
+        return True, h
+    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
+    if h.crossed:
+        return True, h
+    h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, cfg)
+    return contradicted(h, cfg), h
+
+
 def _scaled(ctx: ScanContext, config: PerceptionConfig) -> PerceptionConfig:
     """``config`` with the scan's noise scale applied (``ctx.config`` when it is the one the
     scan was prepared with)."""
@@ -271,12 +293,23 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     examined: list[tuple[list[Line], np.ndarray, int]] = []
     small: list[np.ndarray] = []  # groups too small to be examined alone
 
+    # id(h) -> (h, how many of ctx.surfaces h's runs_on was evaluated on)
+    surfaces_checked: dict[int, tuple[Hypothesis, int]] = {}
+
     def _score(h: Hypothesis) -> None:
         score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
                          max_range, stride, ctx.dropout)
+        # every reading is judged by accepted() alone: the structure, run-on and shape
+        # checks only where they can change its outcome, the cheapest first (elsewhere
+        # crossed / runs_on / misfit stay False, read by nothing)
+        if not accepted(h, config):
+            return
         h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+        if h.crossed:
+            return
         h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
-        if accepted(h, config):  # the shape checks only where they can change the outcome
+        surfaces_checked[id(h)] = (h, len(ctx.surfaces))
+        if not h.runs_on:
             h.misfit = misfit(h.center, h.theta, pts, dock, config, ctx.noise_sigma,
                               ctx.dropout)
 
@@ -322,8 +355,12 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if not scored and examined:  # no reading at all: a short wall and a second wall seen
         scored = short_wall_readings(examined, dock, config, half_t, _score, returns, stride)
     if ctx.surfaces:  # a surface found in a later group rules out an earlier reading too
+        # (each reading checked on the surfaces found after its own check: runs_on is true
+        # when any surface runs on, so that is the test on all of them)
         scored = [hl for hl in scored
-                  if not runs_on(hl[0].center, hl[0].theta, dock, ctx.surfaces, config)]
+                  if not runs_on(hl[0].center, hl[0].theta, dock,
+                                 ctx.surfaces[surfaces_checked.get(id(hl[0]), (None, 0))[1]:],
+                                 config)]
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -402,4 +439,4 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         hypotheses=tuple((a.center.copy(), float(wrap_angle(a.theta))) for a in alts))
 
 
-__all__ = ["detect_dock", "prepare_scan", "score_pose", "ScanContext", "Prior"]
+__all__ = ["detect_dock", "prepare_scan", "score_pose", "pose_contradicted", "ScanContext", "Prior"]

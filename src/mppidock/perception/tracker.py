@@ -50,10 +50,9 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.approach import approach_length
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.detector import Prior, detect_dock, prepare_scan, score_pose
+from mppidock.perception.detector import Prior, detect_dock, pose_contradicted, prepare_scan
 from mppidock.perception.estimate import DockEstimate, entry_point
 from mppidock.perception.modes import Mode, sanitize, wrap_scalar
-from mppidock.perception.ufit import contradicted
 
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
@@ -227,8 +226,8 @@ class DockPerception:
         scan for those it shows (enough predicted returns) without contradicting."""
         cfg = self.config
         for m in self._modes:
-            h = score_pose(ctx, m.x[:2], float(m.x[2]), self.dock, cfg)
-            if contradicted(h, cfg):
+            no, h = pose_contradicted(ctx, m.x[:2], float(m.x[2]), self.dock, cfg)
+            if no:
                 m.strikes += 1
             elif h.support >= cfg.min_support:
                 m.strikes = 0
@@ -325,7 +324,7 @@ class DockPerception:
             return True
         cfg = self.config
         for kf in self._keyframes:
-            if contradicted(score_pose(kf, m.x[:2], float(m.x[2]), self.dock, cfg), cfg):
+            if pose_contradicted(kf, m.x[:2], float(m.x[2]), self.dock, cfg)[0]:
                 self._refute(m)
                 return True
         return False
