@@ -23,12 +23,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.runon import max_missing_run
-from mppidock.world.frames import frame_xy
+from mppidock.world.geometry import dock_wall_segments_local
 
 # m, a free end of a wall more than this short of the model's end (all free ends of the
 # wall together, after the beam spacing and 3 sigma of range noise) rules the reading out:
@@ -47,14 +48,18 @@ END_MARGIN_M = 0.3
 RUN_MIN_RETURNS = 5
 
 
-def _walls_local(dock: DockConfig) -> list[tuple[str, float, float, float]]:
-    """``(kind, line coordinate, extent lo, extent hi)`` of the three walls in the dock frame:
-    a side wall's center line ``y = +-width/2`` over ``x`` from the open face to the back
-    wall's outer face; the back wall's ``x = depth/2`` over ``y`` across the side walls'
+def _walls_local(dock: DockConfig) -> np.ndarray:
+    """``(3, 3)`` rows ``(line coordinate, extent lo, extent hi)`` of the three walls in the
+    dock frame (starboard side, port side, back, as ``world.geometry.dock_wall_segments_local``
+    orders and places their center lines): a side wall's center line ``y = -+width/2`` over
+    ``x`` from the open face on to the back wall's outer face (half a wall thickness past its
+    center line's end); the back wall's ``x = depth/2`` over ``y`` across the side walls'
     outer faces."""
-    hw, hd, ht = dock.width / 2, dock.depth / 2, dock.wall_thickness / 2
-    return [("side", -hw, -hd, hd + ht), ("side", hw, -hd, hd + ht),
-            ("back", hd, -hw - ht, hw + ht)]
+    seg = dock_wall_segments_local(dock)
+    ht = dock.wall_thickness / 2
+    return np.array([[seg[0, 1], seg[0, 0], seg[0, 2] + ht],
+                     [seg[1, 1], seg[1, 0], seg[1, 2] + ht],
+                     [seg[2, 0], seg[2, 1], seg[2, 3]]])
 
 
 def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig,
@@ -66,7 +71,10 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     ``noise_sigma`` [m] the measured range noise, ``dropout`` the measured fraction of
     missing returns. Nothing is checked (``False``) where the noise could not be measured
     (NaN) or 3 sigma (at least ``range_sigma``) reaches ``END_SHORTFALL_M``: the ends cannot
-    be placed to the tolerance the checks need."""
+    be placed to the tolerance the checks need.
+
+    The returns are taken into the dock frame as ``world.frames.frame_xy`` does, element by
+    element, and the walls checked in one compiled pass (:func:`_misfit`)."""
     world = pts.world
     if world.shape[0] == 0:
         return False
@@ -75,34 +83,144 @@ def misfit(center, theta: float, pts, dock: DockConfig, config: PerceptionConfig
     sigma = max(config.range_sigma, float(noise_sigma))
     if 3.0 * sigma >= END_SHORTFALL_M:
         return False  # the ends cannot be placed to the tolerance the checks need
-    local = np.column_stack(frame_xy(world, center, theta))
-    ox, oy = frame_xy(np.asarray(pts.origin, dtype=float)[None, :2], center, theta)
-    sensor = (ox[0], oy[0])
-    ht = dock.wall_thickness / 2
-    band = ht + config.ransac_threshold
-    seen: list[bool] = []  # the side walls (starboard, port): returns along them
-    for kind, line, lo, hi in _walls_local(dock):
-        if kind == "side":
-            off, along, sens = local[:, 1] - line, local[:, 0], (sensor[0], sensor[1] - line)
+    c, s = math.cos(theta), math.sin(theta)  # as frame_xy takes them
+    center = np.asarray(center, dtype=float)
+    origin = np.asarray(pts.origin, dtype=float)
+    return bool(_misfit(
+        np.asarray(world, dtype=float), float(origin[0]), float(origin[1]), pts.beam,
+        pts.ranges, float(center[0]), float(center[1]), c, s, _walls_local(dock),
+        dock.wall_thickness / 2 + config.ransac_threshold, sigma, *_limits(dock, config,
+                                                                            dropout)))
+
+
+def _limits(dock: DockConfig, config: PerceptionConfig, dropout: float) -> tuple:
+    """The compiled checks' remaining numbers (the module's rule constants read at the call,
+    so that a changed one takes effect)."""
+    steps = max_missing_run(dropout) + 1
+    return (int(config.line_min_inliers), float(config.line_min_length), steps, steps - 1,
+            max(dock.width, dock.depth) + dock.wall_thickness + config.length_tol,
+            float(config.runon_min), float(END_SHORTFALL_M), float(END_MARGIN_M),
+            float(RUN_GAP_M), int(RUN_MIN_RETURNS))
+
+
+@numba.njit(cache=True)
+def _misfit(world, ox_w, oy_w, beam, ranges, cx, cy, c, s, walls, band, sigma, lmi, lml,
+            steps, max_run, reach, runon_min, shortfall_m, end_margin, run_gap,
+            run_min):  # pragma: no cover - compiled
+    """:func:`misfit`'s checks: ``world (M, 2)`` into the dock frame at ``(cx, cy)`` with
+    ``c, s = cos, sin`` of its heading (``frame_xy``'s products and sums), then each wall
+    of ``walls`` (:func:`_walls_local`) in turn."""
+    m = world.shape[0]
+    lx = np.empty(m)
+    ly = np.empty(m)
+    for i in range(m):
+        dx, dy = world[i, 0] - cx, world[i, 1] - cy
+        lx[i] = c * dx + s * dy
+        ly[i] = -s * dx + c * dy
+    dx, dy = ox_w - cx, oy_w - cy
+    sx, sy = c * dx + s * dy, -s * dx + c * dy
+    seen0 = seen1 = False  # the side walls (starboard, port): returns along them
+    for w in range(3):
+        line, lo, hi = walls[w, 0], walls[w, 1], walls[w, 2]
+        side = w < 2
+        if side:
+            off = ly - line
+            along = lx
+            sens_along, sens_off = sx, sy - line
         else:
-            off, along, sens = local[:, 0] - line, local[:, 1], (sensor[1], sensor[0] - line)
+            off = lx - line
+            along = ly
+            sens_along, sens_off = sy, sx - line
         near = np.abs(off) <= band
-        if kind == "side":
-            seen.append(int(np.sum(near & (along >= lo) & (along <= hi)))
-                        >= config.line_min_inliers)
-        if int(near.sum()) < config.line_min_inliers:
+        n_near = 0
+        n_seen = 0
+        for i in range(m):
+            if near[i]:
+                n_near += 1
+                if along[i] >= lo and along[i] <= hi:
+                    n_seen += 1
+        if w == 0:
+            seen0 = n_seen >= lmi
+        elif w == 1:
+            seen1 = n_seen >= lmi
+        if n_near < lmi:
             continue
-        if end_shortfall(pts, off, along, near, lo, hi, band, sens, sigma, config,
-                         dropout) >= END_SHORTFALL_M:
+        if _shortfall(beam, ranges, off, along, near, lo, hi, band, sens_along, sens_off,
+                      sigma, lmi, lml, steps, end_margin) >= shortfall_m:
             return True
         # the back wall not past a side wall seen standing at that end: a quay the berth is
         # built into goes on along the back wall's line there (its face flush with the back
         # wall's outer face, seen past the side wall from beside the berth)
-        ends = (True, True) if kind == "side" else (not seen[0], not seen[1])
-        if runs_past(pts, off, along, near, lo, hi, band, sigma, dock, config, dropout,
-                     ends):
+        lo_end, hi_end = (True, True) if side else (not seen0, not seen1)
+        if _runs_past(beam, ranges, off, along, near, lo, hi, band, sigma, max_run, reach,
+                      runon_min, end_margin, run_gap, run_min, lo_end, hi_end):
             return True
     return False
+
+
+@numba.njit(cache=True)
+def _block_sum(a, lo, n):  # pragma: no cover - compiled
+    """numpy's pairwise-sum leaf over ``a[lo:lo + n]`` (``n <= 128``): below 8 one running
+    sum, else 8 accumulators combined as a tree, then the remainder."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
+    """``np.add.reduce`` of the contiguous ``a[lo:lo + n]`` as numpy sums it (pairwise:
+    leaves of at most 128 (:func:`_block_sum`), a longer run split in halves at a multiple of
+    8 and the halves' sums added), so that a mean taken from it is numpy's to the last bit.
+    The recursion is walked on an explicit stack (a compiled recursive function does not
+    cache)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    s_lo = np.empty(128, dtype=np.int64)
+    s_n = np.empty(128, dtype=np.int64)
+    s_join = np.empty(128, dtype=np.bool_)
+    res = np.empty(128)
+    sp = 1
+    s_lo[0], s_n[0], s_join[0] = lo, n, False
+    rp = 0
+    while sp > 0:
+        sp -= 1
+        at, m, join = s_lo[sp], s_n[sp], s_join[sp]
+        if join:  # both halves summed: left, right on top
+            res[rp - 2] = res[rp - 2] + res[rp - 1]
+            rp -= 1
+        elif m <= 128:
+            res[rp] = _block_sum(a, at, m)
+            rp += 1
+        else:
+            n2 = m // 2
+            n2 -= n2 % 8
+            # popped in the order: left half, right half, then the join
+            s_lo[sp], s_n[sp], s_join[sp] = at, m, True
+            s_lo[sp + 1], s_n[sp + 1], s_join[sp + 1] = at + n2, m - n2, False
+            s_lo[sp + 2], s_n[sp + 2], s_join[sp + 2] = at, n2, False
+            sp += 3
+    return res[0]
 
 
 def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: float,
@@ -126,33 +244,59 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
     front of it (an occluder) leaves the end unknown. At a free end the model's excess over
     the extreme return counts, less the along-line spacing of the returns there times the
     beams checked (the real end lies before the first of them that shows open water, and a
-    missing return may be dropout) and 3 ``sigma``.
+    missing return may be dropout) and 3 ``sigma``. (Compiled: :func:`_shortfall`.)
     """
-    idx = np.flatnonzero(near & (along >= lo - END_MARGIN_M) & (along <= hi + END_MARGIN_M))
-    if idx.size < config.line_min_inliers:
+    return float(_shortfall(pts.beam, pts.ranges, np.asarray(off, dtype=float),
+                            np.asarray(along, dtype=float), np.asarray(near, dtype=np.bool_),
+                            float(lo), float(hi), float(band), float(sensor[0]),
+                            float(sensor[1]), float(sigma), int(config.line_min_inliers),
+                            float(config.line_min_length), max_missing_run(dropout) + 1,
+                            float(END_MARGIN_M)))
+
+
+@numba.njit(cache=True)
+def _shortfall(beam, ranges, off, along, near, lo, hi, band, sens_along, sens_off, sigma,
+               lmi, lml, steps, end_margin):  # pragma: no cover - compiled
+    n = 0
+    for i in range(near.shape[0]):
+        if near[i] and along[i] >= lo - end_margin and along[i] <= hi + end_margin:
+            n += 1
+    if n < lmi:
         return 0.0
-    beam = pts.beam
-    n_beams = pts.ranges.size
-    order = idx[np.argsort(along[idx])]
-    sens_along, sens_off = sensor
+    idx = np.empty(n, dtype=np.int64)
+    n = 0
+    for i in range(near.shape[0]):
+        if near[i] and along[i] >= lo - end_margin and along[i] <= hi + end_margin:
+            idx[n] = i
+            n += 1
     if abs(sens_off) <= 2.0 * band:
         return 0.0  # the sensor on the wall's line: its far end is hidden behind its near end
     # the returns' scatter along the line from range noise: sigma times the beams' mean
     # |cosine| with the line (a face across the line seen end-on spreads along it that way)
-    da, do = along[idx] - sens_along, off[idx] - sens_off
-    cos_along = np.abs(da) / np.maximum(np.hypot(da, do), 1e-9)
-    if along[order[-1]] - along[order[0]] < config.line_min_length + \
-            6.0 * sigma * float(np.mean(cos_along)):
+    cos_along = np.empty(n)
+    vals = np.empty(n)
+    b_first, b_last = beam[idx[0]], beam[idx[0]]
+    for k in range(n):
+        i = idx[k]
+        da, do = along[i] - sens_along, off[i] - sens_off
+        cos_along[k] = abs(da) / max(np.hypot(da, do), 1e-9)
+        vals[k] = along[i]
+        b_first = min(b_first, beam[i])
+        b_last = max(b_last, beam[i])
+    order = idx[np.argsort(vals, kind="mergesort")]
+    if along[order[-1]] - along[order[0]] < lml + 6.0 * sigma * (_pairwise_sum(cos_along, 0, n)
+                                                                  / n):
         return 0.0  # a patch across the line (another wall's corner), not a wall along it
-    b_first, b_last = int(beam[idx].min()), int(beam[idx].max())
-    steps = max_missing_run(dropout) + 1
     total = 0.0
-    for end, nxt, model_end, sign in ((order[0], order[1], lo, -1.0),
-                                      (order[-1], order[-2], hi, 1.0)):
+    for e in range(2):
+        if e == 0:
+            end, nxt, model_end, sign = order[0], order[1], lo, -1.0
+        else:
+            end, nxt, model_end, sign = order[-1], order[-2], hi, 1.0
         excess = sign * (model_end - along[end])
         if excess <= 0.0:
             continue
-        b, b2 = int(beam[end]), int(beam[nxt])
+        b, b2 = beam[end], beam[nxt]
         # the end along the line must be an end of the wall's sweep too (a straight wall
         # seen from one side: along-line and beam order agree); then outward is away from
         # the wall's other returns
@@ -162,8 +306,8 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
             out = -1
         else:
             continue
-        spacing = abs(float(along[end] - along[nxt])) / abs(b - b2)
-        if not _free(pts, b, out, steps, off, band, sens_off, n_beams):
+        spacing = abs(along[end] - along[nxt]) / abs(b - b2)
+        if not _free(beam, ranges, b, out, steps, off, band, sens_off):
             continue
         # the real end lies before the first beam past it that shows open water; a missing
         # return there may be dropout, so up to the last of the beams checked
@@ -171,22 +315,23 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
     return total
 
 
-def _free(pts, b: int, out: int, steps: int, off: np.ndarray, band: float, sens_off: float,
-          n_beams: int) -> bool:
+@numba.njit(cache=True)
+def _free(beam, ranges, b, out, steps, off, band, sens_off):  # pragma: no cover - compiled
     """Whether the ``steps`` beams after beam ``b`` in direction ``out`` all return nothing
     (``inf``) or beyond the wall's line (see :func:`end_shortfall`)."""
     side = 1.0 if sens_off >= 0.0 else -1.0
+    n_beams = ranges.shape[0]
     for k in range(1, steps + 1):
         bb = b + out * k
         if bb < 0 or bb >= n_beams:
             return False  # the scan's edge (a full circle's seam too: unknown, not free)
-        r = pts.ranges[bb]
+        r = ranges[bb]
         if math.isnan(r):
             return False
         if math.isinf(r):
             continue
-        i = int(np.searchsorted(pts.beam, bb))
-        if i >= pts.beam.size or int(pts.beam[i]) != bb:
+        i = np.searchsorted(beam, bb)
+        if i >= beam.shape[0] or beam[i] != bb:
             return False  # filtered out (spray): unknown
         if side * off[i] >= -band:
             return False  # on the line (the wall goes on) or in front of it (occluded)
@@ -215,50 +360,99 @@ def runs_past(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo: flo
     dropout explains (``runon.max_missing_run``). A run that long inside the band is
     straight and parallel to the wall; a face across the line (a quay behind the back wall,
     a boat's end) is no longer than the band is wide; a quay flush with the back wall's
-    line is seen past the side walls standing in front of it.
+    line is seen past the side walls standing in front of it. (Compiled:
+    :func:`_runs_past`.)
     """
-    reach = max(dock.width, dock.depth) + dock.wall_thickness + config.length_tol
-    margin = max(END_MARGIN_M, 3.0 * sigma)
-    for dist, check in ((lo - along, ends[0]), (along - hi, ends[1])):  # past either end
-        if not check:
-            continue
-        sel = np.flatnonzero(near & (dist > margin) & (dist <= reach))
-        if sel.size < RUN_MIN_RETURNS:
-            continue
-        at_end = np.flatnonzero(near & (dist <= margin) & (dist >= -RUN_GAP_M))
-        if at_end.size == 0:
-            continue  # the wall is not seen at that end
-        sel = sel[np.argsort(dist[sel])]
-        dsel = dist[sel]
+    lim = _limits(dock, config, dropout)
+    return bool(_runs_past(pts.beam, pts.ranges, np.asarray(off, dtype=float),
+                           np.asarray(along, dtype=float), np.asarray(near, dtype=np.bool_),
+                           float(lo), float(hi), float(band), float(sigma), lim[3], lim[4],
+                           lim[5], lim[7], lim[8], lim[9], bool(ends[0]), bool(ends[1])))
+
+
+@numba.njit(cache=True)
+def _runs_past(beam, ranges, off, along, near, lo, hi, band, sigma, max_run, reach,
+               runon_min, end_margin, run_gap, run_min, lo_end,
+               hi_end):  # pragma: no cover - compiled
+    margin = max(end_margin, 3.0 * sigma)
+    n = along.shape[0]
+    dist = np.empty(n)
+    for e in range(2):  # past either end
+        if e == 0:
+            if not lo_end:
+                continue
+            for i in range(n):
+                dist[i] = lo - along[i]
+        else:
+            if not hi_end:
+                continue
+            for i in range(n):
+                dist[i] = along[i] - hi
+        n_sel = 0
+        n_at = 0
+        for i in range(n):
+            if near[i]:
+                if dist[i] > margin and dist[i] <= reach:
+                    n_sel += 1
+                if dist[i] <= margin and dist[i] >= -run_gap:
+                    n_at += 1
+        if n_sel < run_min or n_at == 0:
+            continue  # too few returns past the end, or the wall is not seen at that end
+        sel = np.empty(n_sel, dtype=np.int64)
+        dsel = np.empty(n_sel)
+        k = 0
+        start = -np.inf  # the wall's last return at the end (or the end itself)
+        anchor = -1  # the return from up to run_gap inside, nearest the end's inside
+        for i in range(n):
+            if near[i]:
+                if dist[i] > margin and dist[i] <= reach:
+                    sel[k] = i
+                    dsel[k] = dist[i]
+                    k += 1
+                if dist[i] <= margin and dist[i] >= -run_gap:
+                    start = max(start, dist[i])
+                    if anchor < 0 or dist[i] < dist[anchor]:
+                        anchor = i
+        o = np.argsort(dsel, kind="mergesort")
+        sel = sel[o]
+        dsel = dsel[o]
         # the run follows the wall's last return at the end (or the end itself)
-        start = max(0.0, float(dist[at_end].max()))
-        gaps = np.diff(np.concatenate([[start], dsel]))
-        breaks = np.flatnonzero(gaps > RUN_GAP_M)
-        stop = int(breaks[0]) if breaks.size else dsel.size
-        if stop < RUN_MIN_RETURNS or dsel[stop - 1] < config.runon_min:
+        prev = max(0.0, start)
+        stop = n_sel
+        for q in range(n_sel):
+            if dsel[q] - prev > run_gap:
+                stop = q
+                break
+            prev = dsel[q]
+        if stop < run_min or dsel[stop - 1] < runon_min:
             continue
-        anchor = int(at_end[np.argmin(dist[at_end])])  # from up to RUN_GAP_M inside
-        if _unbroken_between(pts, int(pts.beam[anchor]), int(pts.beam[sel[0]]), off, band,
-                             dropout):
+        if _unbroken_between(beam, ranges, beam[anchor], beam[sel[0]], off, band, max_run):
             return True
     return False
 
 
-def _unbroken_between(pts, b0: int, b1: int, off: np.ndarray, band: float,
-                      dropout: float) -> bool:
+@numba.njit(cache=True)
+def _unbroken_between(beam, ranges, b0, b1, off, band, max_run):  # pragma: no cover
     """Whether the beams strictly between ``b0`` and ``b1`` return only on the line (within
-    ``band``), unknown (NaN) or nothing in runs no longer than ``max_missing_run``."""
+    ``band``), unknown (NaN) or nothing in runs no longer than ``max_run``."""
     lo_b, hi_b = min(b0, b1), max(b0, b1)
-    r = pts.ranges[lo_b + 1:hi_b]
-    r = r[~np.isnan(r)]
-    miss = np.isinf(r)
-    if miss.any():
-        edges = np.diff(np.concatenate([[0], miss.astype(np.int8), [0]]))
-        if int(np.max(np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1))) > \
-                max_missing_run(dropout):
+    run = 0
+    for bb in range(lo_b + 1, hi_b):
+        r = ranges[bb]
+        if math.isnan(r):
+            continue  # unknown: no evidence, and no break in a run of missing returns
+        if math.isinf(r):
+            run += 1
+            if run > max_run:
+                return False
+        else:
+            run = 0
+    i0 = np.searchsorted(beam, lo_b + 1)
+    i1 = np.searchsorted(beam, hi_b)
+    for i in range(i0, i1):
+        if not abs(off[i]) <= band:
             return False
-    i0, i1 = np.searchsorted(pts.beam, [lo_b + 1, hi_b])
-    return bool(np.all(np.abs(off[i0:i1]) <= band))
+    return True
 
 
 __all__ = ["misfit", "end_shortfall", "runs_past", "END_SHORTFALL_M"]
