@@ -136,3 +136,28 @@ def test_candidate_groups_merge_as_the_numpy_loop(seed):
     assert len(got) == len(want) and len(got) > 2
     assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
     assert over and all(np.array_equal(o, np.flatnonzero(labels == labels[o[0]])) for o in over)
+
+
+def test_line_fit_helpers_match_numpy():
+    """tls_fit's centring (a running sum down each column, as numpy reduces a (K, 2) array
+    over its rows), the corner solve and the corner clearing give numpy's numbers."""
+    from mppidock.perception.lines import _centred, _corner_clear, _solve
+
+    rng = np.random.default_rng(4)
+    for k in list(range(1, 300)) + [1000, 4096, 9000]:
+        p = rng.normal(size=(k, 2)) * 20.0 + rng.normal(size=2) * 100.0
+        p = p[rng.permutation(k)]  # a gathered copy, as the fits take them
+        mean, q = _centred(p)
+        want = np.add.reduce(p, axis=0) / k
+        assert np.array_equal(mean, want) and np.array_equal(q, p - want)
+    for _ in range(200):
+        a = rng.normal(size=(2, 2))
+        b = rng.normal(size=2)
+        assert np.array_equal(_solve(a, b), np.linalg.solve(a, b))
+        pts = rng.normal(size=(50, 2))
+        x = rng.normal(size=2) * 0.5
+        inside = np.ones((50, 3), dtype=bool)
+        _corner_clear(pts, float(x[0]), float(x[1]), 0.7, inside, 0, 2)
+        near = np.hypot(*(pts - x).T) < 0.7
+        assert np.array_equal(inside[:, 0], ~near) and np.array_equal(inside[:, 2], ~near)
+        assert inside[:, 1].all()

@@ -110,9 +110,9 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     sigma : float
         RMS perpendicular residual [m].
     """
-    # points.mean(axis=0), as numpy computes it (the sum over the axis, then / K)
-    mean = np.add.reduce(points, axis=0) / points.shape[0]
-    q = points - mean
+    # points.mean(axis=0) as numpy computes it (a running sum down each column, then / K)
+    # and the centred points, compiled
+    mean, q = _centred(np.ascontiguousarray(points, dtype=np.float64))
     # 2x2 scatter eigen-decomposition == SVD of q, cheaper
     sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
     # direction of largest spread: angle 0.5 atan2(2 sxy, sxx - syy)
@@ -120,6 +120,37 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     n = np.array([-math.sin(phi), math.cos(phi)])
     res = q @ n
     return n, float(n @ mean), float(math.sqrt(max(res @ res / len(points), 0.0)))
+
+
+@numba.njit(cache=True)
+def _centred(points):  # pragma: no cover - compiled
+    """``(mean (2,), points - mean)`` of ``(K, 2)`` points (K >= 1), the mean as
+    ``np.add.reduce(points, axis=0) / K`` gives it: numpy reduces over the rows of a C-ordered
+    ``(K, 2)`` array one row after another, from the first (``tests/perception/
+    test_perception_compiled.py`` checks it against numpy)."""
+    k = points.shape[0]
+    s0, s1 = points[0, 0], points[0, 1]
+    for i in range(1, k):
+        s0 += points[i, 0]
+        s1 += points[i, 1]
+    mean = np.empty(2)
+    mean[0] = s0 / k
+    mean[1] = s1 / k
+    q = np.empty((k, 2))
+    for i in range(k):
+        q[i, 0] = points[i, 0] - mean[0]
+        q[i, 1] = points[i, 1] - mean[1]
+    return mean, q
+
+
+@numba.njit(cache=True)
+def _corner_clear(points, x0, x1, radius, inside, i, j):  # pragma: no cover - compiled
+    """Clear ``inside[:, i]`` and ``inside[:, j]`` for the points within ``radius`` of
+    ``(x0, x1)`` (``np.hypot`` of the differences, as numpy computes them)."""
+    for p in range(points.shape[0]):
+        if np.hypot(points[p, 0] - x0, points[p, 1] - x1) < radius:
+            inside[p, i] = False
+            inside[p, j] = False
 
 
 @numba.njit(cache=True)
@@ -214,12 +245,12 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         if top * (m / sub.shape[0]) < config.line_min_inliers:
             break  # nothing line-like left
         nb = np.array([nb0, nb1])
-        inl = np.flatnonzero(np.abs(q @ nb - db) < thr)
+        inl = (np.abs(q @ nb - db) < thr).nonzero()[0]
         if inl.size < 2:
             break
         for _refit in range(1):
             nb, db, _ = tls_fit(q[inl])
-            new = np.flatnonzero(np.abs(q @ nb - db) < thr)
+            new = (np.abs(q @ nb - db) < thr).nonzero()[0]
             if new.size < 2:
                 break
             inl = new
@@ -231,12 +262,14 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
             sig = 0.0
         direction = np.array([-nb[1], nb[0]])
         tt = q[run] @ direction
-        if run.size >= config.line_min_inliers and tt.max() - tt.min() >= config.line_min_length:
+        if run.size >= config.line_min_inliers and \
+                _MAX(tt) - _MIN(tt) >= config.line_min_length:
             if nb @ origin - db < 0:  # orient the normal toward the sensor
                 nb, db, direction, tt = -nb, -db, -direction, -tt
             foot = db * nb
-            ends = np.array([foot + tt.min() * direction, foot + tt.max() * direction])
-            spread = float(np.sum((tt - tt.mean()) ** 2))
+            ends = np.array([foot + _MIN(tt) * direction, foot + _MAX(tt) * direction])
+            # np.sum((tt - tt.mean()) ** 2) as numpy computes it, without its dispatch
+            spread = float(_SUM((tt - _SUM(tt) / tt.shape[0]) ** 2))
             lines.append(Line(nb, float(db), ends, int(run.size), sig, pool[run], spread))
         # accepted or not, these points are spent (a rejected short run must not block others)
         keep = np.ones(m, dtype=bool)
@@ -285,6 +318,23 @@ def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | N
 
 
 _MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` of a ``(2, 2)`` float matrix the caller knows to be far from
+    singular and a ``(2,)`` vector: the LAPACK solve numpy's function calls, without its
+    argument checks and error-state context (most of its time on a 2 x 2)."""
+    return _SOLVE1(a, b, signature="dd->d")
+
+
+try:  # numpy's own gufunc behind np.linalg.solve for a vector right-hand side
+    from numpy.linalg import _umath_linalg
+
+    _SOLVE1 = _umath_linalg.solve1
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+
+    def _SOLVE1(a, b, signature=None):  # noqa: N802 - stands in for the gufunc
+        return np.linalg.solve(a, b)
 
 
 @numba.njit(cache=True)
@@ -344,23 +394,23 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
             c = float(n[i] @ n[j])
             if abs(c) > 0.7:  # closer than ~45 deg to parallel: no corner
                 continue
-            x = np.linalg.solve(np.array([n[i], n[j]]), np.array([d[i], d[j]]))
+            x = _solve(np.array([n[i], n[j]]), np.array([d[i], d[j]]))
             ti, tj = float(x @ lines[i].direction), float(x @ lines[j].direction)
             m = config.corner_tol  # the first line took the corner: the other stops short
             if lo[i] - m <= ti <= hi[i] + m and lo[j] - m <= tj <= hi[j] + m:
-                near = np.hypot(*(points - x).T) < config.corner_exclusion
-                inside[near, i] = inside[near, j] = False
+                _corner_clear(points, float(x[0]), float(x[1]),
+                              float(config.corner_exclusion), inside, i, j)
     owner, owned = _nearest_inside(dist, inside)
     out = []
     for k, ln in enumerate(lines):
-        idx = np.flatnonzero(owned & (owner == k))
+        idx = (owned & (owner == k)).nonzero()[0]
         new = (_make_line(points[idx], idx, origin)
                if idx.size >= config.line_min_inliers else None)
         if new is None:
             out.append(ln)
             continue
         # the segment still reaches into the corner: ends from all the points it owns
-        ends_idx = np.flatnonzero(owned_all & (owner_all == k))
+        ends_idx = (owned_all & (owner_all == k)).nonzero()[0]
         tt = points[ends_idx] @ new.direction
         foot = new.offset * new.normal
         ends = np.array([foot + _MIN(tt) * new.direction, foot + _MAX(tt) * new.direction])
