@@ -144,6 +144,9 @@ def _intruders(points, cx, cy, theta, hd, hw, ht, B, margin, tol, face_band):
 
 
 _BOX_CACHE: dict[tuple[float, float, float], tuple] = {}
+# m, the radius of the disc around the U's center its walls lie in, per berth size (the
+# beams outside its bearing sector are not cast)
+_RADIUS: dict[tuple[float, float, float], float] = {}
 
 
 def _wall_box_tuple(dock: DockConfig) -> tuple:
@@ -214,8 +217,10 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     """
     segs_local, wall = model_segments_local(dock)
     segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
-    radius = 0.5 * math.hypot(dock.depth + dock.wall_thickness,
-                              dock.width + dock.wall_thickness) + 0.05
+    radius = _RADIUS.get((dock.depth, dock.width, dock.wall_thickness))
+    if radius is None:
+        radius = _RADIUS[(dock.depth, dock.width, dock.wall_thickness)] = 0.5 * math.hypot(
+            dock.depth + dock.wall_thickness, dock.width + dock.wall_thickness) + 0.05
     ws = np.zeros(3, dtype=np.int64)
     wt = np.zeros((2, 3), dtype=np.int64)
     n_pred, sup, con, miss = _score_kernel(
@@ -247,8 +252,11 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     if dropout <= 0.0:
         through = wt[0] + wt[1]
         h.wall_through = through * stride
-        h.seen_through = bool(np.any((h.wall_through >= config.wall_through_min)
-                                     & (through > config.wall_through_ratio * (ws + through))))
+        # per wall, on Python numbers (the same comparisons: the counts are small integers,
+        # exact as floats): wall_through >= wall_through_min and through > ratio (ws + through)
+        ratio, least = config.wall_through_ratio, config.wall_through_min
+        h.seen_through = any(t * stride >= least and t > ratio * float(w + t)
+                             for t, w in zip(through.tolist(), ws.tolist(), strict=True))
     h.score = float(h.support) - config.score_contra_weight * float(h.contra)
 
 
