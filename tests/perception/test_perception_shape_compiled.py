@@ -203,3 +203,17 @@ def test_lazy_contradiction_is_the_full_test():
             assert (h.support, h.contra, h.blocked) == (full.support, full.contra, full.blocked)
             seen.add(lazy)
     assert seen == {True, False}
+
+
+def test_scalar_wrap_is_the_array_wrap():
+    """ufit places a reading's heading by the scalar wrap: numpy's wrap's numbers."""
+    from mppidock.world.frames import wrap_angle, wrap_angle_scalar
+
+    rng = np.random.default_rng(2)
+    a = np.concatenate([rng.uniform(-20.0, 20.0, 20000),
+                        math.pi + rng.normal(0.0, 1e-3, 500), -math.pi + rng.normal(0.0, 1e-3, 500),
+                        rng.integers(-5, 6, 500) * math.pi,
+                        [0.0, -0.0, np.nextafter(-math.pi, -4.0), np.nextafter(math.pi, 4.0)]])
+    for x, y in zip(a.tolist(), wrap_angle(a).tolist(), strict=True):
+        w = wrap_angle_scalar(x)
+        assert w == y and math.copysign(1.0, w) == math.copysign(1.0, y)

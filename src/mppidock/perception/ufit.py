@@ -38,7 +38,7 @@ from mppidock.perception.uscore import (  # noqa: F401 - re-exported
     place_segments,
     score_hypothesis,
 )
-from mppidock.world.frames import wrap_angle
+from mppidock.world.frames import wrap_angle_scalar
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -147,7 +147,7 @@ def _sign_toward(theta_axis: float, hint: np.ndarray) -> float:
 def _make(lines, roles, hint, dock, config, kind, priors=()):
     """Hypothesis from wall roles; ``hint`` picks the sign of the axis (into the berth)."""
     ax, var_t = axis_angle(lines, roles, config)
-    theta = float(wrap_angle(_sign_toward(ax, hint)))
+    theta = wrap_angle_scalar(_sign_toward(ax, hint))
     center, cov = solve_center(lines, roles, theta, var_t, dock, config, priors)
     return Hypothesis(center=center, theta=theta, roles=tuple(roles), kind=kind,
                       covariance=cov)
@@ -186,10 +186,12 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     out: list[Hypothesis] = []
     n = len(lines)
 
-    def par(a: Line, b: Line) -> float:
-        """Angle tolerance [rad]: parallel_tol, widened to 3 sigma of the two directions for
-        short or sparse walls (at most 2.5 x parallel_tol)."""
-        sig = math.sqrt(1.0 / _direction_weight(a, config) + 1.0 / _direction_weight(b, config))
+    inv_w = [1.0 / _direction_weight(ln, config) for ln in lines]  # [rad^2] per line
+
+    def par(a: int, b: int) -> float:
+        """Angle tolerance [rad] of lines ``a`` and ``b``: parallel_tol, widened to 3 sigma of
+        the two directions for short or sparse walls (at most 2.5 x parallel_tol)."""
+        sig = math.sqrt(inv_w[a] + inv_w[b])
         return min(max(config.parallel_tol, 3.0 * sig), 2.5 * config.parallel_tol)
 
     def side_labels(i, j, v):
@@ -204,7 +206,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             if not (ok[i] and ok[j]):
                 continue
             li, lj = lines[i], lines[j]
-            if abs(_wrap_pi_half(li.angle - lj.angle)) > par(li, lj):
+            if abs(_wrap_pi_half(li.angle - lj.angle)) > par(i, j):
                 continue
             sep = 0.5 * (abs(li.normal @ lj.midpoint - li.offset)
                          + abs(lj.normal @ li.midpoint - lj.offset))
@@ -223,7 +225,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                 if k in (i, j) or not ok[k]:
                     continue
                 lk = lines[k]
-                if abs(_wrap_pi_half(lk.angle - ax - math.pi / 2)) > par(lk, lk):
+                if abs(_wrap_pi_half(lk.angle - ax - math.pi / 2)) > par(k, k):
                     continue
                 if abs(float(lk.midpoint @ perp) - mid_lat) > hw + config.corner_tol:
                     continue
@@ -256,7 +258,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             if i == k or not (ok[i] and ok[k]):
                 continue
             li, lk = lines[i], lines[k]
-            if abs(_wrap_pi_half(li.angle - lk.angle - math.pi / 2)) > par(li, lk):
+            if abs(_wrap_pi_half(li.angle - lk.angle - math.pi / 2)) > par(i, k):
                 continue
             # the back's end nearest the side line, and the side's end nearest the back line
             db_end = np.abs(lk.ends @ li.normal - li.offset)
