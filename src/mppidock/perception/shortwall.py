@@ -26,6 +26,7 @@ from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.lines import Line
 from mppidock.perception.ufit import Hypothesis, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
+from mppidock.world.geometry import dock_wall_segments_local
 
 # m, the shortest wall line read this way (chosen: a quarter of the wall; the benchmark's
 # clutter views it recovers show 1.3-3 m of a wall, and the many shorter faces of boxes and
@@ -52,8 +53,9 @@ def short_wall_readings(examined: list[tuple[list[Line], np.ndarray, int]], dock
             continue
         center = [ln.shifted(half_t) for ln in keep]
         thins = [thin] * len(center)
-        for h in enumerate_hypotheses(center, dock, short, ("back", "side")):
-            if _walls_near(h, returns, dock, config) * stride < config.min_support // 2:
+        hyps = enumerate_hypotheses(center, dock, short, ("back", "side"))
+        for h, near in zip(hyps, _walls_near(hyps, returns, dock, config), strict=True):
+            if near * stride < config.min_support // 2:
                 continue  # no second wall's returns where the reading has one: cheap test
             score(h)
             if accepted(h, config) and int(np.sum(h.wall_support >= config.min_support)) >= 2 \
@@ -62,32 +64,43 @@ def short_wall_readings(examined: list[tuple[list[Line], np.ndarray, int]], dock
     return out
 
 
-def _walls_near(h: Hypothesis, returns: np.ndarray, dock: DockConfig,
-                config: PerceptionConfig) -> int:
-    """The second most returns within ``ransac_threshold`` of one of the three model walls
-    of ``h`` (between its ends): a bound on its second-best wall's support."""
-    return int(_near_counts(returns, float(h.center[0]), float(h.center[1]), float(h.theta),
-                            dock.depth / 2, dock.width / 2,
-                            dock.wall_thickness / 2 + config.ransac_threshold))
+def _walls_near(hyps: list[Hypothesis], returns: np.ndarray, dock: DockConfig,
+                config: PerceptionConfig) -> np.ndarray:
+    """``(len(hyps),)`` for each reading the second most returns within ``ransac_threshold``
+    of one of its three model walls (their center lines as
+    ``world.geometry.dock_wall_segments_local`` places them, between their ends): a bound on
+    its second-best wall's support."""
+    seg = dock_wall_segments_local(dock)
+    pose = np.array([[h.center[0], h.center[1], h.theta] for h in hyps],
+                    dtype=float).reshape(-1, 3)
+    return _near_counts(returns, pose, float(seg[0, 2]), float(seg[1, 1]),
+                        dock.wall_thickness / 2 + config.ransac_threshold)
 
 
 @numba.njit(cache=True)
-def _near_counts(points, cx, cy, theta, hd, hw, band):  # pragma: no cover - compiled
-    c, s = math.cos(theta), math.sin(theta)
-    n0 = n1 = n2 = 0
-    for i in range(points.shape[0]):
-        dx, dy = points[i, 0] - cx, points[i, 1] - cy
-        x = c * dx + s * dy
-        y = -s * dx + c * dy
-        if abs(x) <= hd + band:
-            if abs(y + hw) <= band:
-                n0 += 1
-            elif abs(y - hw) <= band:
-                n1 += 1
-        if abs(y) <= hw + band and abs(x - hd) <= band:
-            n2 += 1
-    lo, mid, hi = sorted((n0, n1, n2))
-    return mid
+def _near_counts(points, pose, hd, hw, band):  # pragma: no cover - compiled
+    """Per reading ``pose[k] = (cx, cy, theta)``: the returns within ``band`` of the side
+    walls' center lines ``y = -+hw`` (``|x| <= hd + band``) and of the back wall's
+    ``x = hd`` (``|y| <= hw + band``), dock frame; the middle of the three counts."""
+    out = np.zeros(pose.shape[0], dtype=np.int64)
+    for k in range(pose.shape[0]):
+        cx, cy, theta = pose[k, 0], pose[k, 1], pose[k, 2]
+        c, s = math.cos(theta), math.sin(theta)
+        n0 = n1 = n2 = 0
+        for i in range(points.shape[0]):
+            dx, dy = points[i, 0] - cx, points[i, 1] - cy
+            x = c * dx + s * dy
+            y = -s * dx + c * dy
+            if abs(x) <= hd + band:
+                if abs(y + hw) <= band:
+                    n0 += 1
+                elif abs(y - hw) <= band:
+                    n1 += 1
+            if abs(y) <= hw + band and abs(x - hd) <= band:
+                n2 += 1
+        lo, mid, hi = sorted((n0, n1, n2))
+        out[k] = mid
+    return out
 
 
 __all__ = ["short_wall_readings"]
