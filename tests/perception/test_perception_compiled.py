@@ -161,3 +161,29 @@ def test_line_fit_helpers_match_numpy():
         near = np.hypot(*(pts - x).T) < 0.7
         assert np.array_equal(inside[:, 0], ~near) and np.array_equal(inside[:, 2], ~near)
         assert inside[:, 1].all()
+
+
+def test_line_extraction_helpers_match_numpy():
+    """extract_lines' inlier band, spent-point removal and segment ends / spread give
+    numpy's numbers."""
+    from mppidock.perception.lines import _drop, _segment, _within
+
+    rng = np.random.default_rng(5)
+    for n in list(range(1, 200)) + [700, 3000]:
+        x = rng.normal(size=n)
+        d = float(rng.normal()) * 0.1
+        assert np.array_equal(_within(x, d, 0.25), np.flatnonzero(np.abs(x - d) < 0.25))
+        pool = np.sort(rng.choice(5 * n, n, replace=False)).astype(np.int64)
+        idx = rng.choice(n, rng.integers(0, n + 1), replace=False)
+        keep = np.ones(n, dtype=bool)
+        keep[idx] = False
+        assert np.array_equal(_drop(pool, idx), pool[keep])
+        tt = rng.normal(size=n) * 3.0 + rng.normal() * 50.0
+        db, nb = float(rng.normal() * 20.0), rng.normal(size=2)
+        direction = np.array([-nb[1], nb[0]])
+        foot = db * nb
+        ends, spread = _segment(tt, float(foot[0]), float(foot[1]), float(direction[0]),
+                                float(direction[1]))
+        assert np.array_equal(ends, np.array([foot + tt.min() * direction,
+                                              foot + tt.max() * direction]))
+        assert spread == float(np.sum((tt - tt.mean()) ** 2))

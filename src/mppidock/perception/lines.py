@@ -144,6 +144,129 @@ def _centred(points):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _block_sum(a, lo, n):  # pragma: no cover - compiled
+    """numpy's pairwise-sum leaf over ``a[lo:lo + n]`` (``n <= 128``): below 8 one running
+    sum, else 8 accumulators combined as a tree, then the remainder."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
+    """``np.add.reduce`` of the contiguous ``a[lo:lo + n]`` as numpy sums it (pairwise:
+    leaves of at most 128 (:func:`_block_sum`), a longer run split in halves at a multiple of
+    8 and the halves' sums added), so that a mean taken from it is numpy's to the last bit.
+    The recursion is walked on an explicit stack (a compiled recursive function does not
+    cache)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    s_lo = np.empty(128, dtype=np.int64)
+    s_n = np.empty(128, dtype=np.int64)
+    s_join = np.empty(128, dtype=np.bool_)
+    res = np.empty(128)
+    sp = 1
+    s_lo[0], s_n[0], s_join[0] = lo, n, False
+    rp = 0
+    while sp > 0:
+        sp -= 1
+        at, m, join = s_lo[sp], s_n[sp], s_join[sp]
+        if join:  # both halves summed: left, right on top
+            res[rp - 2] = res[rp - 2] + res[rp - 1]
+            rp -= 1
+        elif m <= 128:
+            res[rp] = _block_sum(a, at, m)
+            rp += 1
+        else:
+            n2 = m // 2
+            n2 -= n2 % 8
+            # popped in the order: left half, right half, then the join
+            s_lo[sp], s_n[sp], s_join[sp] = at, m, True
+            s_lo[sp + 1], s_n[sp + 1], s_join[sp + 1] = at + n2, m - n2, False
+            s_lo[sp + 2], s_n[sp + 2], s_join[sp + 2] = at, n2, False
+            sp += 3
+    return res[0]
+
+
+@numba.njit(cache=True)
+def _within(x, d, thr):  # pragma: no cover - compiled
+    """``np.flatnonzero(np.abs(x - d) < thr)``."""
+    n = 0
+    for i in range(x.shape[0]):
+        if abs(x[i] - d) < thr:
+            n += 1
+    out = np.empty(n, dtype=np.int64)
+    n = 0
+    for i in range(x.shape[0]):
+        if abs(x[i] - d) < thr:
+            out[n] = i
+            n += 1
+    return out
+
+
+@numba.njit(cache=True)
+def _drop(pool, idx):  # pragma: no cover - compiled
+    """``pool`` without the positions ``idx`` (``keep = ones; keep[idx] = False;
+    pool[keep]``)."""
+    keep = np.ones(pool.shape[0], dtype=np.bool_)
+    for i in idx:
+        keep[i] = False
+    n = 0
+    for i in range(pool.shape[0]):
+        if keep[i]:
+            n += 1
+    out = np.empty(n, dtype=pool.dtype)
+    n = 0
+    for i in range(pool.shape[0]):
+        if keep[i]:
+            out[n] = pool[i]
+            n += 1
+    return out
+
+
+@numba.njit(cache=True)
+def _segment(tt, foot0, foot1, d0, d1):  # pragma: no cover - compiled
+    """A fitted segment's ``ends (2, 2)`` (``foot + min(tt) direction``, ``foot + max(tt)
+    direction``) and its spread ``sum (tt - mean tt)^2``, as numpy computes them (the
+    mean and sum pairwise, :func:`_pairwise_sum`)."""
+    n = tt.shape[0]
+    lo, hi = tt[0], tt[0]
+    for i in range(1, n):
+        lo = min(lo, tt[i])
+        hi = max(hi, tt[i])
+    ends = np.empty((2, 2))
+    ends[0, 0] = foot0 + lo * d0
+    ends[0, 1] = foot1 + lo * d1
+    ends[1, 0] = foot0 + hi * d0
+    ends[1, 1] = foot1 + hi * d1
+    mean = _pairwise_sum(tt, 0, n) / n
+    dev = np.empty(n)
+    for i in range(n):
+        dev[i] = (tt[i] - mean) * (tt[i] - mean)
+    return ends, _pairwise_sum(dev, 0, n)
+
+
+@numba.njit(cache=True)
 def _corner_clear(points, x0, x1, radius, inside, i, j):  # pragma: no cover - compiled
     """Clear ``inside[:, i]`` and ``inside[:, j]`` for the points within ``radius`` of
     ``(x0, x1)`` (``np.hypot`` of the differences, as numpy computes them)."""
@@ -245,36 +368,37 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         if top * (m / sub.shape[0]) < config.line_min_inliers:
             break  # nothing line-like left
         nb = np.array([nb0, nb1])
-        inl = (np.abs(q @ nb - db) < thr).nonzero()[0]
+        inl = _within(q @ nb, float(db), thr)
         if inl.size < 2:
             break
         for _refit in range(1):
             nb, db, _ = tls_fit(q[inl])
-            new = (np.abs(q @ nb - db) < thr).nonzero()[0]
+            new = _within(q @ nb, db, thr)
             if new.size < 2:
                 break
             inl = new
         direction = np.array([-nb[1], nb[0]])
         run = inl[_largest_run(np.ascontiguousarray(q[inl] @ direction), config.line_max_gap)]
+        q_run = q[run]
         if run.size >= 2:
-            nb, db, sig = tls_fit(q[run])
+            nb, db, sig = tls_fit(q_run)
         else:
             sig = 0.0
         direction = np.array([-nb[1], nb[0]])
-        tt = q[run] @ direction
+        tt = q_run @ direction
         if run.size >= config.line_min_inliers and \
                 _MAX(tt) - _MIN(tt) >= config.line_min_length:
             if nb @ origin - db < 0:  # orient the normal toward the sensor
                 nb, db, direction, tt = -nb, -db, -direction, -tt
-            foot = db * nb
-            ends = np.array([foot + _MIN(tt) * direction, foot + _MAX(tt) * direction])
-            # np.sum((tt - tt.mean()) ** 2) as numpy computes it, without its dispatch
-            spread = float(_SUM((tt - _SUM(tt) / tt.shape[0]) ** 2))
-            lines.append(Line(nb, float(db), ends, int(run.size), sig, pool[run], spread))
+            # ends foot + min / max(tt) direction (foot = db nb) and the spread
+            # sum (tt - mean)^2, numpy's numbers
+            ends, spread = _segment(np.ascontiguousarray(tt), float(db * nb[0]),
+                                    float(db * nb[1]), float(direction[0]),
+                                    float(direction[1]))
+            lines.append(Line(nb, float(db), ends, int(run.size), sig, pool[run],
+                              float(spread)))
         # accepted or not, these points are spent (a rejected short run must not block others)
-        keep = np.ones(m, dtype=bool)
-        keep[run if run.size >= 2 else inl] = False
-        pool = pool[keep]
+        pool = _drop(pool, run if run.size >= 2 else inl)
     return refine_lines(points, lines, origin, config)
 
 
