@@ -140,6 +140,15 @@ def _spread(points: np.ndarray) -> float:
     return float(np.max(p.max(axis=0) - p.min(axis=0)))
 
 
+def _spread_reaches(points: np.ndarray, least: float) -> bool:
+    """``_spread(points) >= least``: decided on the extents along x and y where one of them
+    reaches ``least`` (the largest extent is at least theirs), else by :func:`_spread`."""
+    ext = np.maximum.reduce(points, axis=0) - np.minimum.reduce(points, axis=0)
+    if max(float(ext[0]), float(ext[1])) >= least:
+        return True
+    return _spread(points) >= least
+
+
 def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
     return not same_reading(a.center, a.theta, b.center, b.theta)
 
@@ -314,7 +323,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                               ctx.dropout)
 
     for g in groups:
-        if g.size < config.min_support or _spread(pts.world[g]) < config.min_group_spread:
+        if g.size < config.min_support or \
+                not _spread_reaches(pts.world[g], config.min_group_spread):
             small.append(g)
             continue  # too few returns to reach min_support, or too small to be the dock
         most = max((h.n_walls for h, _, _ in scored), default=0)

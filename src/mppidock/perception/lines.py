@@ -507,8 +507,9 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     d = np.array([ln.offset for ln in lines])
     dist = np.abs(points @ n.T - d)  # (M, L)
     along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
-    lo = np.array([min(ln.ends @ ln.direction) for ln in lines]) - config.ransac_threshold
-    hi = np.array([max(ln.ends @ ln.direction) for ln in lines]) + config.ransac_threshold
+    ends_t = [ln.ends @ ln.direction for ln in lines]
+    lo = np.array([_MIN(t) for t in ends_t]) - config.ransac_threshold
+    hi = np.array([_MAX(t) for t in ends_t]) + config.ransac_threshold
     # the nearest line each point is inside, corners included (for the ends)
     inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
                                               float(config.ransac_threshold))
