@@ -249,7 +249,7 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
         ai, aj = np.nonzero(new & ~occ)
         ri, rj = np.nonzero(occ & ~new)
         got = _mask_diff(new, occ)
-        assert all(np.array_equal(g, w) for g, w in zip(got, (ai, aj, ri, rj)))
+        assert all(np.array_equal(g, w) for g, w in zip(got, (ai, aj, ri, rj), strict=True))
         ci, cj = np.nonzero(new)
         _distance_field_update(D, ci.astype(np.int64), cj.astype(np.int64),
                                ai.astype(np.int64), aj.astype(np.int64),
@@ -266,7 +266,7 @@ def _evidence_reference(E, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles,
     first (once per cell), then each ray's cells in turn, each cell freed once per scan."""
     nx, ny = E.shape
     hits, freed = set(), set()
-    for x, y in zip(hx, hy):
+    for x, y in zip(hx, hy, strict=True):
         i, j = int(math.floor((x - ox) / h + 0.5)), int(math.floor((y - oy) / h + 0.5))
         if border <= i < nx - border and border <= j < ny - border and (i, j) not in hits:
             hits.add((i, j))

@@ -36,11 +36,12 @@ from mppidock.perception.segmentation import (
     split_oversized,
 )
 from mppidock.perception.shape import misfit
-from mppidock.perception.shortwall import short_wall_readings
+from mppidock.perception.shortwall import narrowly_refused, short_wall_readings
 from mppidock.perception.slide import slide_along_axis
 from mppidock.perception.ufit import (
     STAGES,
     Hypothesis,
+    contradicted,
     crosses_structure,
     enumerate_hypotheses,
     score_hypothesis,
@@ -139,6 +140,15 @@ def _spread(points: np.ndarray) -> float:
     return float(np.max(p.max(axis=0) - p.min(axis=0)))
 
 
+def _spread_reaches(points: np.ndarray, least: float) -> bool:
+    """``_spread(points) >= least``: decided on the extents along x and y where one of them
+    reaches ``least`` (the largest extent is at least theirs), else by :func:`_spread`."""
+    ext = np.maximum.reduce(points, axis=0) - np.minimum.reduce(points, axis=0)
+    if max(float(ext[0]), float(ext[1])) >= least:
+        return True
+    return _spread(points) >= least
+
+
 def _distinct(a: Hypothesis, b: Hypothesis) -> bool:
     return not same_reading(a.center, a.theta, b.center, b.theta)
 
@@ -219,6 +229,27 @@ def score_pose(ctx: ScanContext, center, theta: float, dock: DockConfig,
     return h
 
 
+def pose_contradicted(ctx: ScanContext, center, theta: float, dock: DockConfig,
+                      config: PerceptionConfig = _DEFAULT) -> tuple[bool, Hypothesis]:
+    """``(ufit.contradicted(h), h)`` for ``h = score_pose(ctx, center, theta, dock, config)``,
+    with the structure and run-on tests (``h.crossed``, ``h.runs_on``) made only where they
+    can change that answer: each can only add a reason to contradict, so a pose the ray
+    counts contradict already is not tested further (its ``crossed`` / ``runs_on`` are then
+    left ``False``)."""
+    h = Hypothesis(center=np.asarray(center, dtype=float)[:2].copy(), theta=float(theta),
+                   roles=(), kind="pose", covariance=np.zeros((3, 3)))
+    cfg = _scaled(ctx, config)
+    score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
+                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
+    if contradicted(h, cfg):
+        return True, h
+    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
+    if h.crossed:
+        return True, h
+    h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, cfg)
+    return contradicted(h, cfg), h
+
+
 def _scaled(ctx: ScanContext, config: PerceptionConfig) -> PerceptionConfig:
     """``config`` with the scan's noise scale applied (``ctx.config`` when it is the one the
     scan was prepared with)."""
@@ -271,17 +302,39 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     examined: list[tuple[list[Line], np.ndarray, int]] = []
     small: list[np.ndarray] = []  # groups too small to be examined alone
 
-    def _score(h: Hypothesis) -> None:
+    # id(h) -> (h, how many of ctx.surfaces h's runs_on was evaluated on)
+    surfaces_checked: dict[int, tuple[Hypothesis, int]] = {}
+
+    def _score(h: Hypothesis) -> bool:
+        """Score ``h``; whether its structure test was made."""
         score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
                          max_range, stride, ctx.dropout)
+        # every reading is judged by accepted() alone: the structure, run-on and shape
+        # checks only where they can change its outcome, the cheapest first (elsewhere
+        # crossed / runs_on / misfit stay False, read by nothing but _score_short's caller)
+        if not accepted(h, config):
+            return False
         h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+        if h.crossed:
+            return True
         h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
-        if accepted(h, config):  # the shape checks only where they can change the outcome
+        surfaces_checked[id(h)] = (h, len(ctx.surfaces))
+        if not h.runs_on:
             h.misfit = misfit(h.center, h.theta, pts, dock, config, ctx.noise_sigma,
                               ctx.dropout)
+        return True
+
+    def _score_short(h: Hypothesis) -> None:
+        # the short-wall pass refits readings accepted() refuses narrowly and reads their
+        # structure and run-on tests (shortwall._near_miss): made for those too
+        if not _score(h) and narrowly_refused(h, config):
+            h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+            if not h.crossed:
+                h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
 
     for g in groups:
-        if g.size < config.min_support or _spread(pts.world[g]) < config.min_group_spread:
+        if g.size < config.min_support or \
+                not _spread_reaches(pts.world[g], config.min_group_spread):
             small.append(g)
             continue  # too few returns to reach min_support, or too small to be the dock
         most = max((h.n_walls for h, _, _ in scored), default=0)
@@ -321,11 +374,15 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         scored += across_groups(pts, examined, small, dock, config, half_t, max_len, _score,
                                 run_on=bool(ctx.structures))
     if not scored and examined:  # no reading at all: a short wall and a second wall seen
-        scored = short_wall_readings(examined, dock, config, half_t, _score, returns, stride,
-                                     pts)
+        scored = short_wall_readings(examined, dock, config, half_t, _score_short, returns,
+                                     stride, pts)
     if ctx.surfaces:  # a surface found in a later group rules out an earlier reading too
+        # (each reading checked on the surfaces found after its own check: runs_on is true
+        # when any surface runs on, so that is the test on all of them)
         scored = [hl for hl in scored
-                  if not runs_on(hl[0].center, hl[0].theta, dock, ctx.surfaces, config)]
+                  if not runs_on(hl[0].center, hl[0].theta, dock,
+                                 ctx.surfaces[surfaces_checked.get(id(hl[0]), (None, 0))[1]:],
+                                 config)]
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -404,4 +461,4 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         hypotheses=tuple((a.center.copy(), float(wrap_angle(a.theta))) for a in alts))
 
 
-__all__ = ["detect_dock", "prepare_scan", "score_pose", "ScanContext", "Prior"]
+__all__ = ["detect_dock", "prepare_scan", "score_pose", "pose_contradicted", "ScanContext", "Prior"]

@@ -110,9 +110,9 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     sigma : float
         RMS perpendicular residual [m].
     """
-    # points.mean(axis=0), as numpy computes it (the sum over the axis, then / K)
-    mean = np.add.reduce(points, axis=0) / points.shape[0]
-    q = points - mean
+    # points.mean(axis=0) as numpy computes it (a running sum down each column, then / K)
+    # and the centred points, compiled
+    mean, q = _centred(np.ascontiguousarray(points, dtype=np.float64))
     # 2x2 scatter eigen-decomposition == SVD of q, cheaper
     sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
     # direction of largest spread: angle 0.5 atan2(2 sxy, sxx - syy)
@@ -120,6 +120,160 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     n = np.array([-math.sin(phi), math.cos(phi)])
     res = q @ n
     return n, float(n @ mean), float(math.sqrt(max(res @ res / len(points), 0.0)))
+
+
+@numba.njit(cache=True)
+def _centred(points):  # pragma: no cover - compiled
+    """``(mean (2,), points - mean)`` of ``(K, 2)`` points (K >= 1), the mean as
+    ``np.add.reduce(points, axis=0) / K`` gives it: numpy reduces over the rows of a C-ordered
+    ``(K, 2)`` array one row after another, from the first (``tests/perception/
+    test_perception_compiled.py`` checks it against numpy)."""
+    k = points.shape[0]
+    s0, s1 = points[0, 0], points[0, 1]
+    for i in range(1, k):
+        s0 += points[i, 0]
+        s1 += points[i, 1]
+    mean = np.empty(2)
+    mean[0] = s0 / k
+    mean[1] = s1 / k
+    q = np.empty((k, 2))
+    for i in range(k):
+        q[i, 0] = points[i, 0] - mean[0]
+        q[i, 1] = points[i, 1] - mean[1]
+    return mean, q
+
+
+@numba.njit(cache=True)
+def _block_sum(a, lo, n):  # pragma: no cover - compiled
+    """numpy's pairwise-sum leaf over ``a[lo:lo + n]`` (``n <= 128``): below 8 one running
+    sum, else 8 accumulators combined as a tree, then the remainder."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
+    """``np.add.reduce`` of the contiguous ``a[lo:lo + n]`` as numpy sums it (pairwise:
+    leaves of at most 128 (:func:`_block_sum`), a longer run split in halves at a multiple of
+    8 and the halves' sums added), so that a mean taken from it is numpy's to the last bit.
+    The recursion is walked on an explicit stack (a compiled recursive function does not
+    cache)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    s_lo = np.empty(128, dtype=np.int64)
+    s_n = np.empty(128, dtype=np.int64)
+    s_join = np.empty(128, dtype=np.bool_)
+    res = np.empty(128)
+    sp = 1
+    s_lo[0], s_n[0], s_join[0] = lo, n, False
+    rp = 0
+    while sp > 0:
+        sp -= 1
+        at, m, join = s_lo[sp], s_n[sp], s_join[sp]
+        if join:  # both halves summed: left, right on top
+            res[rp - 2] = res[rp - 2] + res[rp - 1]
+            rp -= 1
+        elif m <= 128:
+            res[rp] = _block_sum(a, at, m)
+            rp += 1
+        else:
+            n2 = m // 2
+            n2 -= n2 % 8
+            # popped in the order: left half, right half, then the join
+            s_lo[sp], s_n[sp], s_join[sp] = at, m, True
+            s_lo[sp + 1], s_n[sp + 1], s_join[sp + 1] = at + n2, m - n2, False
+            s_lo[sp + 2], s_n[sp + 2], s_join[sp + 2] = at, n2, False
+            sp += 3
+    return res[0]
+
+
+@numba.njit(cache=True)
+def _within(x, d, thr):  # pragma: no cover - compiled
+    """``np.flatnonzero(np.abs(x - d) < thr)``."""
+    n = 0
+    for i in range(x.shape[0]):
+        if abs(x[i] - d) < thr:
+            n += 1
+    out = np.empty(n, dtype=np.int64)
+    n = 0
+    for i in range(x.shape[0]):
+        if abs(x[i] - d) < thr:
+            out[n] = i
+            n += 1
+    return out
+
+
+@numba.njit(cache=True)
+def _drop(pool, idx):  # pragma: no cover - compiled
+    """``pool`` without the positions ``idx`` (``keep = ones; keep[idx] = False;
+    pool[keep]``)."""
+    keep = np.ones(pool.shape[0], dtype=np.bool_)
+    for i in idx:
+        keep[i] = False
+    n = 0
+    for i in range(pool.shape[0]):
+        if keep[i]:
+            n += 1
+    out = np.empty(n, dtype=pool.dtype)
+    n = 0
+    for i in range(pool.shape[0]):
+        if keep[i]:
+            out[n] = pool[i]
+            n += 1
+    return out
+
+
+@numba.njit(cache=True)
+def _segment(tt, foot0, foot1, d0, d1):  # pragma: no cover - compiled
+    """A fitted segment's ``ends (2, 2)`` (``foot + min(tt) direction``, ``foot + max(tt)
+    direction``) and its spread ``sum (tt - mean tt)^2``, as numpy computes them (the
+    mean and sum pairwise, :func:`_pairwise_sum`)."""
+    n = tt.shape[0]
+    lo, hi = tt[0], tt[0]
+    for i in range(1, n):
+        lo = min(lo, tt[i])
+        hi = max(hi, tt[i])
+    ends = np.empty((2, 2))
+    ends[0, 0] = foot0 + lo * d0
+    ends[0, 1] = foot1 + lo * d1
+    ends[1, 0] = foot0 + hi * d0
+    ends[1, 1] = foot1 + hi * d1
+    mean = _pairwise_sum(tt, 0, n) / n
+    dev = np.empty(n)
+    for i in range(n):
+        dev[i] = (tt[i] - mean) * (tt[i] - mean)
+    return ends, _pairwise_sum(dev, 0, n)
+
+
+@numba.njit(cache=True)
+def _corner_clear(points, x0, x1, radius, inside, i, j):  # pragma: no cover - compiled
+    """Clear ``inside[:, i]`` and ``inside[:, j]`` for the points within ``radius`` of
+    ``(x0, x1)`` (``np.hypot`` of the differences, as numpy computes them)."""
+    for p in range(points.shape[0]):
+        if np.hypot(points[p, 0] - x0, points[p, 1] - x1) < radius:
+            inside[p, i] = False
+            inside[p, j] = False
 
 
 @numba.njit(cache=True)
@@ -214,34 +368,37 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
         if top * (m / sub.shape[0]) < config.line_min_inliers:
             break  # nothing line-like left
         nb = np.array([nb0, nb1])
-        inl = np.flatnonzero(np.abs(q @ nb - db) < thr)
+        inl = _within(q @ nb, float(db), thr)
         if inl.size < 2:
             break
         for _refit in range(1):
             nb, db, _ = tls_fit(q[inl])
-            new = np.flatnonzero(np.abs(q @ nb - db) < thr)
+            new = _within(q @ nb, db, thr)
             if new.size < 2:
                 break
             inl = new
         direction = np.array([-nb[1], nb[0]])
         run = inl[_largest_run(np.ascontiguousarray(q[inl] @ direction), config.line_max_gap)]
+        q_run = q[run]
         if run.size >= 2:
-            nb, db, sig = tls_fit(q[run])
+            nb, db, sig = tls_fit(q_run)
         else:
             sig = 0.0
         direction = np.array([-nb[1], nb[0]])
-        tt = q[run] @ direction
-        if run.size >= config.line_min_inliers and tt.max() - tt.min() >= config.line_min_length:
+        tt = q_run @ direction
+        if run.size >= config.line_min_inliers and \
+                _MAX(tt) - _MIN(tt) >= config.line_min_length:
             if nb @ origin - db < 0:  # orient the normal toward the sensor
                 nb, db, direction, tt = -nb, -db, -direction, -tt
-            foot = db * nb
-            ends = np.array([foot + tt.min() * direction, foot + tt.max() * direction])
-            spread = float(np.sum((tt - tt.mean()) ** 2))
-            lines.append(Line(nb, float(db), ends, int(run.size), sig, pool[run], spread))
+            # ends foot + min / max(tt) direction (foot = db nb) and the spread
+            # sum (tt - mean)^2, numpy's numbers
+            ends, spread = _segment(np.ascontiguousarray(tt), float(db * nb[0]),
+                                    float(db * nb[1]), float(direction[0]),
+                                    float(direction[1]))
+            lines.append(Line(nb, float(db), ends, int(run.size), sig, pool[run],
+                              float(spread)))
         # accepted or not, these points are spent (a rejected short run must not block others)
-        keep = np.ones(m, dtype=bool)
-        keep[run if run.size >= 2 else inl] = False
-        pool = pool[keep]
+        pool = _drop(pool, run if run.size >= 2 else inl)
     return refine_lines(points, lines, origin, config)
 
 
@@ -285,6 +442,23 @@ def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | N
 
 
 _MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` of a ``(2, 2)`` float matrix the caller knows to be far from
+    singular and a ``(2,)`` vector: the LAPACK solve numpy's function calls, without its
+    argument checks and error-state context (most of its time on a 2 x 2)."""
+    return _SOLVE1(a, b, signature="dd->d")
+
+
+try:  # numpy's own gufunc behind np.linalg.solve for a vector right-hand side
+    from numpy.linalg import _umath_linalg
+
+    _SOLVE1 = _umath_linalg.solve1
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+
+    def _SOLVE1(a, b, signature=None):  # noqa: N802 - stands in for the gufunc
+        return np.linalg.solve(a, b)
 
 
 @numba.njit(cache=True)
@@ -333,8 +507,9 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     d = np.array([ln.offset for ln in lines])
     dist = np.abs(points @ n.T - d)  # (M, L)
     along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
-    lo = np.array([min(ln.ends @ ln.direction) for ln in lines]) - config.ransac_threshold
-    hi = np.array([max(ln.ends @ ln.direction) for ln in lines]) + config.ransac_threshold
+    ends_t = [ln.ends @ ln.direction for ln in lines]
+    lo = np.array([_MIN(t) for t in ends_t]) - config.ransac_threshold
+    hi = np.array([_MAX(t) for t in ends_t]) + config.ransac_threshold
     # the nearest line each point is inside, corners included (for the ends)
     inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
                                               float(config.ransac_threshold))
@@ -344,23 +519,23 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
             c = float(n[i] @ n[j])
             if abs(c) > 0.7:  # closer than ~45 deg to parallel: no corner
                 continue
-            x = np.linalg.solve(np.array([n[i], n[j]]), np.array([d[i], d[j]]))
+            x = _solve(np.array([n[i], n[j]]), np.array([d[i], d[j]]))
             ti, tj = float(x @ lines[i].direction), float(x @ lines[j].direction)
             m = config.corner_tol  # the first line took the corner: the other stops short
             if lo[i] - m <= ti <= hi[i] + m and lo[j] - m <= tj <= hi[j] + m:
-                near = np.hypot(*(points - x).T) < config.corner_exclusion
-                inside[near, i] = inside[near, j] = False
+                _corner_clear(points, float(x[0]), float(x[1]),
+                              float(config.corner_exclusion), inside, i, j)
     owner, owned = _nearest_inside(dist, inside)
     out = []
     for k, ln in enumerate(lines):
-        idx = np.flatnonzero(owned & (owner == k))
+        idx = (owned & (owner == k)).nonzero()[0]
         new = (_make_line(points[idx], idx, origin)
                if idx.size >= config.line_min_inliers else None)
         if new is None:
             out.append(ln)
             continue
         # the segment still reaches into the corner: ends from all the points it owns
-        ends_idx = np.flatnonzero(owned_all & (owner_all == k))
+        ends_idx = (owned_all & (owner_all == k)).nonzero()[0]
         tt = points[ends_idx] @ new.direction
         foot = new.offset * new.normal
         ends = np.array([foot + _MIN(tt) * new.direction, foot + _MAX(tt) * new.direction])
