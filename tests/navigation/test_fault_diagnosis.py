@@ -404,6 +404,23 @@ class _AlwaysBounded(ThrusterFaultDetector):
         return float(np.sum(left ** 2)), c2, alpha, left
 
 
+def _random_windows(rng, Bw, cases=300):
+    """``(R, F, Dn)`` of ``cases`` random windows: noise, and every fourth window with noise
+    alone, a lost thruster, a plant 30 % off or a constant body force added."""
+    for case in range(cases):
+        n = int(rng.integers(3, 15))
+        F = _commands(n, rng, lo=-4.0, hi=4.0)
+        R = rng.normal(0.0, rng.choice([0.05, 0.3, 1.0]), (n, 3))
+        kind = case % 4
+        if kind == 1:  # a lost thruster
+            R += np.outer(-F[:, case % 3], Bw[:, case % 3])
+        elif kind == 2:  # a plant 30 % off: thrust delivered short, damping off
+            R += -0.3 * (F @ Bw.T) + rng.normal(0.0, 0.5) * rng.normal(0, 1, (n, 3))
+        elif kind == 3:  # a constant body force
+            R += rng.normal(0.0, 2.0, 3)
+        yield R, F, rng.normal(0.0, 1.0, (n, 3))
+
+
 def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
     # noise, faults, mismatches and mixtures: the diagnosis (kind, thrusters, parameter,
     # share explained, thrust missing) is the same number for number as with the bounded
@@ -411,18 +428,7 @@ def test_the_bounded_fit_skipped_only_where_it_cannot_change_the_diagnosis():
     rng = np.random.default_rng(11)
     fast, ref = _detector(), _AlwaysBounded(V, DT, 0.15, 1.0)
     below = 0
-    for case in range(300):
-        n = int(rng.integers(3, 15))
-        F = _commands(n, rng, lo=-4.0, hi=4.0)
-        R = rng.normal(0.0, rng.choice([0.05, 0.3, 1.0]), (n, 3))
-        kind = case % 4
-        if kind == 1:  # a lost thruster
-            R += np.outer(-F[:, case % 3], fast._Bw[:, case % 3])
-        elif kind == 2:  # a plant 30 % off: thrust delivered short, damping off
-            R += -0.3 * (F @ fast._Bw.T) + rng.normal(0.0, 0.5) * rng.normal(0, 1, (n, 3))
-        elif kind == 3:  # a constant body force
-            R += rng.normal(0.0, 2.0, 3)
-        Dn = rng.normal(0.0, 1.0, (n, 3))
+    for R, F, Dn in _random_windows(rng, fast._Bw):
         got, want = fast.diagnose(R, F, Dn), ref.diagnose(R, F, Dn)
         if want is None:
             assert got is None
@@ -462,17 +468,7 @@ def test_the_exact_bounded_fit_gives_the_diagnoses_scipy_gave():
     rng = np.random.default_rng(11)
     fast, ref = _detector(), _ScipyTRF(V, DT, 0.15, 1.0)
     kinds = set()
-    for case in range(300):
-        n = int(rng.integers(3, 15))
-        F = _commands(n, rng, lo=-4.0, hi=4.0)
-        R = rng.normal(0.0, rng.choice([0.05, 0.3, 1.0]), (n, 3))
-        if case % 4 == 1:
-            R += np.outer(-F[:, case % 3], fast._Bw[:, case % 3])
-        elif case % 4 == 2:
-            R += -0.3 * (F @ fast._Bw.T) + rng.normal(0.0, 0.5) * rng.normal(0, 1, (n, 3))
-        elif case % 4 == 3:
-            R += rng.normal(0.0, 2.0, 3)
-        Dn = rng.normal(0.0, 1.0, (n, 3))
+    for R, F, Dn in _random_windows(rng, fast._Bw):
         got, want = fast.diagnose(R, F, Dn), ref.diagnose(R, F, Dn)
         if want is None:
             assert got is None

@@ -259,19 +259,12 @@ def _mask_diff(new, old):
         starts[m] = 8 * w
         m += w_new[w] != w_old[w]
     starts[m] = 8 * nw
-    na = 0
-    nr = 0
-    for q in range(m + 1):
-        for c in range(starts[q], starts[q] + 8 if q < m else n):
-            if nf[c] != of[c]:
-                if nf[c]:
-                    na += 1
-                else:
-                    nr += 1
-    ai = np.empty(na, dtype=np.int64)
-    aj = np.empty(na, dtype=np.int64)
-    ri = np.empty(nr, dtype=np.int64)
-    rj = np.empty(nr, dtype=np.int64)
+    # at most every cell looked at differs
+    bound = min(n, 8 * m + (n - 8 * nw))
+    ai = np.empty(bound, dtype=np.int64)
+    aj = np.empty(bound, dtype=np.int64)
+    ri = np.empty(bound, dtype=np.int64)
+    rj = np.empty(bound, dtype=np.int64)
     a = 0
     r = 0
     for q in range(m + 1):
@@ -285,7 +278,7 @@ def _mask_diff(new, old):
                     ri[r] = c // ny
                     rj[r] = c % ny
                     r += 1
-    return ai, aj, ri, rj
+    return ai[:a].copy(), aj[:a].copy(), ri[:r].copy(), rj[:r].copy()
 
 
 @numba.njit(cache=True)

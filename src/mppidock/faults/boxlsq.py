@@ -32,47 +32,56 @@ MAX_VARS = 8  # 3^8 = 6561 faces; beyond this enumeration is not what to use
 
 
 @numba.njit(cache=True)
-def _qr_solve(M: np.ndarray, rhs: np.ndarray, k: int, tol: float, y: np.ndarray) -> float:
-    """Least squares ``min |M[:, :k] y - rhs|`` by Householder QR of the small ``(n, k)``
-    matrix, overwriting ``M`` and ``rhs``; the solution into ``y[:k]``. Returns the sum of
-    squares left, or -1.0 when a pivot is below ``tol`` (dependent columns)."""
+def _col_sq(W: np.ndarray, j: int, rows: int) -> float:
+    """The sum of squares of ``W[j:rows, j]``."""
+    s = 0.0
+    for i in range(j, rows):
+        s += W[i, j] * W[i, j]
+    return s
+
+
+@numba.njit(cache=True)
+def _reflect(W: np.ndarray, j: int, rows: int, cols: int, s: float, norm: float) -> None:
+    """The Householder reflection that zeroes ``W[j+1:rows, j]`` (``s`` its column's sum of
+    squares from row ``j``, ``norm`` its root), applied to columns ``j+1 .. cols-1``;
+    ``W[j, j]`` becomes ``-+norm`` and the rows below it keep the reflector's entries."""
+    alpha = -norm if W[j, j] >= 0.0 else norm
+    v0 = W[j, j] - alpha
+    # the reflector v = (v0, W[j+1:, j]), |v|^2 = s - W[j, j]^2 + v0^2
+    vv = s - W[j, j] * W[j, j] + v0 * v0
+    if vv > 0.0:
+        for col in range(j + 1, cols):
+            d = v0 * W[j, col]
+            for i in range(j + 1, rows):
+                d += W[i, j] * W[i, col]
+            f = 2.0 * d / vv
+            W[j, col] -= f * v0
+            for i in range(j + 1, rows):
+                W[i, col] -= f * W[i, j]
+    W[j, j] = alpha
+
+
+@numba.njit(cache=True)
+def _qr_solve(M: np.ndarray, k: int, tol: float, y: np.ndarray) -> float:
+    """Least squares ``min |M[:, :k] y - M[:, k]|`` by Householder QR of the small
+    ``(n, k + 1)`` matrix (the right-hand side its last column), overwriting ``M``; the
+    solution into ``y[:k]``. Returns the sum of squares left, or -1.0 when a pivot is below
+    ``tol`` (dependent columns)."""
     n = M.shape[0]
     for j in range(k):
-        s = 0.0
-        for i in range(j, n):
-            s += M[i, j] * M[i, j]
+        s = _col_sq(M, j, n)
         norm = np.sqrt(s)
         if norm <= tol:
             return -1.0
-        alpha = -norm if M[j, j] >= 0.0 else norm
-        v0 = M[j, j] - alpha
-        # the reflector v = (v0, M[j+1:, j]), |v|^2 = s - M[j, j]^2 + v0^2
-        vv = s - M[j, j] * M[j, j] + v0 * v0
-        if vv > 0.0:
-            for c in range(j + 1, k):
-                d = v0 * M[j, c]
-                for i in range(j + 1, n):
-                    d += M[i, j] * M[i, c]
-                f = 2.0 * d / vv
-                M[j, c] -= f * v0
-                for i in range(j + 1, n):
-                    M[i, c] -= f * M[i, j]
-            d = v0 * rhs[j]
-            for i in range(j + 1, n):
-                d += M[i, j] * rhs[i]
-            f = 2.0 * d / vv
-            rhs[j] -= f * v0
-            for i in range(j + 1, n):
-                rhs[i] -= f * M[i, j]
-        M[j, j] = alpha
+        _reflect(M, j, n, k + 1, s, norm)
     for j in range(k - 1, -1, -1):
-        s = rhs[j]
+        s = M[j, k]
         for c in range(j + 1, k):
             s -= M[j, c] * y[c]
         y[j] = s / M[j, j]
     left = 0.0
     for i in range(k, n):
-        left += rhs[i] * rhs[i]
+        left += M[i, k] * M[i, k]
     return left
 
 
@@ -97,27 +106,13 @@ def _triangular(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, f
     tol = RANK_TOL * max(scale, 1e-300)
     full = True
     for j in range(n):
-        s = 0.0
-        for i in range(j, rows):
-            s += W[i, j] * W[i, j]
+        s = _col_sq(W, j, rows)
         norm = np.sqrt(s)
         if norm <= tol:
             full = False
         if norm == 0.0:
             continue
-        alpha = -norm if W[j, j] >= 0.0 else norm
-        v0 = W[j, j] - alpha
-        vv = s - W[j, j] * W[j, j] + v0 * v0
-        if vv > 0.0:
-            for col in range(j + 1, n + 1):
-                d = v0 * W[j, col]
-                for i in range(j + 1, rows):
-                    d += W[i, j] * W[i, col]
-                f = 2.0 * d / vv
-                W[j, col] -= f * v0
-                for i in range(j + 1, rows):
-                    W[i, col] -= f * W[i, j]
-        W[j, j] = alpha
+        _reflect(W, j, rows, n + 1, s, norm)
         for i in range(j + 1, rows):
             W[i, j] = 0.0
     R = np.zeros((n, n))
@@ -147,7 +142,6 @@ def _face(R: np.ndarray, c: np.ndarray, state: np.ndarray, lo: np.ndarray, hi: n
             x[j] = lo[j]
         else:
             x[j] = hi[j]
-    rhs = np.empty(n)
     if k == 0:
         left = 0.0
         for i in range(n):
@@ -156,17 +150,17 @@ def _face(R: np.ndarray, c: np.ndarray, state: np.ndarray, lo: np.ndarray, hi: n
                 r += R[i, j] * x[j]
             left += r * r
         return left
-    M = np.empty((n, k))
+    M = np.empty((n, k + 1))  # the free columns, the right-hand side last
     for i in range(n):
         r = c[i]
         for j in range(n):
             if state[j] != 0:
                 r -= R[i, j] * x[j]
-        rhs[i] = r
+        M[i, k] = r
         for f in range(k):
             M[i, f] = R[i, free[f]]
     y = np.empty(k)
-    left = _qr_solve(M, rhs, k, tol, y)
+    left = _qr_solve(M, k, tol, y)
     if left >= 0.0:
         for f in range(k):
             x[free[f]] = y[f]
