@@ -346,6 +346,23 @@ def test_two_lost_thrusters_abort_stating_the_authority_left():
     assert m["faults"]["abort_reason"].endswith("(least authority 0.00 N along +X)")
 
 
+def test_an_abort_during_the_success_hold_ends_aborted():
+    # 0.2 m from the berth's center the 10 s success hold runs from the start; two
+    # thrusters lost at 3 s are diagnosed and the abort declared at ~7 s, and the hold
+    # would complete at 10 s, during the abort's 5 s brake: the abort is final
+    from mppidock.config import load_config
+    from mppidock.faults.config import with_faults
+    from mppidock.sim.episode import EpisodeSpec, run_episode
+
+    cfg = with_faults(load_config("default"), ["two-thruster-loss@3.0"])
+    spec = EpisodeSpec(config=cfg, start=(9.8, -5.0, 0.0), dock=(10.0, -5.0, 0.0), seed=3,
+                       duration=25.0)
+    m = run_episode(spec).metrics
+    assert m["faults"]["aborted_at_s"] < 10.0 - 0.5  # declared before the hold's end
+    assert m["outcome"] == "aborted"
+    assert m["docked_at_s"] is None
+
+
 def _small_loss_run(det, noise=0.0, onset=3.0, steps=60, seed=2):
     """A front approach's last metres (true state, a plant that is the model): surge
     thrusters at ~0.8 N, sway thruster 2 asked for only 0.08-0.12 N, and it is lost at

@@ -351,7 +351,10 @@ class DockingLoop:
             tick = Tick(self._index, obs.t, obs.state, cmd, estimate, mppi, e, self.last_scan)
             for observer in self.observers:
                 observer(tick)
-            if self.monitor.update(self._index, obs.t, e):
+            # an abort declared is the end of the approach: the success hold is not counted
+            # while its brake runs (docs/faults.md, "Abort")
+            aborting = onboard is not None and onboard.abort_at is not None
+            if not aborting and self.monitor.update(self._index, obs.t, e):
                 return self._finish("docked", tick=tick)
             if self._index >= self.max_ticks and not self.monitor.docked:
                 return self._finish("timeout", tick=tick)
