@@ -26,7 +26,8 @@ from mppidock.config import CostConfig, DockConfig, VesselParams  # noqa: E402
 from mppidock.control import kernel as K  # noqa: E402
 from mppidock.control.evaluate import hull_clearance  # noqa: E402
 from mppidock.control.field import C_CLEAR, build_field, wall_clearance  # noqa: E402
-from mppidock.control.obstacles import ObstacleField, _distance_field  # noqa: E402
+from mppidock.control.obstacle_grid import _distance_field  # noqa: E402
+from mppidock.control.obstacles import ObstacleField  # noqa: E402
 from mppidock.control.terms import (  # noqa: E402
     COST_TERM_NAMES,
     hull_points,

@@ -172,7 +172,7 @@ def test_the_map_reuses_the_noise_perception_measured_on_the_same_scan():
 def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
     from scipy.spatial import cKDTree
 
-    from mppidock.control.obstacles import _distance_field, _neighbor_counts, _occupied
+    from mppidock.control.obstacle_grid import _distance_field, _neighbor_counts, _occupied
 
     rng = np.random.default_rng(3)
     # returns on a 0.5 m lattice (neighbours at exactly the radius), duplicates, a cluster
@@ -233,7 +233,7 @@ def test_explained_is_the_disc_or_wall_band_test_point_for_point():
 
 
 def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
-    from mppidock.control.obstacles import _distance_field, _distance_field_update, _mask_diff
+    from mppidock.control.obstacle_grid import _distance_field, _distance_field_update, _mask_diff
 
     rng = np.random.default_rng(11)
     occ = rng.random((61, 70)) < 0.03  # 4270 cells: 533 words of 8 and 6 past them
@@ -290,7 +290,7 @@ def _evidence_reference(E, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles,
 
 
 def test_the_compiled_evidence_update_is_the_cell_by_cell_one():
-    from mppidock.control.obstacles import _update_evidence
+    from mppidock.control.obstacle_grid import _update_evidence
 
     rng = np.random.default_rng(4)
     n_beams = 720

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mppidock.perception.lines import _largest_run
+from mppidock.perception.line_kernels import _largest_run
 from mppidock.perception.quality import estimate_dropout, isolated, local_residuals
 
 
@@ -141,7 +141,8 @@ def test_candidate_groups_merge_as_the_numpy_loop(seed):
 def test_line_fit_helpers_match_numpy():
     """tls_fit's centring (a running sum down each column, as numpy reduces a (K, 2) array
     over its rows), the corner solve and the corner clearing give numpy's numbers."""
-    from mppidock.perception.lines import _centred, _corner_clear, _solve
+    from mppidock.perception.line_kernels import _centred, _corner_clear
+    from mppidock.perception.lines import _solve
 
     rng = np.random.default_rng(4)
     for k in list(range(1, 300)) + [1000, 4096, 9000]:
@@ -166,7 +167,7 @@ def test_line_fit_helpers_match_numpy():
 def test_line_extraction_helpers_match_numpy():
     """extract_lines' inlier band, spent-point removal and segment ends / spread give
     numpy's numbers."""
-    from mppidock.perception.lines import _drop, _segment, _within
+    from mppidock.perception.line_kernels import _drop, _segment, _within
 
     rng = np.random.default_rng(5)
     for n in list(range(1, 200)) + [700, 3000]:

@@ -15,10 +15,20 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba
 import numpy as np
 
 from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.line_kernels import (
+    _best_pair_line,
+    _centred,
+    _corner_clear,
+    _drop,
+    _largest_run,
+    _nearest_inside,
+    _ownership,
+    _segment,
+    _within,
+)
 
 
 class cached_property:  # noqa: N801 - named as the functools one it replaces
@@ -120,210 +130,6 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     n = np.array([-math.sin(phi), math.cos(phi)])
     res = q @ n
     return n, float(n @ mean), float(math.sqrt(max(res @ res / len(points), 0.0)))
-
-
-@numba.njit(cache=True)
-def _centred(points):  # pragma: no cover - compiled
-    """``(mean (2,), points - mean)`` of ``(K, 2)`` points (K >= 1), the mean as
-    ``np.add.reduce(points, axis=0) / K`` gives it: numpy reduces over the rows of a C-ordered
-    ``(K, 2)`` array one row after another, from the first (``tests/perception/
-    test_perception_compiled.py`` checks it against numpy)."""
-    k = points.shape[0]
-    s0, s1 = points[0, 0], points[0, 1]
-    for i in range(1, k):
-        s0 += points[i, 0]
-        s1 += points[i, 1]
-    mean = np.empty(2)
-    mean[0] = s0 / k
-    mean[1] = s1 / k
-    q = np.empty((k, 2))
-    for i in range(k):
-        q[i, 0] = points[i, 0] - mean[0]
-        q[i, 1] = points[i, 1] - mean[1]
-    return mean, q
-
-
-@numba.njit(cache=True)
-def _block_sum(a, lo, n):  # pragma: no cover - compiled
-    """numpy's pairwise-sum leaf over ``a[lo:lo + n]`` (``n <= 128``): below 8 one running
-    sum, else 8 accumulators combined as a tree, then the remainder."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    while i < n - n % 8:
-        r0 += a[lo + i]
-        r1 += a[lo + i + 1]
-        r2 += a[lo + i + 2]
-        r3 += a[lo + i + 3]
-        r4 += a[lo + i + 4]
-        r5 += a[lo + i + 5]
-        r6 += a[lo + i + 6]
-        r7 += a[lo + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@numba.njit(cache=True)
-def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
-    """``np.add.reduce`` of the contiguous ``a[lo:lo + n]`` as numpy sums it (pairwise:
-    leaves of at most 128 (:func:`_block_sum`), a longer run split in halves at a multiple of
-    8 and the halves' sums added), so that a mean taken from it is numpy's to the last bit.
-    The recursion is walked on an explicit stack (a compiled recursive function does not
-    cache)."""
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    s_lo = np.empty(128, dtype=np.int64)
-    s_n = np.empty(128, dtype=np.int64)
-    s_join = np.empty(128, dtype=np.bool_)
-    res = np.empty(128)
-    sp = 1
-    s_lo[0], s_n[0], s_join[0] = lo, n, False
-    rp = 0
-    while sp > 0:
-        sp -= 1
-        at, m, join = s_lo[sp], s_n[sp], s_join[sp]
-        if join:  # both halves summed: left, right on top
-            res[rp - 2] = res[rp - 2] + res[rp - 1]
-            rp -= 1
-        elif m <= 128:
-            res[rp] = _block_sum(a, at, m)
-            rp += 1
-        else:
-            n2 = m // 2
-            n2 -= n2 % 8
-            # popped in the order: left half, right half, then the join
-            s_lo[sp], s_n[sp], s_join[sp] = at, m, True
-            s_lo[sp + 1], s_n[sp + 1], s_join[sp + 1] = at + n2, m - n2, False
-            s_lo[sp + 2], s_n[sp + 2], s_join[sp + 2] = at, n2, False
-            sp += 3
-    return res[0]
-
-
-@numba.njit(cache=True)
-def _within(x, d, thr):  # pragma: no cover - compiled
-    """``np.flatnonzero(np.abs(x - d) < thr)``."""
-    n = 0
-    for i in range(x.shape[0]):
-        if abs(x[i] - d) < thr:
-            n += 1
-    out = np.empty(n, dtype=np.int64)
-    n = 0
-    for i in range(x.shape[0]):
-        if abs(x[i] - d) < thr:
-            out[n] = i
-            n += 1
-    return out
-
-
-@numba.njit(cache=True)
-def _drop(pool, idx):  # pragma: no cover - compiled
-    """``pool`` without the positions ``idx`` (``keep = ones; keep[idx] = False;
-    pool[keep]``)."""
-    keep = np.ones(pool.shape[0], dtype=np.bool_)
-    for i in idx:
-        keep[i] = False
-    n = 0
-    for i in range(pool.shape[0]):
-        if keep[i]:
-            n += 1
-    out = np.empty(n, dtype=pool.dtype)
-    n = 0
-    for i in range(pool.shape[0]):
-        if keep[i]:
-            out[n] = pool[i]
-            n += 1
-    return out
-
-
-@numba.njit(cache=True)
-def _segment(tt, foot0, foot1, d0, d1):  # pragma: no cover - compiled
-    """A fitted segment's ``ends (2, 2)`` (``foot + min(tt) direction``, ``foot + max(tt)
-    direction``) and its spread ``sum (tt - mean tt)^2``, as numpy computes them (the
-    mean and sum pairwise, :func:`_pairwise_sum`)."""
-    n = tt.shape[0]
-    lo, hi = tt[0], tt[0]
-    for i in range(1, n):
-        lo = min(lo, tt[i])
-        hi = max(hi, tt[i])
-    ends = np.empty((2, 2))
-    ends[0, 0] = foot0 + lo * d0
-    ends[0, 1] = foot1 + lo * d1
-    ends[1, 0] = foot0 + hi * d0
-    ends[1, 1] = foot1 + hi * d1
-    mean = _pairwise_sum(tt, 0, n) / n
-    dev = np.empty(n)
-    for i in range(n):
-        dev[i] = (tt[i] - mean) * (tt[i] - mean)
-    return ends, _pairwise_sum(dev, 0, n)
-
-
-@numba.njit(cache=True)
-def _corner_clear(points, x0, x1, radius, inside, i, j):  # pragma: no cover - compiled
-    """Clear ``inside[:, i]`` and ``inside[:, j]`` for the points within ``radius`` of
-    ``(x0, x1)`` (``np.hypot`` of the differences, as numpy computes them)."""
-    for p in range(points.shape[0]):
-        if np.hypot(points[p, 0] - x0, points[p, 1] - x1) < radius:
-            inside[p, i] = False
-            inside[p, j] = False
-
-
-@numba.njit(cache=True)
-def _best_pair_line(q, u, base, span, min_pair, sub, thr):  # pragma: no cover - compiled
-    """The RANSAC round of :func:`extract_lines`, compiled: hypothesis ``k`` is the line
-    through points ``i = floor(u[0, k] m)`` and ``j = i + base[k] + floor(u[1, k] span[k])``
-    (``j = i + floor(u[1, k] m)`` where ``base[k] < 0``), modulo ``m``; pairs closer than
-    ``min_pair`` are invalid. Each is scored by the points of ``sub`` within ``thr`` of it.
-    Returns ``(k, score, nx, ny, d)`` of the first best one (``k = -1``: none valid)."""
-    m = q.shape[0]
-    best = -1
-    top = -1
-    bx = by = bd = 0.0
-    for k in range(u.shape[1]):
-        i = np.int64(u[0, k] * m)
-        step = np.int64(u[1, k] * span[k]) + base[k]
-        if step < 0:
-            step = np.int64(u[1, k] * m)
-        j = (i + step) % m
-        ex = q[j, 0] - q[i, 0]
-        ey = q[j, 1] - q[i, 1]
-        length = np.hypot(ex, ey)
-        if not length >= min_pair:
-            continue
-        nx = -ey / length
-        ny = ex / length
-        d = nx * q[i, 0] + ny * q[i, 1]
-        c = 0
-        for p in range(sub.shape[0]):
-            if abs(sub[p, 0] * nx + sub[p, 1] * ny - d) < thr:
-                c += 1
-        if c > top:
-            best, top, bx, by, bd = k, c, nx, ny, d
-    return best, top, bx, by, bd
-
-
-@numba.njit(cache=True)
-def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:  # pragma: no cover - compiled
-    """Positions (into ``t``) of the largest run of sorted-adjacent values without a gap
-    (the first of equally long ones)."""
-    order = np.argsort(t, kind="mergesort")  # stable
-    best_start = 0
-    best_len = 0
-    start = 0
-    for q in range(1, t.shape[0] + 1):
-        if q == t.shape[0] or t[order[q]] - t[order[q - 1]] > max_gap:
-            if q - start > best_len:
-                best_start, best_len = start, q - start
-            start = q
-    return order[best_start:best_start + best_len]
 
 
 def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConfig,
@@ -459,36 +265,6 @@ except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
 
     def _SOLVE1(a, b, signature=None):  # noqa: N802 - stands in for the gufunc
         return np.linalg.solve(a, b)
-
-
-@numba.njit(cache=True)
-def _ownership(dist, along, lo, hi, thr):  # pragma: no cover - compiled
-    """:func:`refine_lines`' bands: ``inside (M, L)`` (within ``thr`` of line ``k`` and
-    between ``lo[k]`` and ``hi[k]`` along it) and, per point, the nearest line it is inside
-    (the first of equally near ones; 0 when none) and whether there is one, as
-    ``np.argmin(np.where(inside, dist, inf), axis=1)`` and ``isfinite`` of that minimum."""
-    m_n, l_n = dist.shape
-    inside = np.empty((m_n, l_n), dtype=np.bool_)
-    for p in range(m_n):
-        for k in range(l_n):
-            inside[p, k] = dist[p, k] < thr and along[p, k] >= lo[k] and along[p, k] <= hi[k]
-    owner, owned = _nearest_inside(dist, inside)
-    return inside, owner, owned
-
-
-@numba.njit(cache=True)
-def _nearest_inside(dist, inside):  # pragma: no cover - compiled
-    m_n, l_n = dist.shape
-    owner = np.zeros(m_n, dtype=np.int64)
-    owned = np.zeros(m_n, dtype=np.bool_)
-    for p in range(m_n):
-        best = np.inf
-        for k in range(l_n):
-            if inside[p, k] and dist[p, k] < best:
-                best = dist[p, k]
-                owner[p] = k
-        owned[p] = best < np.inf
-    return owner, owned
 
 
 def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,

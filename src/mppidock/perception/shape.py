@@ -28,7 +28,7 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.lines import _pairwise_sum
+from mppidock.perception.line_kernels import _pairwise_sum
 from mppidock.perception.runon import max_missing_run
 from mppidock.world.geometry import dock_wall_segments_local
 

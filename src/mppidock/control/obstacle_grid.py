@@ -1,0 +1,263 @@
+"""The obstacle evidence map's compiled grid work (docs/costs.md, "Obstacles"): the
+evidence rays of a scan, the occupied cells, the cells that changed between two scans, the
+neighbour counts of returns, and the distance field of the obstacle cells, built whole or
+updated in place around the cells that changed. :class:`mppidock.control.obstacles.ObstacleMap`
+holds the grids and calls these; each is tested against a plain numpy or Python version in
+tests/control/test_obstacle_map.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
+                     max_range, every, margin, gain, max_level, free_factor):
+    """One scan's evidence: the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped
+    at ``max_level``), then every cell a freeing ray passes through and no return hit keeps
+    ``free_factor`` of its evidence, each cell once per scan (the module docstring).
+
+    ``mark`` ``(nx, ny)`` uint8 is scratch (0 untouched, 1 hit, 2 freed this scan). The
+    rays only mark cells; the freed cells' evidence is scaled in one pass over the grid
+    afterwards (a freed cell is never a hit cell of the same scan, so its evidence is the
+    same number there as when its ray reached it): the rays' loop then reads the 1-byte
+    marks alone, without a branch (measured: 1.6 -> 0.7 ms per harbour scan; the same
+    evidence grid bit for bit)."""
+    nx, ny = E.shape
+    mark[:, :] = 0
+    # v / h as v * (1 / h) where h is a power of two: the same number (both are the exact
+    # quotient, rounded once), without a division in the ray loop
+    inv = 1.0 / h
+    pow2 = math.frexp(h)[0] == 0.5
+    for q in range(hx.shape[0]):
+        if pow2:
+            i = int(math.floor((hx[q] - ox) * inv + 0.5))
+            j = int(math.floor((hy[q] - oy) * inv + 0.5))
+        else:
+            i = int(math.floor((hx[q] - ox) / h + 0.5))
+            j = int(math.floor((hy[q] - oy) / h + 0.5))
+        if border <= i < nx - border and border <= j < ny - border:
+            if mark[i, j] == 0:
+                mark[i, j] = 1
+                E[i, j] = min(max_level, E[i, j] + gain)
+                seen[i, j] = True
+    for b in range(0, angles.shape[0], every):
+        r = ranges[b]
+        if not math.isfinite(r):
+            r = max_range
+        length = r - margin
+        if length <= 0.0:
+            continue
+        a = psi + angles[b]
+        dx = math.cos(a)
+        dy = math.sin(a)
+        n = int(length / h)
+        for m in range(n + 1):
+            t = m * h
+            if pow2:
+                i = int(math.floor((sx + t * dx - ox) * inv + 0.5))
+                j = int(math.floor((sy + t * dy - oy) * inv + 0.5))
+            else:
+                i = int(math.floor((sx + t * dx - ox) / h + 0.5))
+                j = int(math.floor((sy + t * dy - oy) / h + 0.5))
+            if i < 0 or j < 0 or i >= nx or j >= ny:
+                break
+            mark[i, j] |= 2 if mark[i, j] == 0 else 0
+    Ef = E.ravel()
+    Mf = mark.ravel()
+    Vf = seen.ravel()
+    for c in range(Ef.shape[0]):
+        if Mf[c] == 2:
+            Ef[c] *= free_factor
+            Vf[c] = True
+
+
+# the most removed cells for which ObstacleMap._publish updates the distance field in place
+_MAX_REMOVED_INCREMENTAL = 64
+
+
+@numba.njit(cache=True)
+def _offset_table(h, cap):
+    """``(reach, table)``: ``reach = ceil(cap / h)`` and the distance ``h sqrt(di^2 + dj^2)``
+    of every offset ``(di, dj)`` within ``reach`` along each axis, ``table[di + reach,
+    dj + reach]``."""
+    reach = int(math.ceil(cap / h))
+    w = 2 * reach + 1
+    table = np.empty((w, w))  # the distance of every offset, computed once
+    for a in range(w):
+        for b in range(w):
+            di = a - reach
+            dj = b - reach
+            table[a, b] = h * math.sqrt(di * di + dj * dj)
+    return reach, table
+
+
+@numba.njit(inline="always", cache=True)
+def _stamp_window(D, table, reach, i0, j0):
+    """``D = min(D, table)`` over the window of cell ``(i0, j0)`` (clipped to the grid)."""
+    nx, ny = D.shape
+    w = 2 * reach + 1
+    a0 = max(0, reach - i0)
+    a1 = min(w, nx + reach - i0)
+    b0 = max(0, reach - j0)
+    b1 = min(w, ny + reach - j0)
+    for a in range(a0, a1):
+        row = D[i0 + a - reach]
+        t = table[a]
+        off = j0 - reach
+        for b in range(b0, b1):
+            row[off + b] = min(row[off + b], t[b])
+
+
+@numba.njit(cache=True)
+def _distance_field(D, ci, cj, h, cap):
+    """``D`` ``(nx, ny)``: at every cell the least of ``cap`` and ``h sqrt(di^2 + dj^2)``
+    over the cells ``(ci, cj)`` within ``ceil(cap / h)`` cells along each axis."""
+    D[:, :] = cap
+    reach, table = _offset_table(h, cap)
+    for q in range(ci.shape[0]):
+        _stamp_window(D, table, reach, ci[q], cj[q])
+
+
+@numba.njit(cache=True)
+def _distance_field_update(D, ci, cj, ai, aj, ri, rj, h, cap):
+    """:func:`_distance_field` of the cells ``(ci, cj)`` from ``D``, that of an earlier set
+    of cells, where ``(ai, aj)`` are the cells added since and ``(ri, rj)`` those removed
+    (the same numbers: a value is the least of the same offsets' distances). A removed
+    cell's window is reset to ``cap`` and stamped again by every cell within twice the
+    reach of it (all that reach into that window); the added cells are stamped."""
+    nx, ny = D.shape
+    reach, table = _offset_table(h, cap)
+    for q in range(ri.shape[0]):
+        i0 = ri[q]
+        j0 = rj[q]
+        for i in range(max(0, i0 - reach), min(nx, i0 + reach + 1)):
+            for j in range(max(0, j0 - reach), min(ny, j0 + reach + 1)):
+                D[i, j] = cap
+    if ri.shape[0]:
+        for q in range(ci.shape[0]):
+            for r in range(ri.shape[0]):
+                if abs(ci[q] - ri[r]) <= 2 * reach and abs(cj[q] - rj[r]) <= 2 * reach:
+                    _stamp_window(D, table, reach, ci[q], cj[q])
+                    break
+    for q in range(ai.shape[0]):
+        _stamp_window(D, table, reach, ai[q], aj[q])
+
+
+@numba.njit(cache=True)
+def _occupied(E, level, occ):
+    """``occ[:] = E >= level``; returns the indices of the occupied cells in C order (as
+    ``np.nonzero(occ)`` orders them)."""
+    nx, ny = E.shape
+    n = 0
+    for i in range(nx):
+        for j in range(ny):
+            v = E[i, j] >= level
+            occ[i, j] = v
+            if v:
+                n += 1
+    ii = np.empty(n, dtype=np.int64)
+    jj = np.empty(n, dtype=np.int64)
+    k = 0
+    for i in range(nx):
+        for j in range(ny):
+            if occ[i, j]:
+                ii[k] = i
+                jj[k] = j
+                k += 1
+    return ii, jj
+
+
+@numba.njit(cache=True)
+def _mask_diff(new, old):
+    """The cells set in ``new`` and not ``old`` ``(ai, aj)`` and those set in ``old`` and not
+    ``new`` ``(ri, rj)``, each in C order (as ``np.nonzero`` orders them), of two C-ordered
+    bool grids of one shape. The grids are compared 8 cells (one 64-bit word) at a time and
+    only the words that differ are looked into (a scan changes a few cells of 130 000)."""
+    nf = new.ravel()
+    of = old.ravel()
+    n = nf.shape[0]
+    ny = new.shape[1]
+    nw = n // 8
+    w_new = nf[: 8 * nw].view(np.uint64)
+    w_old = of[: 8 * nw].view(np.uint64)
+    # The cells to look at, as ranges: the differing words, then the cells past the last
+    # whole word.
+    starts = np.empty(nw + 1, dtype=np.int64)
+    m = 0
+    for w in range(nw):
+        starts[m] = 8 * w
+        m += w_new[w] != w_old[w]
+    starts[m] = 8 * nw
+    # at most every cell looked at differs
+    bound = min(n, 8 * m + (n - 8 * nw))
+    ai = np.empty(bound, dtype=np.int64)
+    aj = np.empty(bound, dtype=np.int64)
+    ri = np.empty(bound, dtype=np.int64)
+    rj = np.empty(bound, dtype=np.int64)
+    a = 0
+    r = 0
+    for q in range(m + 1):
+        for c in range(starts[q], starts[q] + 8 if q < m else n):
+            if nf[c] != of[c]:
+                if nf[c]:
+                    ai[a] = c // ny
+                    aj[a] = c % ny
+                    a += 1
+                else:
+                    ri[r] = c // ny
+                    rj[r] = c % ny
+                    r += 1
+    return ai[:a].copy(), aj[:a].copy(), ri[:r].copy(), rj[:r].copy()
+
+
+@numba.njit(cache=True)
+def _neighbor_counts(px, py, query, radius):
+    """For every ``k`` in ``query``: the points ``(px, py)`` (itself included) at squared
+    distance ``(px - px[k])^2 + (py - py[k])^2 <= radius^2``, summed in that order (as
+    scipy's ``cKDTree.query_ball_point(..., return_length=True)`` counts them, p = 2).
+    Points are binned in square cells a little wider than ``radius``, so every point within
+    ``radius`` lies in the 3 x 3 cells about the query's."""
+    n = px.shape[0]
+    out = np.zeros(query.shape[0], dtype=np.int64)
+    if n == 0:
+        return out
+    r2 = radius * radius
+    size = radius * 1.001
+    xmin = px.min()
+    ymin = py.min()
+    nbx = int((px.max() - xmin) / size) + 1
+    nby = int((py.max() - ymin) / size) + 1
+    cell = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        cell[k] = int((px[k] - xmin) / size) * nby + int((py[k] - ymin) / size)
+    start = np.zeros(nbx * nby + 1, dtype=np.int64)
+    for k in range(n):
+        start[cell[k] + 1] += 1
+    for c in range(nbx * nby):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        order[fill[cell[k]]] = k
+        fill[cell[k]] += 1
+    for qi in range(query.shape[0]):
+        k = query[qi]
+        cx = int((px[k] - xmin) / size)
+        cy = int((py[k] - ymin) / size)
+        c = 0
+        for bx in range(max(0, cx - 1), min(nbx, cx + 2)):
+            for by in range(max(0, cy - 1), min(nby, cy + 2)):
+                b = bx * nby + by
+                for p in range(start[b], start[b + 1]):
+                    m = order[p]
+                    dx = px[m] - px[k]
+                    dy = py[m] - py[k]
+                    if dx * dx + dy * dy <= r2:
+                        c += 1
+        out[qi] = c
+    return out
