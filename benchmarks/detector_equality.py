@@ -11,7 +11,7 @@ missing. Episodes are then the same as before exactly when none differs.
 
     PYTHONPATH=src python benchmarks/detector_equality.py EVAL_ARGS...
 
-e.g. ``--config realistic --episodes 5 --seed 1 --workers 1 --quiet --out /tmp/x``
+e.g. ``--config realistic --episodes 5 --seed 1 --workers 1 --quiet --out runs/eq``
 (``--workers 1``: the serial executor, in this process, where the patch applies).
 """
 
