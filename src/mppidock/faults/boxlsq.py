@@ -251,14 +251,24 @@ def _active_set(R: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray, to
 
 
 @numba.njit(cache=True)
+def _unbounded(R: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+               tol: float) -> np.ndarray:
+    """The unbounded minimiser (every variable free) of a full-rank ``R``."""
+    x = np.empty(R.shape[0])
+    _face(R, c, np.zeros(R.shape[0], dtype=np.int64), lo, hi, tol, x)
+    return x
+
+
+@numba.njit(cache=True)
 def _solve(R: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float,
-           full: bool) -> np.ndarray:
+           full: bool, xu: np.ndarray) -> np.ndarray:
+    """The box-constrained minimiser from the triangular factor; ``xu`` the unbounded
+    minimiser where ``full`` (read only)."""
     n = R.shape[0]
-    x = np.empty(n)
-    state = np.zeros(n, dtype=np.int64)
     if full:
         # the unbounded minimiser's box violations as the first face
-        _face(R, c, state, lo, hi, tol, x)
+        x = xu.copy()
+        state = np.zeros(n, dtype=np.int64)
         for j in range(n):
             if x[j] < lo[j]:
                 state[j] = 1
@@ -275,8 +285,11 @@ def box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.
     (m, n), ``n <= MAX_VARS``, ``lo <= hi`` finite (module docstring): an active-set walk
     over the faces that stops only at a point meeting the optimality conditions, else
     every face. Where the minimiser is not unique (dependent columns) one of them."""
+    if A.shape[1] > MAX_VARS:
+        raise ValueError("box_lsq enumerates 3^n faces: at most MAX_VARS (8) variables")
     R, c, tol, full = _triangular(A, b)
-    return _solve(R, c, lo, hi, tol, full)
+    xu = _unbounded(R, c, lo, hi, tol) if full else np.zeros(0)
+    return _solve(R, c, lo, hi, tol, full, xu)
 
 
 @numba.njit(cache=True)
@@ -292,9 +305,9 @@ def mismatch_fits(A: np.ndarray, b: np.ndarray, lo: np.ndarray,
     R, c, tol, full = _triangular(A, b)
     c2 = np.zeros(2)
     ss = 0.0
+    xu = np.zeros(0)
     if full:
-        xu = np.empty(n)
-        _face(R, c, np.zeros(n, dtype=np.int64), lo, hi, tol, xu)
+        xu = _unbounded(R, c, lo, hi, tol)
         for i in range(m):
             r = b[i]
             for j in range(n):
@@ -303,7 +316,7 @@ def mismatch_fits(A: np.ndarray, b: np.ndarray, lo: np.ndarray,
         # the first two Householder steps are the QR of the first two columns
         c2[1] = c[1] / R[1, 1]
         c2[0] = (c[0] - R[0, 1] * c2[1]) / R[0, 0]
-    return full, ss, c2, _solve(R, c, lo, hi, tol, full)
+    return full, ss, c2, _solve(R, c, lo, hi, tol, full, xu)
 
 
 def kkt_violation(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,

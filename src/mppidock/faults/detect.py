@@ -204,6 +204,7 @@ class ThrusterFaultDetector:
         # test). Elsewhere the outcome is the same with either value.
         A = self._mismatch_design(Bf, Dn)
         ss_low, c2, alpha, mis_left = self._window_fits(R, A)
+        i_mis = len(hyps)
         hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
         a2 = min(max(float(c2[0]), -ALPHA_MAX), ALPHA_MAX)
@@ -261,7 +262,7 @@ class ThrusterFaultDetector:
         ss_nuis = ss_low
         if scored[0][0] == "mismatch" or (scored[0][0] != "none" and scored[0][3] >= ss_low):
             ss_nuis = float(np.sum(mis_left ** 2))
-            hyps[1] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
+            hyps[i_mis] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
             scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
         kind, thr, par, ss, _, miss = scored[0]
         explained = 1.0 - ss / total
