@@ -153,9 +153,6 @@ def _grid(width: float, depth: float, thickness: float, h: float, half_extent: f
 
 def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: float,
                    extra: np.ndarray | None) -> CostField:
-    import skfmm
-    from scipy import ndimage
-
     xs, gx, gy, radius, clear = _grid(dock.width, dock.depth, dock.wall_thickness, h,
                                       half_extent)
     blocked = clear < inflation
@@ -164,16 +161,25 @@ def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: fl
         # the berth center is the seed: never block it (an obstacle cell there is an error
         # of the map, which the clearance term still sees)
         blocked[radius < 2 * h] = False
-    phi = np.ma.MaskedArray(radius - h, mask=blocked)
-    ctg = skfmm.distance(phi, dx=h)
-    ctg = np.ma.filled(ctg, np.nan)
-    # Blocked cells (inside the inflated walls) take the nearest free value plus twice the
-    # distance to it, so rollouts that graze the inflation are ranked, not flat.
-    free = np.isfinite(ctg)
-    dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
-    data = field_channels(fill_unreached(ctg, free, ii, jj, dist, radius, h), clear, h)
+    data = field_channels(march_cost_to_go(radius, blocked, h), clear, h)
     return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h),
                      walls=wall_boxes(dock))
+
+
+def march_cost_to_go(radius: np.ndarray, blocked: np.ndarray, h: float) -> np.ndarray:
+    """The geodesic cost-to-go [m] on a grid of cells ``h`` [m] apart to the seed where
+    ``radius`` (the Euclidean distance to it) is below ``h``, around the ``blocked`` cells:
+    scikit-fmm's fast march, then :func:`fill_unreached`. Blocked (and unreached) cells
+    take the nearest reached value plus twice the distance to it, so rollouts that graze
+    the inflation are ranked, not flat."""
+    import skfmm
+    from scipy import ndimage
+
+    phi = np.ma.MaskedArray(radius - h, mask=blocked)
+    ctg = np.ma.filled(skfmm.distance(phi, dx=h), np.nan)
+    free = np.isfinite(ctg)
+    dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
+    return fill_unreached(ctg, free, ii, jj, dist, radius, h)
 
 
 @numba.njit(cache=True)

@@ -73,10 +73,8 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
     frame is ``goal`` (world ``(x, y, yaw)``), the cost-to-go is the geodesic distance to
     it around the obstacle cells ``cells`` (inflated as in :func:`obstacle_cost_field`), and
     there are no walls (the wall boxes sit far off and the clearance channel reads far)."""
-    import skfmm
-    from scipy import ndimage
 
-    from mppidock.control.field import CostField, field_channels, fill_unreached
+    from mppidock.control.field import CostField, field_channels, march_cost_to_go
 
     h = avoid.grid_resolution
     half = avoid.grid_half_extent
@@ -97,11 +95,7 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
             blocked = _inflated(hit, h, avoid.inflation + avoid.cell / 2)
         blocked[euclid < 2 * h] = False
     if blocked.any():
-        phi = np.ma.MaskedArray(euclid - h, mask=blocked)
-        ctg = np.ma.filled(skfmm.distance(phi, dx=h), np.nan)
-        free = np.isfinite(ctg)
-        dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
-        ctg = fill_unreached(ctg, free, ii, jj, dist, euclid, h)
+        ctg = march_cost_to_go(euclid, blocked, h)
     else:
         ctg = euclid
     far = np.full_like(ctg, 1e3)  # no walls: never within reach of one
