@@ -76,10 +76,6 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
             Vf[c] = True
 
 
-# the most removed cells for which ObstacleMap._publish updates the distance field in place
-_MAX_REMOVED_INCREMENTAL = 64
-
-
 @numba.njit(cache=True)
 def _offset_table(h, cap):
     """``(reach, table)``: ``reach = ceil(cap / h)`` and the distance ``h sqrt(di^2 + dj^2)``

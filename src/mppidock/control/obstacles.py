@@ -31,7 +31,6 @@ import numpy as np
 
 from mppidock.config import AvoidConfig, DockConfig
 from mppidock.control.obstacle_grid import (
-    _MAX_REMOVED_INCREMENTAL,
     _distance_field,
     _distance_field_update,
     _mask_diff,
@@ -40,6 +39,9 @@ from mppidock.control.obstacle_grid import (
     _update_evidence,
 )
 from mppidock.perception.quality import isolated, local_residuals, sigma_from_residuals
+
+# the most removed cells for which ObstacleMap._publish updates the distance field in place
+_MAX_REMOVED_INCREMENTAL = 64
 
 
 @dataclass(frozen=True)
@@ -202,7 +204,7 @@ class ObstacleMap:
         a[:, -b:] = 0.0
         self.x0 += di * cfg.cell
         self.y0 += dj * cfg.cell
-        return self._publish(self.E >= cfg.occupied_level, reuse=False)
+        return self._publish(self.E >= cfg.occupied_level)
 
     def _explain_tol(self, scan, estimate=None) -> tuple[float, float]:
         """``(explain_tol, sigma)``: the range noise ``sigma`` [m] measured on ``scan``
@@ -265,15 +267,14 @@ class ObstacleMap:
         diff = _mask_diff(occ, self.mask)
         if diff[0].size + diff[2].size == 0:
             return False
-        return self._publish(occ, reuse=True, idx=(ii, jj), diff=diff)
+        return self._publish(occ, idx=(ii, jj), diff=diff)
 
-    def _publish(self, occ: np.ndarray, *, reuse: bool, idx=None, diff=None) -> bool:
+    def _publish(self, occ: np.ndarray, *, idx=None, diff=None) -> bool:
         """Make the occupied cells ``occ`` the map's: its mask, cell centers, version and
-        distance field (``reuse``: from the current field, in its buffer; ``idx``:
-        ``(ii, jj)`` ``np.nonzero(occ)`` and ``diff``: :func:`_mask_diff` of ``occ`` and the
-        current mask, when the caller has them). Returns True."""
+        distance field (``idx``: ``(ii, jj)`` ``np.nonzero(occ)`` when the caller has it;
+        ``diff``: :func:`_mask_diff` of ``occ`` and the current mask, given when the field
+        may be updated from the current one, in its buffer). Returns True."""
         cfg = self.config
-        old = self.mask
         self.mask = occ
         ii, jj = np.nonzero(occ) if idx is None else idx
         self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
@@ -283,8 +284,8 @@ class ObstacleMap:
             return True
         ci, cj = ii.astype(np.int64), jj.astype(np.int64)
         ri = None
-        if reuse and self.field is not None:
-            ai, aj, ri, rj = _mask_diff(occ, old) if diff is None else diff
+        if diff is not None and self.field is not None:
+            ai, aj, ri, rj = diff
         # The current field is that of the previous cells (self.field is None whenever there
         # were none): only the windows of the cells that changed are redone, while few were
         # removed (a scan changes a few cells; the update's search for the cells around a
