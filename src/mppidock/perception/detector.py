@@ -219,14 +219,22 @@ def score_pose(ctx: ScanContext, center, theta: float, dock: DockConfig,
     """The nominal U placed at ``(center, theta)`` (world) scored on the prepared scan: its
     ``support``, ``contra``, ``intruders``, ``blocked`` and ``n_pred`` (beams the model
     predicts a return for) filled in."""
+    h, cfg = _pose_counts(ctx, center, theta, dock, config)
+    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
+    h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, cfg)
+    return h
+
+
+def _pose_counts(ctx: ScanContext, center, theta: float, dock: DockConfig,
+                 config: PerceptionConfig) -> tuple[Hypothesis, PerceptionConfig]:
+    """The nominal U at ``(center, theta)`` with its ray counts scored, and the scan's
+    scaled configuration they were scored with."""
     h = Hypothesis(center=np.asarray(center, dtype=float)[:2].copy(), theta=float(theta),
                    roles=(), kind="pose", covariance=np.zeros((3, 3)))
     cfg = _scaled(ctx, config)
     score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
                      dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
-    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
-    h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, cfg)
-    return h
+    return h, cfg
 
 
 def pose_contradicted(ctx: ScanContext, center, theta: float, dock: DockConfig,
@@ -236,18 +244,20 @@ def pose_contradicted(ctx: ScanContext, center, theta: float, dock: DockConfig,
     can change that answer: each can only add a reason to contradict, so a pose the ray
     counts contradict already is not tested further (its ``crossed`` / ``runs_on`` are then
     left ``False``)."""
-    h = Hypothesis(center=np.asarray(center, dtype=float)[:2].copy(), theta=float(theta),
-                   roles=(), kind="pose", covariance=np.zeros((3, 3)))
-    cfg = _scaled(ctx, config)
-    score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
-                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
+    h, cfg = _pose_counts(ctx, center, theta, dock, config)
     if contradicted(h, cfg):
         return True, h
-    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, cfg)
-    if h.crossed:
-        return True, h
-    h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, cfg)
+    _structure_tests(h, ctx, dock, cfg)
     return contradicted(h, cfg), h
+
+
+def _structure_tests(h: Hypothesis, ctx: ScanContext, dock: DockConfig,
+                     config: PerceptionConfig) -> None:
+    """``h.crossed`` (a long structure through its open water), then ``h.runs_on`` (a wall
+    running on past its end) unless crossed: each only adds a reason against ``h``."""
+    h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+    if not h.crossed:
+        h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
 
 
 def _scaled(ctx: ScanContext, config: PerceptionConfig) -> PerceptionConfig:
@@ -314,10 +324,9 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         # crossed / runs_on / misfit stay False, read by nothing but _score_short's caller)
         if not accepted(h, config):
             return False
-        h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
+        _structure_tests(h, ctx, dock, config)
         if h.crossed:
             return True
-        h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
         surfaces_checked[id(h)] = (h, len(ctx.surfaces))
         if not h.runs_on:
             h.misfit = misfit(h.center, h.theta, pts, dock, config, ctx.noise_sigma,
@@ -328,9 +337,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         # the short-wall pass refits readings accepted() refuses narrowly and reads their
         # structure and run-on tests (shortwall._near_miss): made for those too
         if not _score(h) and narrowly_refused(h, config):
-            h.crossed = crosses_structure(h.center, h.theta, dock, ctx.structures, config)
-            if not h.crossed:
-                h.runs_on = runs_on(h.center, h.theta, dock, ctx.surfaces, config)
+            _structure_tests(h, ctx, dock, config)
 
     for g in groups:
         if g.size < config.min_support or \
