@@ -34,30 +34,24 @@ def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin
     while todo:
         ln, depth = todo.pop()
         # the returns in the line's band between its ends (its ends reach into corners whose
-        # returns its fit leaves out: refine_lines)
-        te = ln.ends @ ln.direction
-        t_all = points @ ln.direction
-        band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < config.ransac_threshold)
-                              & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
-        q = points[band]
-        t = t_all[band]
-        order = np.argsort(t, kind="stable")
-        gaps = np.diff(t[order])
+        # returns its fit leaves out: refine_lines), in order along it
+        idx, t = band_returns(points, ln, config)
+        gaps = np.diff(t)
         if gaps.size < 2:
             continue
         # two surfaces one beside the other (a boat's face flush with a wall's): its parts
         # too, whether or not a gap cuts it
-        for new in step_parts(points, ln, origin, config) or ():
+        for new in step_parts(points, ln, origin, config, idx) or ():
             out.append(new)
             if new.length > max_len and depth < 1:
                 todo.append((new, depth + 1))
         k = int(np.argmax(gaps))
         if gaps[k] < max(min_gap, 3.0 * float(np.median(gaps))):
             continue
-        for part in (order[:k + 1], order[k + 1:]):
+        for part in (idx[:k + 1], idx[k + 1:]):
             if part.size < config.line_min_inliers:
                 continue
-            new = _make_line(q[part], band[part], origin)
+            new = _make_line(points[part], part, origin)
             if new is None or new.length < config.line_min_length:
                 continue
             out.append(new)
@@ -85,24 +79,28 @@ def _tls_rss(n, sx, sy, sxx, sxy, syy):
     return np.maximum(0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0)), 0.0)
 
 
-def band_returns(points: np.ndarray, ln: Line, config: PerceptionConfig) -> np.ndarray:
-    """Indices of ``points`` in ``ln``'s inlier band between its ends, ordered along it."""
+def band_returns(points: np.ndarray, ln: Line, config: PerceptionConfig
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of ``points`` in ``ln``'s inlier band between its ends, ordered along it
+    (stable), and their positions along it."""
     te = ln.ends @ ln.direction
     t_all = points @ ln.direction
     band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < config.ransac_threshold)
                           & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
-    return band[np.argsort(t_all[band], kind="stable")]
+    idx = band[np.argsort(t_all[band], kind="stable")]
+    return idx, t_all[idx]
 
 
-def step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: PerceptionConfig
-               ) -> tuple[Line, Line] | None:
+def step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: PerceptionConfig,
+               idx: np.ndarray | None = None) -> tuple[Line, Line] | None:
     """The two lines ``ln``'s band returns make when they are two straight surfaces, one
     continuing the other slightly offset or turned, rather than one (docs/perception.md, "A
     wall continued by a surface beside it"): over every split along the line leaving
     ``line_min_inliers`` returns and ``line_min_length`` either side, the one where two TLS
     lines fit best; taken when its F statistic against the single line, ``((RSS1 - RSS2) /
     3) / (RSS2 / (K - 4))``, reaches ``STEP_F``. ``None`` otherwise."""
-    idx = band_returns(points, ln, config)
+    if idx is None:  # (the caller may have them: band_returns)
+        idx = band_returns(points, ln, config)[0]
     m = config.line_min_inliers
     k_n = idx.size
     if k_n < 2 * m:
