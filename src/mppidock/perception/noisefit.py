@@ -85,7 +85,8 @@ __all__ = ["debiased_line", "debiased_lines"]
 
 
 # ----------------------------------------------------------------------------- readings
-_WALLS = {"side_starboard": 0, "side_port": 1, "back": 2}
+# the model walls in ufit's order: label -> index
+WALL_INDEX = {"side_starboard": 0, "side_port": 1, "back": 2}
 
 
 def wall_returns(points: np.ndarray, origin: np.ndarray, center, theta: float, label: str,

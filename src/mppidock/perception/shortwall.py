@@ -24,7 +24,7 @@ from mppidock.config import DockConfig
 from mppidock.perception.across import walls_supported
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.lines import Line, _make_line
-from mppidock.perception.noisefit import wall_returns
+from mppidock.perception.noisefit import WALL_INDEX, wall_returns
 from mppidock.perception.ufit import Hypothesis, _make, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
 from mppidock.world.geometry import dock_wall_segments_local
@@ -94,9 +94,6 @@ def _near_miss(h: Hypothesis, config: PerceptionConfig) -> bool:
     return narrowly_refused(h, config) and not h.crossed and not h.runs_on
 
 
-_LABELS = ("side_starboard", "side_port", "back")  # ufit's model wall order
-
-
 def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig,
                   half_t: float) -> tuple[Hypothesis, list[Line], list[int]] | None:
     """The single-wall reading ``h`` fitted again on two walls: its own wall's line and the
@@ -108,7 +105,7 @@ def _on_two_walls(h: Hypothesis, pts, dock: DockConfig, config: PerceptionConfig
     pass requires anyway fixes it better. ``None`` when a wall has too few returns."""
     (_, own), = h.roles
     own_idx, best = None, None
-    for label in _LABELS:
+    for label in WALL_INDEX:  # the model walls in ufit's order
         idx = wall_returns(pts.world, pts.origin, h.center, h.theta, label, dock,
                            config.ransac_threshold, config.corner_exclusion)
         if idx.size < config.line_min_inliers:
