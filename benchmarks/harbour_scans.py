@@ -94,9 +94,12 @@ def cast(pose, segments, circles) -> np.ndarray:
                      np.ascontiguousarray(circles, dtype=float).reshape(-1, 3), MAX_RANGE)
 
 
-def view_stats(case: Case) -> None:
-    """Fill ``walls`` (dock walls hit first by >= 20 beams) and ``inner``."""
-    full = cast(case.pose, case.segments, case.circles)
+def walls_in_view(case: Case, full: np.ndarray | None = None) -> int:
+    """How many of the three walls whose edges come first in ``case.segments`` (the dock's,
+    or a U shape's) are hit first by >= 20 noise-free beams (``full``: the noise-free scan
+    of the whole scene, when already cast)."""
+    if full is None:
+        full = cast(case.pose, case.segments, case.circles)
     empty = np.zeros((0, 3))
     n = 0
     for w in range(3):
@@ -104,7 +107,14 @@ def view_stats(case: Case) -> None:
         with np.errstate(invalid="ignore"):
             hits = np.isfinite(full) & (np.abs(alone - full) < 1e-9)
         n += int(hits.sum() >= IN_VIEW_BEAMS)
-    case.walls = n
+    return n
+
+
+def view_stats(case: Case) -> None:
+    """Fill ``walls`` (dock walls hit first by >= 20 beams) and ``inner``."""
+    full = cast(case.pose, case.segments, case.circles)
+    empty = np.zeros((0, 3))
+    case.walls = walls_in_view(case, full)
     faces = inner_faces(case.dock)
     alone = cast(case.pose, faces, empty)
     with np.errstate(invalid="ignore"):

@@ -267,7 +267,8 @@ def run_conditions(n_cases: int, names: list[str]) -> None:
           "(a `full` one); ms_p50 wall-clock and cpu_p50 thread CPU time per scan [ms], "
           "medians")
     print(COND_HEADER)
-    shape_rows: dict[str, list[tuple[str, int]]] = {}  # status, alternatives listed
+    # status, alternatives listed, walls of a U shape in view (the dock cases' rule)
+    shape_rows: dict[str, list[tuple[str, int, int]]] = {}
     for name in names:
         spec = hs.CONDITIONS[name]
         ce, oe, oe_in, ms, cpu, det, full, false, false_full = [], [], [], [], [], 0, 0, 0, 0
@@ -283,7 +284,9 @@ def run_conditions(n_cases: int, names: list[str]) -> None:
             if case.dock is None:
                 false += est.status != "none"
                 false_full += est.status == "full"
-                shape_rows.setdefault(case.shape, []).append((est.status, len(est.hypotheses)))
+                walls = hs.walls_in_view(case) if case.shape.startswith("U_") else 0
+                shape_rows.setdefault(case.shape, []).append((est.status, len(est.hypotheses),
+                                                              walls))
                 continue
             full += est.status == "full"
             target = case.dock.pose
@@ -326,13 +329,16 @@ def run_conditions(n_cases: int, names: list[str]) -> None:
         print("no_dock_shapes by shape: estimates (any / with no alternatives listed / full) "
               "out of n")
         groups = [(shape, shape_rows.get(shape, [])) for shape in hs.SHAPES]
-        groups.append(("U_wrong", [x for shape, st in groups if shape.startswith("U_")
-                                   for x in st]))
+        wrong = [x for shape, st in groups if shape.startswith("U_") for x in st]
+        groups.append(("U_wrong", wrong))
+        # the views the dock cases are drawn from: >= 2 of the shape's walls in view (a
+        # single wall of the nominal length is the berth's own single-wall view)
+        groups.append(("U_wrong_2w", [x for x in wrong if x[2] >= 2]))
         for shape, st in groups:
             if st:
-                anyd = sum(s != "none" for s, _ in st)
-                alone = sum(s != "none" and k == 0 for s, k in st)
-                fl = sum(s == "full" for s, _ in st)
+                anyd = sum(s != "none" for s, _, _ in st)
+                alone = sum(s != "none" and k == 0 for s, k, _ in st)
+                fl = sum(s == "full" for s, _, _ in st)
                 print(f"  {shape:<10s} n={len(st):>4d}  any {100 * anyd / len(st):5.1f}%  "
                       f"alone {100 * alone / len(st):5.1f}%  full {100 * fl / len(st):5.1f}%")
 
