@@ -77,19 +77,17 @@ def _shortfall_np(pts, off, along, near, lo, hi, band, sensor, sigma, config, dr
     b_first, b_last = int(beam[idx].min()), int(beam[idx].max())
     steps = max_missing_run(dropout) + 1
     total = 0.0
+    # an end counts only where it is also an end of the wall's sweep (the last beam's end
+    # looks outward at +1, the first beam's at -1; the last wins when they are one beam)
+    outward = {b_first: -1, b_last: 1}
     for end, nxt, model_end, sign in ((order[0], order[1], lo, -1.0),
                                       (order[-1], order[-2], hi, 1.0)):
         excess = sign * (model_end - along[end])
-        if excess <= 0.0:
+        out = outward.get(int(beam[end]))
+        if excess <= 0.0 or out is None:
             continue
-        b, b2 = int(beam[end]), int(beam[nxt])
-        if b == b_last:
-            out = 1
-        elif b == b_first:
-            out = -1
-        else:
-            continue
-        spacing = abs(float(along[end] - along[nxt])) / abs(b - b2)
+        b = int(beam[end])
+        spacing = abs(float(along[end] - along[nxt])) / abs(b - int(beam[nxt]))
         side = 1.0 if sens_off >= 0.0 else -1.0
         free = True
         for k in range(1, steps + 1):
