@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from mppidock.config import DockConfig, LidarConfig
-from mppidock.sensors.lidar import Lidar, Scan, add_noise, beam_angles
+from mppidock.sensors.lidar import Lidar, Scan, add_noise, beam_angles, cast_beams, cast_rays
 from mppidock.world.geometry import Circle, World, compose, inverse_transform_points
 
 WORLD = World()  # paper's dock at (10, -5), yaw 0
@@ -361,3 +361,29 @@ def test_failure_modes_load_from_toml(tmp_path):
     f.write_text("[lidar]\ndropout = 2\n")
     with pytest.raises(ValueError, match=r"lidar: dropout must be in \[0, 1\], got 2"):
         load_config(str(f))
+
+
+def test_culled_caster_gives_the_full_casters_ranges_bit_for_bit():
+    """cast_beams (each wall against the beams within its angular extent, what Lidar.cast
+    uses) returns exactly cast_rays' ranges (every beam against every wall): random walls
+    and circles, sensors on a wall's line, on an endpoint, inside a circle."""
+    rng = np.random.default_rng(7)
+    segs = np.vstack([rng.uniform(-20, 20, (25, 4)), WORLD.segment_array(),
+                      [[1.0, 0.0, 5.0, 0.0], [2.0, 2.0, 2.0, 2.0], [1e-7, -1.0, 1e-7, 1.0]]])
+    circ = np.vstack([np.column_stack([rng.uniform(-20, 20, (5, 2)), rng.uniform(0.1, 3, 5)]),
+                      [[0.5, 0.0, 1.0]]])
+    for n in (N, 360, 7):
+        ang = beam_angles(n)
+        for k in range(150):
+            ox, oy = rng.uniform(-25, 25, 2)
+            psi = float(rng.choice([0.0, math.pi, -math.pi, rng.uniform(-4, 4)]))
+            if k % 5 == 0:  # on a wall's endpoint or just off it
+                ox, oy = segs[k % len(segs), 0], segs[k % len(segs), 1] + [0.0, 1e-9, 1e-3][k % 3]
+            elif k % 5 == 1:  # on the line of the horizontal wall
+                oy = 0.0
+            full = cast_rays(ox, oy, psi, ang, segs, circ, 50.0)
+            culled = cast_beams(ox, oy, psi, ang, segs, circ, 50.0)
+            assert np.array_equal(full, culled), (n, ox, oy, psi)
+    pose = CENTER + [0.3, 0.1, 0.2]
+    assert np.array_equal(Lidar(WORLD).cast(pose), cast_rays(
+        *pose, beam_angles(N), WORLD.segment_array(), WORLD.circle_array(), 50.0))

@@ -107,6 +107,117 @@ def cast_rays(ox: float, oy: float, psi: float, angles: np.ndarray, segments: np
     return out
 
 
+# rad: how far outside a wall's angular extent (seen from the sensor) a beam is still cast
+# against it in :func:`cast_beams` (two beam spacings are added): floating-point rounding of
+# the beam and wall directions is ~1e-15 rad, so a beam passed over misses the wall by far
+CULL_MARGIN = 1e-6
+# m: a sensor this close to a wall (or inside a circle, or seeing a wall over nearly half a
+# turn) casts every beam against it, as cast_rays does
+_CULL_NEAR = 1e-6
+
+
+@numba.njit(cache=True)
+def _mark(cand: np.ndarray, col: int, lo: float, width: float, start: float,
+          step: float) -> None:
+    """Flag, in column ``col`` of ``cand`` (n_beams, k), the beams whose world direction
+    lies within ``[lo, lo + width]`` widened by :data:`CULL_MARGIN` and two beam spacings
+    (beam ``i`` points at ``start + i step``)."""
+    n = cand.shape[0]
+    two_pi = 2.0 * math.pi
+    rel = (lo - CULL_MARGIN - start) % two_pi
+    first = int(math.floor(rel / step)) - 2
+    last = int(math.ceil((rel + width + 2.0 * CULL_MARGIN) / step)) + 2
+    if last - first + 1 >= n:
+        for i in range(n):
+            cand[i, col] = 1
+        return
+    for k in range(first, last + 1):
+        cand[k % n, col] = 1
+
+
+@numba.njit(cache=True)
+def cast_beams(ox: float, oy: float, psi: float, angles: np.ndarray, segments: np.ndarray,
+               circles: np.ndarray, max_range: float) -> np.ndarray:
+    """:func:`cast_rays` for the evenly spaced beams of :func:`beam_angles` (``angles``
+    must be them): the same ranges, bit for bit, with each wall and circle tested only
+    against the beams within its angular extent as seen from ``(ox, oy)`` (widened by
+    :data:`CULL_MARGIN` and two beam spacings; where the sensor is within ``_CULL_NEAR``
+    of a wall or inside a circle, against every beam). A beam passed over would have
+    missed that wall (its crossing of the wall's line lies outside the wall or behind the
+    sensor), and a beam with no wall within reach reads ``inf`` without its direction
+    computed: the walls a beam is tested against, in their order, give the same least
+    distance as all of them."""
+    n = angles.shape[0]
+    ns, nc = segments.shape[0], circles.shape[0]
+    step = 2.0 * math.pi / n
+    start = psi + angles[0]
+    cand = np.zeros((n, ns + nc), dtype=np.uint8)
+    for j in range(ns):
+        x0, y0 = segments[j, 0] - ox, segments[j, 1] - oy
+        x1, y1 = segments[j, 2] - ox, segments[j, 3] - oy
+        ex, ey = x1 - x0, y1 - y0
+        ll = ex * ex + ey * ey
+        u = 0.0 if ll == 0.0 else min(1.0, max(0.0, -(x0 * ex + y0 * ey) / ll))
+        near = math.hypot(x0 + u * ex, y0 + u * ey)  # the sensor's distance to the wall
+        a0, a1 = math.atan2(y0, x0), math.atan2(y1, x1)
+        diff = a1 - a0  # the turn from a0 to a1, within [-pi, pi]
+        if diff > math.pi:
+            diff -= 2.0 * math.pi
+        elif diff < -math.pi:
+            diff += 2.0 * math.pi
+        if near <= _CULL_NEAR * (1.0 + math.sqrt(ll)) or abs(diff) >= math.pi - 1e-3:
+            for i in range(n):
+                cand[i, j] = 1
+        elif diff >= 0.0:
+            _mark(cand, j, a0, diff, start, step)
+        else:
+            _mark(cand, j, a1, -diff, start, step)
+    for j in range(nc):
+        cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
+        d = math.hypot(cx, cy)
+        if d <= rad + _CULL_NEAR or rad >= 0.999 * d:
+            for i in range(n):
+                cand[i, ns + j] = 1
+        else:
+            half = math.asin(rad / d)
+            _mark(cand, ns + j, math.atan2(cy, cx) - half, 2.0 * half, start, step)
+    out = np.empty(n)
+    for i in range(n):
+        any_wall = False
+        for j in range(ns + nc):
+            if cand[i, j]:
+                any_wall = True
+                break
+        if not any_wall:
+            out[i] = np.inf
+            continue
+        a = psi + angles[i]
+        dx, dy = math.cos(a), math.sin(a)
+        best = np.inf
+        for j in range(ns):
+            if not cand[i, j]:
+                continue
+            t, s = ray_segment(segments, j, ox, oy, dx, dy)
+            if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
+                best = t
+        for j in range(nc):
+            if not cand[i, ns + j]:
+                continue
+            cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
+            b = cx * dx + cy * dy
+            disc = b * b - (cx * cx + cy * cy - rad * rad)
+            if disc < 0.0:
+                continue
+            sq = math.sqrt(disc)
+            t = b - sq
+            if t < 0.0:
+                t = b + sq
+            if t >= 0.0 and t < best:
+                best = t
+        out[i] = best if best <= max_range else np.inf
+    return out
+
+
 class Lidar:
     """Embedded 2D ray-casting LiDAR for a fixed world."""
 
@@ -120,8 +231,8 @@ class Lidar:
     def cast(self, pose) -> np.ndarray:
         """Noise-free ``(N,)`` ranges from the sensor at world ``pose = (x, y, psi)``."""
         pose = _check_pose(pose)
-        return cast_rays(pose[0], pose[1], pose[2], self.angles, self._segments,
-                         self._circles, self.config.max_range)
+        return cast_beams(pose[0], pose[1], pose[2], self.angles, self._segments,
+                          self._circles, self.config.max_range)
 
     def scan(self, pose, stamp: float, rng: np.random.Generator,
              true_ranges: np.ndarray | None = None) -> Scan:
