@@ -60,6 +60,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numba
 import numpy as np
 
 from mppidock.config import VesselParams
@@ -106,6 +107,205 @@ DISTINCT_N = 0.1
 # the mismatch fit's bounds: alpha, beta, the constant per axis
 _MISMATCH_LIM = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
 _EYE3 = np.eye(3)
+_EYE_BLOCKS: dict = {}  # ticks n -> the (3 n, 3) identity blocks of the mismatch design
+
+
+@numba.njit(cache=True)
+def _pairwise_block(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's pairwise summation of ``a[lo:lo + n]`` for ``n <= 128``: below 8 numbers one
+    by one, else eight interleaved partial sums joined as a tree, the rest one by one."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - n % 8
+    while i < m:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's pairwise summation of ``a[lo:lo + n]`` (``add.reduce`` of a contiguous
+    float64 run): blocks of up to 128 (:func:`_pairwise_block`), a longer run halved at a
+    multiple of 8 and the halves' sums added (no recursion: numba's cache does not keep
+    recursive functions safely)."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    # the halving tree, walked with an explicit stack: (lo, n, state, left sum)
+    stack_lo = np.empty(64, dtype=np.int64)
+    stack_n = np.empty(64, dtype=np.int64)
+    stack_left = np.empty(64)
+    stack_state = np.empty(64, dtype=np.int64)
+    top = 0
+    stack_lo[0], stack_n[0], stack_state[0] = lo, n, 0
+    result = 0.0
+    while top >= 0:
+        cl, cn, st = stack_lo[top], stack_n[top], stack_state[top]
+        half = cn // 2
+        half -= half % 8
+        if cn <= 128:
+            value = _pairwise_block(a, cl, cn)
+            top -= 1
+            # hand the value to the parent
+            while True:
+                if top < 0:
+                    result = value
+                    break
+                if stack_state[top] == 1:  # its left half done: now the right
+                    stack_left[top] = value
+                    stack_state[top] = 2
+                    pl, pn = stack_lo[top], stack_n[top]
+                    ph = pn // 2
+                    ph -= ph % 8
+                    top += 1
+                    stack_lo[top], stack_n[top], stack_state[top] = pl + ph, pn - ph, 0
+                    break
+                value = stack_left[top] + value  # both halves: left + right
+                top -= 1
+            continue
+        if st == 0:
+            stack_state[top] = 1
+            top += 1
+            stack_lo[top], stack_n[top], stack_state[top] = cl, half, 0
+    return result
+
+
+@numba.njit(cache=True)
+def np_sum(a: np.ndarray) -> float:
+    """``float(a.sum())`` of a contiguous float64 array ``a`` (1-D), the same number:
+    numpy's reduction starts from its identity 0.0 and adds the pairwise sum."""
+    return 0.0 + _pairwise(a, 0, a.shape[0])
+
+
+@numba.njit(cache=True)
+def _window_sums(R, F, Dn, Bf, Bw, a2, b2, P, pp, bb, g1, skip, pi, pj):
+    """The sums of :meth:`ThrusterFaultDetector.diagnose` that need no BLAS, compiled:
+    each the numpy expression's numbers (the same elementwise operations, summed as
+    :func:`np_sum`). ``P`` (4, n) the projections ``R @ b_i / bb_i``, ``pp`` their squared
+    norms, ``bb`` the columns' squared norms, ``g1`` the reduced fit's gain (NaN: none),
+    ``skip`` thrusters not fitted (reduced), ``pi``, ``pj`` the pairs. Returns ``(total,
+    ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p)``."""
+    n = R.shape[0]
+    buf = np.empty(3 * n)
+    for k in range(n):
+        for c in range(3):
+            buf[3 * k + c] = R[k, c] * R[k, c]
+    total = 0.0 + _pairwise(buf, 0, 3 * n)
+    for k in range(n):
+        for c in range(3):
+            e = (R[k, c] - a2 * Bf[k, c]) - b2 * Dn[k, c]
+            buf[3 * k + c] = e * e
+    ss_mis = 0.0 + _pairwise(buf, 0, 3 * n)
+    v = np.zeros(4)
+    dev = np.zeros(4)
+    ss_s = np.zeros(4)
+    ss_l = np.zeros(4)
+    miss_v = np.zeros(4)
+    miss_0 = np.zeros(4)
+    ss_r = np.zeros(4)
+    miss_r = np.zeros(4)
+    pf = np.empty(n)
+    tmp = np.empty(n)
+    for i in range(4):
+        if skip[i]:
+            continue
+        perp = total - bb[i] * pp[i]
+        for k in range(n):
+            pf[k] = P[i, k] + F[k, i]
+        vi = (0.0 + _pairwise(pf, 0, n)) / n
+        v[i] = vi
+        for k in range(n):
+            d = pf[k] - vi
+            tmp[k] = d * d
+        dev[i] = 0.0 + _pairwise(tmp, 0, n)
+        ss_s[i] = perp + bb[i] * dev[i]
+        for k in range(n):
+            tmp[k] = pf[k] * pf[k]
+        ss_l[i] = perp + bb[i] * (0.0 + _pairwise(tmp, 0, n))
+        for k in range(n):
+            tmp[k] = abs(vi - F[k, i])
+        miss_v[i] = (0.0 + _pairwise(tmp, 0, n)) / n
+        for k in range(n):
+            tmp[k] = abs(F[k, i])
+        miss_0[i] = (0.0 + _pairwise(tmp, 0, n)) / n
+        g = g1[i]
+        if g == g:  # not NaN: the reduced hypothesis is fitted
+            for k in range(n):
+                e = P[i, k] - g * F[k, i]
+                tmp[k] = e * e
+            ss_r[i] = perp + bb[i] * (0.0 + _pairwise(tmp, 0, n))
+            for k in range(n):
+                tmp[k] = abs(g * F[k, i])
+            miss_r[i] = (0.0 + _pairwise(tmp, 0, n)) / n
+    m = pi.shape[0]
+    ss_p = np.zeros(m)
+    miss_p = np.zeros(m)
+    for q in range(m):
+        i, j = pi[q], pj[q]
+        for k in range(n):
+            for c in range(3):
+                e = R[k, c] - -(F[k, i] * Bw[c, i] + F[k, j] * Bw[c, j])
+                buf[3 * k + c] = e * e
+        ss_p[q] = 0.0 + _pairwise(buf, 0, 3 * n)
+        for k in range(n):
+            tmp[k] = abs(F[k, i]) + abs(F[k, j])
+        miss_p[q] = (0.0 + _pairwise(tmp, 0, n)) / n
+    return total, ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _predict_and_gain(x0, f, p, ref, dt, unit):
+    """The tick's prediction ``rk4_single(x0, f, p, ref, dt, 4)`` (6,) and the input gain
+    ``G`` (3, 3) of :meth:`ThrusterFaultDetector._body_force`: column ``j`` the velocity
+    change of the same step with ``f + unit[:, j]``; the same calls as one by one."""
+    pred = rk4_single(x0, f, p, ref, dt, 4)
+    G = np.empty((3, 3))
+    fj = np.empty(f.shape[0])
+    for j in range(3):
+        for i in range(f.shape[0]):
+            fj[i] = f[i] + unit[i, j]
+        x1 = rk4_single(x0, fj, p, ref, dt, 4)
+        for c in range(3):
+            G[c, j] = x1[3 + c] - pred[3 + c]
+    return pred, G
+
+
+@numba.njit(cache=True)
+def _signature(F, Bw, thr, par, mode):
+    """``sum_i outer(along_i, Bw[:, i])`` over the thrusters ``thr`` (starting from zeros,
+    one thruster after the other, as ``np.zeros`` and ``+= np.outer`` add them), ``along_i``
+    ``par - f_i`` (``mode`` 0), ``(par - 1) f_i`` (1) or ``-f_i`` (2)."""
+    n = F.shape[0]
+    sig = np.zeros((n, 3))
+    for q in range(thr.shape[0]):
+        i = thr[q]
+        for k in range(n):
+            if mode == 0:
+                along = par - F[k, i]
+            elif mode == 1:
+                along = (par - 1.0) * F[k, i]
+            else:
+                along = -F[k, i]
+            for c in range(3):
+                sig[k, c] += along * Bw[c, i]
+    return sig
 
 
 class ThrusterFaultDetector:
@@ -138,6 +338,11 @@ class ThrusterFaultDetector:
         self._wt = 1.0 / np.array([1.0, 1.0, max(vessel.thruster_arm_a,
                                                  vessel.thruster_arm_b) / 2])
         self._Bw = self._B * self._wt[:, None]  # (3, 4) weighted columns
+        # each column as diagnose uses it (a view of _Bw) and its squared norm (b @ b: the
+        # same array each time, so the same number)
+        self._cols = [self._Bw[:, i] for i in range(4)]
+        self._bb = np.array([float(b @ b) for b in self._cols])
+        self._pairs: dict = {}  # live thrusters -> (pairs, pi, pj)
         self._unit = np.linalg.pinv(self._B)  # (4, 3): thrust giving a unit body force
         self.reset()
 
@@ -165,7 +370,9 @@ class ThrusterFaultDetector:
 
     def delivered(self, cmd: np.ndarray) -> np.ndarray:
         """What the thrusters deliver for ``cmd`` (4,) as the detector knows them."""
-        f = np.clip(np.asarray(cmd, float), self.vessel.thrust_min, self.vessel.thrust_max)
+        # np.clip's numbers (NaN kept), without its dispatch
+        f = np.minimum(np.maximum(np.asarray(cmd, float), self.vessel.thrust_min),
+                       self.vessel.thrust_max)
         for i, g in self.gains.items():
             f[i] *= g
         for i, v in self.failed.items():
@@ -180,23 +387,14 @@ class ThrusterFaultDetector:
         ``mismatch``, ``lost``, ``stuck``, ``reduced``, ``refit``, ``pair``, ``unresolved`` (a
         fault the bounded mismatch reproduces too: the window cannot tell); ``None`` for an
         empty residual. Pure: no state is changed."""
-        R = np.asarray(R, float)
-        F = np.asarray(F, float)
-        total = float((R * R).sum())
-        if total <= 1e-12:
-            return None
+        R = np.ascontiguousarray(R, dtype=float)
+        F = np.ascontiguousarray(F, dtype=float)
+        Dn = np.ascontiguousarray(Dn, dtype=float)
         N = R.size
-        floor = NOISE_FLOOR ** 2
-
-        def bic(ss: float, k: int) -> float:
-            return N * math.log(max(ss, 0.0) / N + floor) + k * math.log(N)
-
-        hyps = [("none", (), 0.0, total, 0, 0.0)]  # (kind, thrusters, par, SS, k, missing)
+        n_t = R.shape[0]
         # the nuisance, bounded: alpha B f + beta D nu + c (c a constant body force: what
         # the reference disturbance is off by while the observer follows a mismatch)
         Bf = F @ self._Bw.T
-        Dn = np.asarray(Dn, float)
-        n_t = R.shape[0]
         # The bounded fit's value only where it can matter: first the unbounded least
         # squares' residual, which no bounded fit can beat (a lower bound, less a 1e-9
         # relative margin for rounding); the bounded one below when the mismatch could
@@ -204,67 +402,81 @@ class ThrusterFaultDetector:
         # test). Elsewhere the outcome is the same with either value.
         A = self._mismatch_design(Bf, Dn)
         ss_low, c2, alpha, mis_left = self._window_fits(R, A)
-        i_mis = len(hyps)
-        hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
         a2 = min(max(float(c2[0]), -ALPHA_MAX), ALPHA_MAX)
         b2 = min(max(float(c2[1]), -BETA_MAX), BETA_MAX)
-        ss_mis = float(((R - a2 * Bf - b2 * Dn) ** 2).sum())
-        # (the means as sum / n and each sum once: the same numbers as numpy's mean)
+        # The products through BLAS here (numpy's: R @ b, proj @ proj, f @ f, proj @ f),
+        # every other sum compiled in _window_sums with numpy's elementwise operations and
+        # summation order: the numbers of the plain numpy formulation (tested).
+        skip = np.zeros(4, dtype=np.bool_)
+        P = np.zeros((4, n_t))
+        pp = np.zeros(4)
+        g1 = np.full(4, math.nan)
         for i in range(4):
             if i in self.gains:
+                skip[i] = True
                 continue
-            b = self._Bw[:, i]
-            bb = float(b @ b)
+            proj = R @ self._cols[i] / self._bb[i]  # thrust delivered beyond the known one
+            P[i] = proj
+            pp[i] = float(proj @ proj)
             fi = F[:, i]
-            proj = R @ b / bb  # (n,) thrust delivered beyond the known one, per tick
-            perp = total - bb * float(proj @ proj)  # what no hypothesis of i explains
-            # stuck: proj = v - f  ->  v = mean(proj + f)
-            pf = proj + fi
-            v = float(pf.sum()) / n_t
-            dev = float(((pf - v) ** 2).sum())
-            ss_s = perp + bb * dev
-            if i in self.failed:  # a failed thruster: only its value is fitted again
-                hyps.append(("refit", (i,), v, ss_s, 1, float(np.abs(v - fi).sum()) / n_t))
+            ff = float(fi @ fi)
+            if i not in self.failed and ff > 1e-9:
+                g1[i] = float(proj @ fi) / ff
+        live = tuple(i for i in range(4) if i not in self.failed and i not in self.gains)
+        pairs = self._pairs.get(live)
+        if pairs is None:
+            pl = [(live[a], live[c]) for a in range(len(live))
+                  for c in range(a + 1, len(live))]
+            pairs = self._pairs[live] = (pl, np.array([p[0] for p in pl], dtype=np.int64),
+                                         np.array([p[1] for p in pl], dtype=np.int64))
+        pl, pi, pj = pairs
+        (total, ss_mis, v_, dev_, ss_s_, ss_l_, miss_v, miss_0, ss_r_, miss_r, ss_p,
+         miss_p) = _window_sums(R, F, Dn, Bf, self._Bw, a2, b2, P, pp, self._bb, g1, skip,
+                                pi, pj)
+        if total <= 1e-12:
+            return None
+        floor = NOISE_FLOOR ** 2
+        log_n = math.log(N)
+        log = math.log
+
+        hyps = [("none", (), 0.0, total, 0, 0.0)]  # (kind, thrusters, par, SS, k, missing)
+        i_mis = len(hyps)
+        hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
+        for i in range(4):
+            if skip[i]:
                 continue
-            ss_l = perp + bb * float((pf ** 2).sum())
+            # stuck: proj = v - f  ->  v = mean(proj + f)
+            v = float(v_[i])
+            if i in self.failed:  # a failed thruster: only its value is fitted again
+                hyps.append(("refit", (i,), v, float(ss_s_[i]), 1, float(miss_v[i])))
+                continue
             # lost unless the stuck value is clearly not zero: beyond the zero band and
             # STUCK_T standard errors (of the thrust it delivers, over the window's ticks)
-            var = max(dev / max(n_t - 1, 1), NOISE_FLOOR ** 2)
+            var = max(float(dev_[i]) / max(n_t - 1, 1), NOISE_FLOOR ** 2)
             if abs(v) > ZERO_BAND and n_t * v * v > STUCK_T ** 2 * var:
-                hyps.append(("stuck", (i,), v, ss_s, 1, float(np.abs(v - fi).sum()) / n_t))
+                hyps.append(("stuck", (i,), v, float(ss_s_[i]), 1, float(miss_v[i])))
             else:
-                hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.abs(fi).sum()) / n_t))
-            ff = float(fi @ fi)
-            if ff > 1e-9:
-                g1 = float(proj @ fi) / ff
-                ss_r = perp + bb * float(((proj - g1 * fi) ** 2).sum())
-                # below LOST_GAIN the lost hypothesis stands for it; above REDUCED_MAX it
-                # delivers (about) what it is told
-                if LOST_GAIN <= 1.0 + g1 <= REDUCED_MAX:
-                    hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
-                                 float(np.abs(g1 * fi).sum()) / n_t))
-        live = [i for i in range(4) if i not in self.failed and i not in self.gains]
-        pairs = [(live[a], live[c]) for a in range(len(live)) for c in range(a + 1, len(live))]
-        if pairs:
-            # every pair at once, element by element as one pair's -(f_i b_i + f_j b_j) and
-            # each sum over one contiguous row (the same numbers as pair by pair)
-            pi, pj = [p[0] for p in pairs], [p[1] for p in pairs]
-            fb = F[:, :, None] * self._Bw.T[None, :, :]  # (n, 4, 3): f_ik b_i
-            sq = (R[:, None, :] - -(fb[:, pi, :] + fb[:, pj, :])) ** 2  # (n, pairs, 3)
-            ss_p = np.ascontiguousarray(sq.transpose(1, 0, 2)).reshape(len(pairs), -1)
-            ss_p = ss_p.sum(axis=1)
-            aF = np.abs(F)
-            miss_p = np.ascontiguousarray((aF[:, pi] + aF[:, pj]).T).sum(axis=1) / n_t
-            for k, (i, j) in enumerate(pairs):
-                hyps.append(("pair", (i, j), 0.0, float(ss_p[k]), 0, float(miss_p[k])))
-        scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
+                hyps.append(("lost", (i,), 0.0, float(ss_l_[i]), 0, float(miss_0[i])))
+            g = float(g1[i])
+            # below LOST_GAIN the lost hypothesis stands for it; above REDUCED_MAX it
+            # delivers (about) what it is told
+            if g == g and LOST_GAIN <= 1.0 + g <= REDUCED_MAX:
+                hyps.append(("reduced", (i,), 1.0 + g, float(ss_r_[i]), 1, float(miss_r[i])))
+        for k, (i, j) in enumerate(pl):
+            hyps.append(("pair", (i, j), 0.0, float(ss_p[k]), 0, float(miss_p[k])))
+        # ranked by the criterion (each hypothesis' value once; sorted, stable, as the
+        # hypotheses themselves were: the same first one, NaN or not)
+        # the criterion N log(SS / N + s0^2) + k log N
+        keys = [N * log(max(h[3], 0.0) / N + floor) + h[4] * log_n for h in hyps]
+        best = hyps[sorted(range(len(hyps)), key=keys.__getitem__)[0]]
         ss_nuis = ss_low
-        if scored[0][0] == "mismatch" or (scored[0][0] != "none" and scored[0][3] >= ss_low):
+        if best[0] == "mismatch" or (best[0] != "none" and best[3] >= ss_low):
             ss_nuis = float(np.sum(mis_left ** 2))
             hyps[i_mis] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
-            scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
-        kind, thr, par, ss, _, miss = scored[0]
+            keys[i_mis] = N * log(max(ss_nuis, 0.0) / N + floor) + 5 * log_n
+            best = hyps[sorted(range(len(hyps)), key=keys.__getitem__)[0]]
+        kind, thr, par, ss, _, miss = best
         explained = 1.0 - ss / total
         if kind == "stuck" and abs(par) < ZERO_BAND:
             kind, par = "lost", 0.0
@@ -292,7 +504,10 @@ class ThrusterFaultDetector:
         A = np.empty((3 * n, 5))
         A[:, 0] = Bf.ravel()
         A[:, 1] = Dn.ravel()
-        A[:, 2:] = _EYE3.reshape(1, 3, 3).repeat(n, axis=0).reshape(3 * n, 3)  # the constant
+        block = _EYE_BLOCKS.get(n)
+        if block is None:  # the constant: the identity once per tick
+            block = _EYE_BLOCKS[n] = _EYE3.reshape(1, 3, 3).repeat(n, axis=0).reshape(3 * n, 3)
+        A[:, 2:] = block
         return A
 
     def _window_fits(self, X: np.ndarray, A: np.ndarray) -> tuple:
@@ -327,18 +542,12 @@ class ThrusterFaultDetector:
 
     def _signature(self, kind: str, thr: tuple, par: float, F: np.ndarray) -> np.ndarray:
         """The weighted residual (n, 3) hypothesis ``kind`` of thrusters ``thr`` with
-        parameter ``par`` predicts for delivered commands ``F`` (n, 4)."""
-        sig = np.zeros((F.shape[0], 3))
-        for i in thr:
-            fi = F[:, i]
-            if kind in ("stuck", "refit"):
-                along = par - fi
-            elif kind == "reduced":
-                along = (par - 1.0) * fi
-            else:  # lost, pair
-                along = -fi
-            sig += np.outer(along, self._Bw[:, i])
-        return sig
+        parameter ``par`` predicts for delivered commands ``F`` (n, 4): per thruster the
+        thrust it does not deliver (``par - f`` stuck or re-fitted, ``(par - 1) f``
+        reduced, ``-f`` lost or a pair) along its column, summed (:func:`_signature`)."""
+        mode = 0 if kind in ("stuck", "refit") else 1 if kind == "reduced" else 2
+        return _signature(np.ascontiguousarray(F, dtype=float), self._Bw,
+                          np.array(thr, dtype=np.int64), float(par), mode)
 
     def _body_force(self, x0, f, ref, pred, nu) -> np.ndarray:
         """The constant body force (3,) over the tick that explains ``nu - pred``: the
@@ -347,10 +556,7 @@ class ThrusterFaultDetector:
         ``M / dt``: damping and the Coriolis coupling take up part of a force within the
         tick (a yaw moment by ``d33 dt / (2 m33)`` = 4.5 %; the stuck values fitted with
         ``M / dt`` came out 3-7 % short)."""
-        G = np.empty((3, 3))
-        for j in range(3):
-            x1 = rk4_single(x0, f + self._unit[:, j], self._p, ref, self.dt, 4)
-            G[:, j] = x1[3:6] - pred[3:6]
+        _, G = _predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
         return np.linalg.solve(G, nu - pred[3:6])
 
     def noise_threshold(self) -> float:
@@ -377,17 +583,20 @@ class ThrusterFaultDetector:
         ``prev_cmd``, with the controller's disturbance estimate ``disturbance``); returns
         the thruster newly declared failed, else ``None``."""
         f = self.delivered(prev_cmd)
-        x0 = np.asarray(prev_state, float)
+        x0 = np.ascontiguousarray(prev_state, dtype=float)
         self._dist.append(np.array(disturbance, dtype=float))
         ref = self._ref if self._ref is not None else self._dist[0]
-        pred = rk4_single(x0, f, self._p, ref, self.dt, 4)
-        tau = self._body_force(x0, f, ref, pred, np.asarray(state[3:6], float))
-        entry = (tau * self._wt, f, self._d * x0[3:6] * self._wt)
-        if len(self.faulty) >= 4:
+        # the prediction and _body_force's gain in one compiled call (the same numbers)
+        pred, G = _predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
+        tau = np.linalg.solve(G, np.asarray(state[3:6], float) - pred[3:6])
+        wtau = tau * self._wt
+        entry = (wtau, f, self._d * x0[3:6] * self._wt)
+        if len(self.gains) + len(self.failed) >= 4 and len(self.faulty) >= 4:
             return None
         thr = self.noise_threshold()
         if self._ref is None:
-            norm = float(np.linalg.norm(entry[0]))
+            # np.linalg.norm of a vector: the square root of its dot with itself
+            norm = math.sqrt(float(wtau.dot(wtau)))
             if norm <= max(thr, SUSPECT_K * math.sqrt(self._ms)):
                 self._ms += (norm * norm - self._ms) / NOISE_TAU
                 self._quiet_n += 1

@@ -1,0 +1,190 @@
+"""The fault detector's compiled window sums against the plain numpy formulation they
+replaced (docs/faults.md, "Cost"): the same diagnosis, number for number, on random
+windows with thrusters known failed or reduced; numpy's summation order reproduced."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mppidock.config import VesselParams
+from mppidock.faults.detect import (
+    ALPHA_MAX,
+    BETA_MAX,
+    DISTINCT_N,
+    LOST_GAIN,
+    MARGIN,
+    NOISE_FLOOR,
+    REDUCED_MAX,
+    STUCK_T,
+    ZERO_BAND,
+    ThrusterFaultDetector,
+    np_sum,
+)
+
+DT = 0.1
+V = VesselParams()
+
+
+class _PlainNumpy(ThrusterFaultDetector):
+    """The detector's diagnosis as numpy expressions (as it was before the compiled sums)."""
+
+    def diagnose(self, R, F, Dn):
+        R = np.asarray(R, float)
+        F = np.asarray(F, float)
+        total = float((R * R).sum())
+        if total <= 1e-12:
+            return None
+        N = R.size
+        floor = NOISE_FLOOR ** 2
+
+        def bic(ss: float, k: int) -> float:
+            return N * math.log(max(ss, 0.0) / N + floor) + k * math.log(N)
+
+        hyps = [("none", (), 0.0, total, 0, 0.0)]  # (kind, thrusters, par, SS, k, missing)
+        # the nuisance, bounded: alpha B f + beta D nu + c (c a constant body force: what
+        # the reference disturbance is off by while the observer follows a mismatch)
+        Bf = F @ self._Bw.T
+        Dn = np.asarray(Dn, float)
+        n_t = R.shape[0]
+        # The bounded fit's value only where it can matter: first the unbounded least
+        # squares' residual, which no bounded fit can beat (a lower bound, less a 1e-9
+        # relative margin for rounding); the bounded one below when the mismatch could
+        # come first on it, or the winner's residual is not below it (the "unresolved"
+        # test). Elsewhere the outcome is the same with either value.
+        A = self._mismatch_design(Bf, Dn)
+        ss_low, c2, alpha, mis_left = self._window_fits(R, A)
+        i_mis = len(hyps)
+        hyps.append(("mismatch", (), math.nan, ss_low, 5, 0.0))
+        # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
+        a2 = min(max(float(c2[0]), -ALPHA_MAX), ALPHA_MAX)
+        b2 = min(max(float(c2[1]), -BETA_MAX), BETA_MAX)
+        ss_mis = float(((R - a2 * Bf - b2 * Dn) ** 2).sum())
+        # (the means as sum / n and each sum once: the same numbers as numpy's mean)
+        for i in range(4):
+            if i in self.gains:
+                continue
+            b = self._Bw[:, i]
+            bb = float(b @ b)
+            fi = F[:, i]
+            proj = R @ b / bb  # (n,) thrust delivered beyond the known one, per tick
+            perp = total - bb * float(proj @ proj)  # what no hypothesis of i explains
+            # stuck: proj = v - f  ->  v = mean(proj + f)
+            pf = proj + fi
+            v = float(pf.sum()) / n_t
+            dev = float(((pf - v) ** 2).sum())
+            ss_s = perp + bb * dev
+            if i in self.failed:  # a failed thruster: only its value is fitted again
+                hyps.append(("refit", (i,), v, ss_s, 1, float(np.abs(v - fi).sum()) / n_t))
+                continue
+            ss_l = perp + bb * float((pf ** 2).sum())
+            # lost unless the stuck value is clearly not zero: beyond the zero band and
+            # STUCK_T standard errors (of the thrust it delivers, over the window's ticks)
+            var = max(dev / max(n_t - 1, 1), NOISE_FLOOR ** 2)
+            if abs(v) > ZERO_BAND and n_t * v * v > STUCK_T ** 2 * var:
+                hyps.append(("stuck", (i,), v, ss_s, 1, float(np.abs(v - fi).sum()) / n_t))
+            else:
+                hyps.append(("lost", (i,), 0.0, ss_l, 0, float(np.abs(fi).sum()) / n_t))
+            ff = float(fi @ fi)
+            if ff > 1e-9:
+                g1 = float(proj @ fi) / ff
+                ss_r = perp + bb * float(((proj - g1 * fi) ** 2).sum())
+                # below LOST_GAIN the lost hypothesis stands for it; above REDUCED_MAX it
+                # delivers (about) what it is told
+                if LOST_GAIN <= 1.0 + g1 <= REDUCED_MAX:
+                    hyps.append(("reduced", (i,), 1.0 + g1, ss_r, 1,
+                                 float(np.abs(g1 * fi).sum()) / n_t))
+        live = [i for i in range(4) if i not in self.failed and i not in self.gains]
+        pairs = [(live[a], live[c]) for a in range(len(live)) for c in range(a + 1, len(live))]
+        if pairs:
+            # every pair at once, element by element as one pair's -(f_i b_i + f_j b_j) and
+            # each sum over one contiguous row (the same numbers as pair by pair)
+            pi, pj = [p[0] for p in pairs], [p[1] for p in pairs]
+            fb = F[:, :, None] * self._Bw.T[None, :, :]  # (n, 4, 3): f_ik b_i
+            sq = (R[:, None, :] - -(fb[:, pi, :] + fb[:, pj, :])) ** 2  # (n, pairs, 3)
+            ss_p = np.ascontiguousarray(sq.transpose(1, 0, 2)).reshape(len(pairs), -1)
+            ss_p = ss_p.sum(axis=1)
+            aF = np.abs(F)
+            miss_p = np.ascontiguousarray((aF[:, pi] + aF[:, pj]).T).sum(axis=1) / n_t
+            for k, (i, j) in enumerate(pairs):
+                hyps.append(("pair", (i, j), 0.0, float(ss_p[k]), 0, float(miss_p[k])))
+        scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
+        ss_nuis = ss_low
+        if scored[0][0] == "mismatch" or (scored[0][0] != "none" and scored[0][3] >= ss_low):
+            ss_nuis = float(np.sum(mis_left ** 2))
+            hyps[i_mis] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
+            scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
+        kind, thr, par, ss, _, miss = scored[0]
+        explained = 1.0 - ss / total
+        if kind == "stuck" and abs(par) < ZERO_BAND:
+            kind, par = "lost", 0.0
+        if kind == "reduced" and par < LOST_GAIN:
+            kind, par = "lost", 0.0
+        if kind == "reduced" and explained < 1.0 - ss_mis / total + MARGIN:
+            kind = "mismatch"  # a single thruster's share, or the whole plant's thrust
+        if kind not in ("none", "mismatch") and ss >= ss_nuis:
+            # the fault wins only by its fewer parameters, and its own signature over the
+            # window is one the (bounded) mismatch reproduces too: the window cannot tell
+            # this fault from a healthy plant that is not the model (commands too small or
+            # too steady on the suspected thruster); wait for more excitation
+            sig = self._signature(kind, thr, par, F)
+            _, sig_left = self._mismatch_left(sig, A)
+            if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
+                kind = "unresolved"
+        return kind, thr, par, explained, miss
+
+    def _signature(self, kind: str, thr: tuple, par: float, F: np.ndarray) -> np.ndarray:
+        """The weighted residual (n, 3) hypothesis ``kind`` of thrusters ``thr`` with
+        parameter ``par`` predicts for delivered commands ``F`` (n, 4)."""
+        sig = np.zeros((F.shape[0], 3))
+        for i in thr:
+            fi = F[:, i]
+            if kind in ("stuck", "refit"):
+                along = par - fi
+            elif kind == "reduced":
+                along = (par - 1.0) * fi
+            else:  # lost, pair
+                along = -fi
+            sig += np.outer(along, self._Bw[:, i])
+        return sig
+
+
+def _windows(rng, det, cases):
+    for case in range(cases):
+        n = int(rng.integers(4, 12))
+        F = rng.uniform(-6.0, 6.0, (n, 4)) * rng.choice([0.05, 1.0], 4)
+        R = rng.normal(0.0, rng.choice([0.05, 0.3, 1.0]), (n, 3))
+        kind = case % 5
+        if kind == 1:  # a lost thruster
+            R += np.outer(-F[:, case % 4], det._Bw[:, case % 4])
+        elif kind == 2:  # stuck at a value
+            R += np.outer(2.5 - F[:, case % 4], det._Bw[:, case % 4])
+        elif kind == 3:  # a plant 30 % off
+            R += -0.3 * (F @ det._Bw.T)
+        elif kind == 4:  # a pair
+            R += -np.outer(F[:, 0], det._Bw[:, 0]) - np.outer(F[:, 2], det._Bw[:, 2])
+        yield R, F, rng.normal(0.0, 1.0, (n, 3))
+
+
+def test_the_compiled_diagnosis_is_numpys_number_for_number():
+    rng = np.random.default_rng(3)
+    known = [({}, {}), ({1: 0.0}, {}), ({2: 1.7}, {}), ({}, {3: 0.5}), ({0: 0.0}, {2: 0.6})]
+    kinds = set()
+    for failed, gains in known:
+        fast, ref = ThrusterFaultDetector(V, DT, 0.15, 1.0), _PlainNumpy(V, DT, 0.15, 1.0)
+        for det in (fast, ref):
+            det.failed, det.gains = dict(failed), dict(gains)
+        for R, F, Dn in _windows(rng, fast, 120):
+            got, want = fast.diagnose(R, F, Dn), ref.diagnose(R, F, Dn)
+            assert repr(got) == repr(want), (failed, gains)
+            kinds.add(got[0])
+    assert {"none", "mismatch", "lost", "stuck", "pair", "refit"} <= kinds
+
+
+def test_np_sum_is_numpys_sum():
+    rng = np.random.default_rng(4)
+    for n in list(range(1, 140)) + [255, 256, 257, 1000, 5000]:
+        a = rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8, n)
+        assert np_sum(a) == float(a.sum()), n
+    assert math.copysign(1.0, np_sum(np.full(9, -0.0))) == 1.0  # numpy starts from +0.0
