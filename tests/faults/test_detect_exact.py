@@ -188,3 +188,39 @@ def test_np_sum_is_numpys_sum():
         a = rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8, n)
         assert np_sum(a) == float(a.sum()), n
     assert math.copysign(1.0, np_sum(np.full(9, -0.0))) == 1.0  # numpy starts from +0.0
+
+
+def test_a_window_no_fault_can_explain_is_never_one_that_qualifies():
+    # _unexplainable decides whether update() may pass over the diagnosis: wherever it
+    # says no fault hypothesis can explain EXPLAINED of the window, the diagnosis indeed
+    # does not qualify; noise windows are passed over, fault windows are diagnosed
+    from mppidock.faults.detect import EXPLAINED, _unexplainable
+
+    rng = np.random.default_rng(5)
+    passed = {k: 0 for k in range(5)}
+    for failed, gains in [({}, {}), ({1: 0.0}, {}), ({}, {3: 0.5})]:
+        det = ThrusterFaultDetector(V, DT, 0.15, 1.0)
+        det.failed, det.gains = dict(failed), dict(gains)
+        skip = np.array([i in det.gains for i in range(4)])
+        _, pi, pj = det._live_pairs()
+        for case, (R, F, Dn) in enumerate(_windows(rng, det, 150)):
+            h = det.diagnose(R, F, Dn)
+            if _unexplainable(R, F, det._Bw, det._bb, skip, pi, pj, EXPLAINED):
+                passed[case % 5] += 1
+                assert not det._qualifies(h, 0.0)
+                assert h is None or h[3] < EXPLAINED or h[0] in ("none", "mismatch")
+    assert passed[0] > 60  # noise alone: mostly passed over
+    assert passed[1] + passed[4] < passed[0]  # a lost thruster or pair: more diagnosed
+
+
+def test_last_hypothesis_is_the_diagnosis_of_the_last_window():
+    # read after a tick whose window was passed over, it is that window's diagnosis
+    det = ThrusterFaultDetector(V, DT, 0.15, 1.0)
+    rng = np.random.default_rng(6)
+    x = np.zeros(6)
+    for k in range(40):
+        det.update(0.1 * k, x, np.full(4, 2.0), x + rng.normal(0, 0.01, 6), np.zeros(5))
+    assert det._last_window is not None
+    R, F, Dn = det._last_window[:3]
+    want = det.diagnose(R, F, Dn)
+    assert det.last_hypothesis == want[:3]

@@ -204,10 +204,7 @@ def _window_sums(R, F, Dn, Bf, Bw, a2, b2, P, pp, bb, g1, skip, pi, pj):
     ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p)``."""
     n = R.shape[0]
     buf = np.empty(3 * n)
-    for k in range(n):
-        for c in range(3):
-            buf[3 * k + c] = R[k, c] * R[k, c]
-    total = 0.0 + _pairwise(buf, 0, 3 * n)
+    total = _total(R, buf)
     for k in range(n):
         for c in range(3):
             e = (R[k, c] - a2 * Bf[k, c]) - b2 * Dn[k, c]
@@ -254,6 +251,25 @@ def _window_sums(R, F, Dn, Bf, Bw, a2, b2, P, pp, bb, g1, skip, pi, pj):
             for k in range(n):
                 tmp[k] = abs(g * F[k, i])
             miss_r[i] = (0.0 + _pairwise(tmp, 0, n)) / n
+    ss_p, miss_p = _pair_sums(R, F, Bw, pi, pj, buf, tmp)
+    return total, ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p
+
+
+@numba.njit(cache=True)
+def _total(R, buf):
+    """``float((R * R).sum())`` of ``R`` (n, 3) (``buf`` (3 n,) scratch)."""
+    n = R.shape[0]
+    for k in range(n):
+        for c in range(3):
+            buf[3 * k + c] = R[k, c] * R[k, c]
+    return 0.0 + _pairwise(buf, 0, 3 * n)
+
+
+@numba.njit(cache=True)
+def _pair_sums(R, F, Bw, pi, pj, buf, tmp):
+    """The pair hypotheses' ``(ss_p, miss_p)``: what ``-(f_i b_i + f_j b_j)`` leaves of
+    ``R`` and the thrust it says is missing per tick (numpy's numbers)."""
+    n = R.shape[0]
     m = pi.shape[0]
     ss_p = np.zeros(m)
     miss_p = np.zeros(m)
@@ -267,7 +283,37 @@ def _window_sums(R, F, Dn, Bf, Bw, a2, b2, P, pp, bb, g1, skip, pi, pj):
         for k in range(n):
             tmp[k] = abs(F[k, i]) + abs(F[k, j])
         miss_p[q] = (0.0 + _pairwise(tmp, 0, n)) / n
-    return total, ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p
+    return ss_p, miss_p
+
+
+@numba.njit(cache=True)
+def _unexplainable(R, F, Bw, bb, skip, pi, pj, explained):
+    """True when no fault hypothesis of :meth:`ThrusterFaultDetector.diagnose` can explain
+    ``explained`` of the window's residual energy (so none qualifies, whatever the
+    ranking): a thruster's hypotheses leave at least the residual off its column, ``total
+    - bb_i |proj_i|^2`` (each adds a non-negative sum to it), here ``|proj_i|^2`` summed
+    in any order and held ``1e-6`` below the share (rounding is ~1e-15 of it); a pair's
+    share exactly as diagnose computes it. False for a zero or non-finite residual."""
+    n = R.shape[0]
+    buf = np.empty(3 * n)
+    tmp = np.empty(n)
+    total = _total(R, buf)
+    if not (total > 1e-12) or not np.isfinite(total):
+        return False
+    for i in range(4):
+        if skip[i]:
+            continue
+        s = 0.0
+        for k in range(n):
+            d = (R[k, 0] * Bw[0, i] + R[k, 1] * Bw[1, i] + R[k, 2] * Bw[2, i]) / bb[i]
+            s += d * d
+        if not (bb[i] * s / total < explained - 1e-6):
+            return False
+    ss_p, _ = _pair_sums(R, F, Bw, pi, pj, buf, tmp)
+    for q in range(ss_p.shape[0]):
+        if not (1.0 - ss_p[q] / total < explained):
+            return False
+    return True
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -361,7 +407,8 @@ class ThrusterFaultDetector:
         self.detected_at: dict[int, float] = {}  # thruster -> time [s]
         self.refits = 0  # times a failed thruster's stuck value was fitted again
         self.diagnoses = 0  # diagnoses (new faults and re-fits): each sets reference
-        self.last_hypothesis: tuple | None = None  # (kind, thrusters, parameter) best last
+        self._last_h: tuple | None = None  # last_hypothesis, once diagnosed
+        self._last_window: tuple | None = None  # a window whose diagnosis waits for it
 
     @property
     def faulty(self) -> list[int]:
@@ -423,14 +470,7 @@ class ThrusterFaultDetector:
             ff = float(fi @ fi)
             if i not in self.failed and ff > 1e-9:
                 g1[i] = float(proj @ fi) / ff
-        live = tuple(i for i in range(4) if i not in self.failed and i not in self.gains)
-        pairs = self._pairs.get(live)
-        if pairs is None:
-            pl = [(live[a], live[c]) for a in range(len(live))
-                  for c in range(a + 1, len(live))]
-            pairs = self._pairs[live] = (pl, np.array([p[0] for p in pl], dtype=np.int64),
-                                         np.array([p[1] for p in pl], dtype=np.int64))
-        pl, pi, pj = pairs
+        pl, pi, pj = self._live_pairs()
         (total, ss_mis, v_, dev_, ss_s_, ss_l_, miss_v, miss_0, ss_r_, miss_r, ss_p,
          miss_p) = _window_sums(R, F, Dn, Bf, self._Bw, a2, b2, P, pp, self._bb, g1, skip,
                                 pi, pj)
@@ -494,6 +534,33 @@ class ThrusterFaultDetector:
             if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
                 kind = "unresolved"
         return kind, thr, par, explained, miss
+
+    def _live_pairs(self) -> tuple:
+        """The pairs of thrusters not known failed or reduced: ``(pairs, first, second)``."""
+        live = tuple(i for i in range(4) if i not in self.failed and i not in self.gains)
+        pairs = self._pairs.get(live)
+        if pairs is None:
+            pl = [(live[a], live[c]) for a in range(len(live))
+                  for c in range(a + 1, len(live))]
+            pairs = self._pairs[live] = (pl, np.array([p[0] for p in pl], dtype=np.int64),
+                                         np.array([p[1] for p in pl], dtype=np.int64))
+        return pairs
+
+    @property
+    def last_hypothesis(self) -> tuple | None:
+        """``(kind, thrusters, parameter)`` of the last window diagnosed (``None``: none
+        yet, or an empty residual). A window no fault could explain is diagnosed only
+        when this is read (with the failed and reduced thrusters of its tick)."""
+        if self._last_window is not None:
+            R, F, Dn, failed, gains = self._last_window
+            known = self.failed, self.gains
+            self.failed, self.gains = failed, gains
+            try:
+                h = self.diagnose(R, F, Dn)
+            finally:
+                self.failed, self.gains = known
+            self._last_h, self._last_window = (None if h is None else h[:3]), None
+        return self._last_h
 
     @staticmethod
     def _mismatch_design(Bf: np.ndarray, Dn: np.ndarray) -> np.ndarray:
@@ -612,8 +679,16 @@ class ThrusterFaultDetector:
         R = np.array([r for r, _, _ in self._res])
         F = np.array([c for _, c, _ in self._res])
         Dn = np.array([d for _, _, d in self._res])
-        h = self.diagnose(R, F, Dn)
-        self.last_hypothesis = None if h is None else h[:3]
+        skip = np.array([i in self.gains for i in range(4)])
+        _, pi, pj = self._live_pairs()
+        if _unexplainable(R, F, self._Bw, self._bb, skip, pi, pj, EXPLAINED):
+            # no fault hypothesis can explain EXPLAINED of it: whichever diagnosis wins,
+            # it does not qualify (the diagnosis itself only if last_hypothesis is read)
+            h = None
+            self._last_window = (R, F, Dn, dict(self.failed), dict(self.gains))
+        else:
+            h = self.diagnose(R, F, Dn)
+            self._last_h, self._last_window = (None if h is None else h[:3]), None
         if not self._qualifies(h, thr):
             self._streak = None
             quiet = float(np.max(np.linalg.norm(R, axis=1))) <= thr
