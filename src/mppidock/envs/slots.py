@@ -23,6 +23,10 @@ def _one_thread(active: bool):
 
         import mppidock.perception  # noqa: F401 - load its libraries before looking
         _THREADPOOLS = ThreadpoolController()
+    if all(lib.num_threads == 1 for lib in _THREADPOOLS.lib_controllers):
+        # already one thread each (OPENBLAS_NUM_THREADS=1, a worker process): the limit
+        # would set 1 and restore 1 on every step (~15 us)
+        return contextlib.nullcontext()
     return _THREADPOOLS.limit(limits=1)
 
 
