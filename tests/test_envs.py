@@ -466,3 +466,29 @@ def test_environment_action_space_is_the_fast_box():
         env = gym.make(env_id)
         assert isinstance(env.action_space, ActionBox)
         env.close()
+
+
+def test_lidar_sectors_are_numpys_reduceat_minima():
+    # the compiled sector minima against np.minimum.reduceat of the clipped ranges: misses,
+    # NaN, ranges past the maximum, zeros of either sign and negatives (numpy's path)
+    from mppidock.envs.docking import sector_minima
+
+    def numpy_minima(r, mr, sectors):
+        r = np.clip(np.where(np.isfinite(r) & (r <= mr), r, mr), 0.0, mr)
+        return np.minimum.reduceat(r, (np.arange(sectors) * r.shape[0]) // sectors).astype(
+            np.float32)
+
+    rng = np.random.default_rng(2)
+    for case in range(400):
+        n = int(rng.choice([3600, 360, 37]))
+        sectors = int(rng.integers(1, n + 1)) if case % 3 else 36
+        r = rng.uniform(0.01, 60.0, n)
+        m = rng.random(n)
+        r[m < 0.2] = np.inf
+        r[(m > 0.2) & (m < 0.25)] = np.nan
+        if case % 4 == 0:
+            r[(m > 0.25) & (m < 0.27)] = -0.0
+            r[(m > 0.27) & (m < 0.3)] = 0.0
+        want, got = numpy_minima(r, 50.0, sectors), sector_minima(r, 50.0, sectors)
+        assert got.dtype == np.float32 and np.array_equal(got, want)
+        assert np.array_equal(np.signbit(got), np.signbit(want))

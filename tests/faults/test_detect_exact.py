@@ -224,3 +224,17 @@ def test_last_hypothesis_is_the_diagnosis_of_the_last_window():
     R, F, Dn = det._last_window[:3]
     want = det.diagnose(R, F, Dn)
     assert det.last_hypothesis == want[:3]
+
+
+def test_the_quiet_test_is_numpys_largest_row_norm():
+    from mppidock.faults.detect import _max_norm
+
+    rng = np.random.default_rng(8)
+    for _ in range(3000):
+        n = int(rng.integers(1, 16))
+        R = rng.standard_normal((n, 3)) * 10.0 ** rng.integers(-6, 6, (n, 3))
+        if rng.random() < 0.1:
+            R[rng.integers(n), rng.integers(3)] = rng.choice([np.nan, np.inf])
+        want = float(np.max(np.linalg.norm(R, axis=1)))
+        got = _max_norm(R)
+        assert got == want or (math.isnan(got) and math.isnan(want))

@@ -16,6 +16,7 @@ import math
 from typing import Any
 
 import gymnasium as gym
+import numba
 import numpy as np
 from gymnasium import spaces
 
@@ -39,6 +40,47 @@ from mppidock.envs.render import RenderMixin
 from mppidock.envs.slots import _NoController, _NoPerception, _one_thread, _TruePerception
 from mppidock.errors import ParameterError, ParameterUnavailable
 from mppidock.sim.metrics import hypot_pair
+
+
+@numba.njit(cache=True)
+def _sector_minima_kernel(ranges: np.ndarray, max_range: float, sectors: int):
+    """:func:`sector_minima` where every reading is positive: ``(minima, True)``; ``(_,
+    False)`` when some reading is zero or negative (numpy's clip and min then decide
+    between 0.0 and -0.0: left to them)."""
+    n = ranges.shape[0]
+    out = np.empty(sectors, dtype=np.float32)
+    for k in range(sectors):
+        lo = (k * n) // sectors
+        hi = ((k + 1) * n) // sectors if k + 1 < sectors else n
+        best = np.inf
+        for i in range(lo, max(hi, lo + 1)):
+            r = ranges[i]
+            if not (np.isfinite(r) and r <= max_range):
+                r = max_range
+            if not r > 0.0:
+                return out, False
+            if r < best:
+                best = r
+        out[k] = np.float32(best)
+    return out, True
+
+
+def sector_minima(ranges: np.ndarray, max_range: float, sectors: int) -> np.ndarray:
+    """The observation's ``lidar``: the least range of each of ``sectors`` runs of beams
+    (beam ``(k N) // sectors`` opens sector ``k``), a beam with no return (``inf`` or NaN)
+    or beyond ``max_range`` read as ``max_range``, clipped to ``[0, max_range]``, float32:
+    ``np.minimum.reduceat`` of ``np.clip(np.where(...))``. Compiled where every reading
+    is positive (a minimum picks one of its operands: the same number); numpy's own
+    expression where one is zero or negative (its choice between 0.0 and -0.0)."""
+    r = np.ascontiguousarray(ranges, dtype=float)
+    mr = float(max_range)
+    out, ok = _sector_minima_kernel(r, mr, sectors)
+    if ok:
+        return out
+    r = np.where(np.isfinite(r) & (r <= mr), r, mr)  # inf / NaN: no return, max range
+    r = np.clip(r, 0.0, mr)
+    edges = (np.arange(sectors) * r.shape[0]) // sectors
+    return np.minimum.reduceat(r, edges).astype(np.float32)
 
 
 def _clip_velocity(state: np.ndarray) -> np.ndarray:
@@ -363,12 +405,7 @@ class DockingEnv(RenderMixin, gym.Env):
     def _lidar_sectors(self) -> np.ndarray:
         scan = self.loop.last_scan
         if self._sectors is None or scan.stamp != self._sector_stamp:
-            mr = float(scan.max_range)
-            r = np.asarray(scan.ranges, dtype=float)
-            r = np.where(np.isfinite(r) & (r <= mr), r, mr)  # inf / NaN: no return, max range
-            r = np.clip(r, 0.0, mr)
-            edges = (np.arange(self.lidar_sectors) * r.shape[0]) // self.lidar_sectors
-            self._sectors = np.minimum.reduceat(r, edges).astype(np.float32)
+            self._sectors = sector_minima(scan.ranges, scan.max_range, self.lidar_sectors)
             self._sector_stamp = scan.stamp
         return self._sectors.copy()
 

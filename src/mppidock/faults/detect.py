@@ -266,6 +266,21 @@ def _total(R, buf):
 
 
 @numba.njit(cache=True)
+def _max_norm(R) -> float:
+    """``float(np.max(np.linalg.norm(R, axis=1)))`` of ``R`` (n, 3), n >= 1: each row's
+    three squares summed in order (from numpy's 0.0, which adds nothing to a square) and
+    rooted, the largest."""
+    best = -np.inf
+    for k in range(R.shape[0]):
+        r = math.sqrt((R[k, 0] * R[k, 0] + R[k, 1] * R[k, 1]) + R[k, 2] * R[k, 2])
+        if r > best or r != r:
+            best = r
+            if r != r:
+                break
+    return best
+
+
+@numba.njit(cache=True)
 def _pair_sums(R, F, Bw, pi, pj, buf, tmp):
     """The pair hypotheses' ``(ss_p, miss_p)``: what ``-(f_i b_i + f_j b_j)`` leaves of
     ``R`` and the thrust it says is missing per tick (numpy's numbers)."""
@@ -691,7 +706,7 @@ class ThrusterFaultDetector:
             self._last_h, self._last_window = (None if h is None else h[:3]), None
         if not self._qualifies(h, thr):
             self._streak = None
-            quiet = float(np.max(np.linalg.norm(R, axis=1))) <= thr
+            quiet = _max_norm(R) <= thr
             if quiet and len(self._res) >= self.n or self._suspect_ticks >= RELEASE * self.n:
                 self._ref = None  # nothing there, or nothing a fault explains: drop it
                 self._res.clear()
