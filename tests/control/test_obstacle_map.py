@@ -172,7 +172,13 @@ def test_the_map_reuses_the_noise_perception_measured_on_the_same_scan():
 def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
     from scipy.spatial import cKDTree
 
-    from mppidock.control.obstacle_grid import _distance_field, _neighbor_counts, _occupied
+    from mppidock.control.obstacle_grid import (
+        _dense,
+        _distance_field,
+        _neighbor_counts,
+        _occupied,
+        _occupied_among,
+    )
 
     rng = np.random.default_rng(3)
     # returns on a 0.5 m lattice (neighbours at exactly the radius), duplicates, a cluster
@@ -182,12 +188,28 @@ def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
     ref = cKDTree(pts).query_ball_point(pts[q], 0.5, return_length=True)
     got = _neighbor_counts(pts[:, 0].copy(), pts[:, 1].copy(), q, 0.5)
     assert np.array_equal(got, ref)
+    # the early-out test: the same answer as the full count, in any order and in scan
+    # order (by bearing from a sensor, where the index neighbours are often enough)
+    by_bearing = np.argsort(np.arctan2(pts[:, 1] - 1.0, pts[:, 0] + 2.0), kind="stable")
+    for order in (np.arange(pts.shape[0]), by_bearing):
+        p = pts[order]
+        full = cKDTree(p).query_ball_point(p[q], 0.5, return_length=True)
+        for need in (1, 2, 3, 6):
+            dense = _dense(p[:, 0].copy(), p[:, 1].copy(), q, 0.5, need)
+            assert np.array_equal(dense, full >= need)
+            assert need == 1 or 0 < dense.sum() < dense.size
     E = rng.uniform(0.0, 3.0, (40, 50))
     occ = np.empty(E.shape, dtype=bool)
     ii, jj = _occupied(E, 1.5, occ)
     assert np.array_equal(occ, E >= 1.5)
     ri, rj = np.nonzero(E >= 1.5)
     assert np.array_equal(ii, ri) and np.array_equal(jj, rj)
+    # among candidates: the old occupied cells and the hit ones (repeats, any order)
+    old = np.flatnonzero(E >= 2.5)
+    hits = np.concatenate([rng.integers(0, E.size, 300), old[:5]])
+    want = np.unique(np.concatenate([old, hits]))
+    want = want[E.flat[want] >= 1.5]
+    assert np.array_equal(_occupied_among(E, 1.5, old, hits), want)
     # the distance field: the capped distance to the nearest cell, cells near the edges too
     D = np.empty((40, 50))
     _distance_field(D, np.array([0, 3, 39, 20]), np.array([0, 49, 10, 25]), 0.25, 3.0)
@@ -233,7 +255,12 @@ def test_explained_is_the_disc_or_wall_band_test_point_for_point():
 
 
 def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
-    from mppidock.control.obstacle_grid import _distance_field, _distance_field_update, _mask_diff
+    from mppidock.control.obstacle_grid import (
+        _distance_field,
+        _distance_field_update,
+        _mask_diff,
+        _sorted_diff,
+    )
 
     rng = np.random.default_rng(11)
     occ = rng.random((61, 70)) < 0.03  # 4270 cells: 533 words of 8 and 6 past them
@@ -250,6 +277,9 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
         ri, rj = np.nonzero(occ & ~new)
         got = _mask_diff(new, occ)
         assert all(np.array_equal(g, w) for g, w in zip(got, (ai, aj, ri, rj), strict=True))
+        added, removed = _sorted_diff(np.flatnonzero(new), np.flatnonzero(occ))
+        assert np.array_equal(added, np.flatnonzero(new & ~occ))
+        assert np.array_equal(removed, np.flatnonzero(occ & ~new))
         ci, cj = np.nonzero(new)
         _distance_field_update(D, ci.astype(np.int64), cj.astype(np.int64),
                                ai.astype(np.int64), aj.astype(np.int64),
@@ -308,6 +338,11 @@ def test_the_compiled_evidence_update_is_the_cell_by_cell_one():
                 5.0, 0.7)
         Ew, seen_w = E.copy(), seen.copy()
         _evidence_reference(Ew, seen_w, *args)
-        mark = np.full(E.shape, 7, dtype=np.uint8)  # scratch: whatever it held before
-        _update_evidence(E, mark, seen, *args)
+        mark = np.zeros(E.shape, dtype=np.uint8)  # scratch: all 0 on entry
+        E0 = E.copy()
+        hits = _update_evidence(E, mark, seen, *args)
         assert np.array_equal(E, Ew) and np.array_equal(seen, seen_w)
+        assert not mark.any()  # left all 0 for the next scan
+        # the hit cells: those that gained evidence, each once
+        assert np.unique(hits).size == hits.size
+        assert np.array_equal(np.sort(hits), np.flatnonzero(E > E0))

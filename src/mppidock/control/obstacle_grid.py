@@ -20,19 +20,25 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
     """One scan's evidence: the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped
     at ``max_level``), then every cell a freeing ray passes through and no return hit keeps
     ``free_factor`` of its evidence, each cell once per scan (the module docstring).
+    Returns the flat (C order) indices of the hit cells, in the order first hit.
 
-    ``mark`` ``(nx, ny)`` uint8 is scratch (0 untouched, 1 hit, 2 freed this scan). The
-    rays only mark cells; the freed cells' evidence is scaled in one pass over the grid
-    afterwards (a freed cell is never a hit cell of the same scan, so its evidence is the
-    same number there as when its ray reached it): the rays' loop then reads the 1-byte
-    marks alone, without a branch (measured: 1.6 -> 0.7 ms per harbour scan; the same
-    evidence grid bit for bit)."""
+    ``mark`` ``(nx, ny)`` uint8 is scratch, all 0 on entry and left so (1 hit, 2 freed
+    this scan while in use). The rays only mark cells; the freed cells' evidence is scaled
+    in one pass over the grid afterwards (a freed cell is never a hit cell of the same
+    scan, so its evidence is the same number there as when its ray reached it): the rays'
+    loop then reads the 1-byte marks alone, without a branch (measured: 1.6 -> 0.7 ms per
+    harbour scan; the same evidence grid bit for bit; listing the marked cells instead of
+    the pass over the grid put a branch back in the rays' loop and cost 1.3 ms more)."""
     nx, ny = E.shape
-    mark[:, :] = 0
+    Ef = E.ravel()
+    Mf = mark.ravel()
+    Vf = seen.ravel()
     # v / h as v * (1 / h) where h is a power of two: the same number (both are the exact
     # quotient, rounded once), without a division in the ray loop
     inv = 1.0 / h
     pow2 = math.frexp(h)[0] == 0.5
+    hits = np.empty(hx.shape[0], dtype=np.int64)
+    nh = 0
     for q in range(hx.shape[0]):
         if pow2:
             i = int(math.floor((hx[q] - ox) * inv + 0.5))
@@ -41,10 +47,13 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
             i = int(math.floor((hx[q] - ox) / h + 0.5))
             j = int(math.floor((hy[q] - oy) / h + 0.5))
         if border <= i < nx - border and border <= j < ny - border:
-            if mark[i, j] == 0:
-                mark[i, j] = 1
-                E[i, j] = min(max_level, E[i, j] + gain)
-                seen[i, j] = True
+            c = i * ny + j
+            if Mf[c] == 0:
+                Mf[c] = 1
+                Ef[c] = min(max_level, Ef[c] + gain)
+                Vf[c] = True
+                hits[nh] = c
+                nh += 1
     for b in range(0, angles.shape[0], every):
         r = ranges[b]
         if not math.isfinite(r):
@@ -67,13 +76,12 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
             if i < 0 or j < 0 or i >= nx or j >= ny:
                 break
             mark[i, j] |= 2 if mark[i, j] == 0 else 0
-    Ef = E.ravel()
-    Mf = mark.ravel()
-    Vf = seen.ravel()
     for c in range(Ef.shape[0]):
         if Mf[c] == 2:
             Ef[c] *= free_factor
             Vf[c] = True
+    Mf[:] = 0
+    return hits[:nh].copy()
 
 
 @numba.njit(cache=True)
@@ -169,6 +177,62 @@ def _occupied(E, level, occ):
 
 
 @numba.njit(cache=True)
+def _occupied_among(E, level, old, hits):
+    """The flat (C order) indices, sorted, of the cells with ``E >= level`` among the
+    cells ``old`` (sorted) and ``hits`` (any order): :func:`_occupied`'s cells where no
+    other cell can be occupied, as after an evidence update whose only gains are the hit
+    cells' (the decay and the freeing keep a fraction at most 1 of a cell's evidence, so a
+    cell below ``level`` before and not hit stays below)."""
+    Ef = E.ravel()
+    hs = np.sort(hits)
+    out = np.empty(old.shape[0] + hs.shape[0], dtype=np.int64)
+    n = 0
+    a = 0
+    b = 0
+    last = -1
+    while a < old.shape[0] or b < hs.shape[0]:
+        if b >= hs.shape[0] or (a < old.shape[0] and old[a] <= hs[b]):
+            c = old[a]
+            a += 1
+        else:
+            c = hs[b]
+            b += 1
+        if c == last:
+            continue
+        last = c
+        if Ef[c] >= level:
+            out[n] = c
+            n += 1
+    return out[:n].copy()
+
+
+@numba.njit(cache=True)
+def _sorted_diff(new, old):
+    """``(added, removed)``: the values of sorted ``new`` not in sorted ``old`` and those of
+    ``old`` not in ``new``, each sorted (flat cell indices: the C order of
+    :func:`_mask_diff`)."""
+    added = np.empty(new.shape[0], dtype=np.int64)
+    removed = np.empty(old.shape[0], dtype=np.int64)
+    na = 0
+    nr = 0
+    a = 0
+    b = 0
+    while a < new.shape[0] or b < old.shape[0]:
+        if b >= old.shape[0] or (a < new.shape[0] and new[a] < old[b]):
+            added[na] = new[a]
+            na += 1
+            a += 1
+        elif a >= new.shape[0] or old[b] < new[a]:
+            removed[nr] = old[b]
+            nr += 1
+            b += 1
+        else:
+            a += 1
+            b += 1
+    return added[:na].copy(), removed[:nr].copy()
+
+
+@numba.njit(cache=True)
 def _mask_diff(new, old):
     """The cells set in ``new`` and not ``old`` ``(ai, aj)`` and those set in ``old`` and not
     ``new`` ``(ri, rj)``, each in C order (as ``np.nonzero`` orders them), of two C-ordered
@@ -209,6 +273,42 @@ def _mask_diff(new, old):
                     rj[r] = c % ny
                     r += 1
     return ai[:a].copy(), aj[:a].copy(), ri[:r].copy(), rj[:r].copy()
+
+
+@numba.njit(cache=True)
+def _dense(px, py, query, radius, need):
+    """For every ``k`` in ``query``: whether at least ``need`` points ``(px, py)`` (itself
+    included) lie within ``radius`` of point ``k`` (the squared distance test of
+    :func:`_neighbor_counts`), that is ``_neighbor_counts(...) >= need``. The points come in
+    scan order, so a return's neighbours are mostly the returns on the beams beside it: the
+    ``need`` nearest indices each side are counted first, and only a point with too few
+    there is counted among all (a subset's count is a lower bound of the full count)."""
+    n = px.shape[0]
+    out = np.zeros(query.shape[0], dtype=np.bool_)
+    r2 = radius * radius
+    rest = np.empty(query.shape[0], dtype=np.int64)
+    nrest = 0
+    for qi in range(query.shape[0]):
+        k = query[qi]
+        c = 0
+        for m in range(max(0, k - need), min(n, k + need + 1)):
+            dx = px[m] - px[k]
+            dy = py[m] - py[k]
+            if dx * dx + dy * dy <= r2:
+                c += 1
+        if c >= need:
+            out[qi] = True
+        else:
+            rest[nrest] = qi
+            nrest += 1
+    if nrest:
+        sub = np.empty(nrest, dtype=np.int64)
+        for t in range(nrest):
+            sub[t] = query[rest[t]]
+        counts = _neighbor_counts(px, py, sub, radius)
+        for t in range(nrest):
+            out[rest[t]] = counts[t] >= need
+    return out
 
 
 @numba.njit(cache=True)

@@ -31,11 +31,11 @@ import numpy as np
 
 from mppidock.config import AvoidConfig, DockConfig
 from mppidock.control.obstacle_grid import (
+    _dense,
     _distance_field,
     _distance_field_update,
-    _mask_diff,
-    _neighbor_counts,
-    _occupied,
+    _occupied_among,
+    _sorted_diff,
     _update_evidence,
 )
 from mppidock.perception.quality import isolated, local_residuals, sigma_from_residuals
@@ -149,6 +149,7 @@ class ObstacleMap:
         self.field: ObstacleField | None = None
         self.cells = np.zeros((0, 2))  # (M, 2) world centers of the obstacle cells
         self.mask: np.ndarray | None = None  # obstacle cells (bool grid)
+        self._occ = np.zeros(0, dtype=np.int64)  # their flat indices, sorted
         self.version = 0  # bumps whenever the obstacle cells change
         self.seen: np.ndarray | None = None
         self.last_scan = None
@@ -166,6 +167,7 @@ class ObstacleMap:
         self.x0 = x - cfg.half_extent
         self.y0 = y - cfg.half_extent
         self.mask = np.zeros((n, n), dtype=bool)
+        self._occ = np.zeros(0, dtype=np.int64)
         self.seen = np.zeros((n, n), dtype=bool)  # cells a ray has crossed or hit (search)
         self._border = int(math.ceil(cfg.field_cap / cfg.cell)) + 1
 
@@ -241,42 +243,53 @@ class ObstacleMap:
         ranges = np.asarray(scan.ranges, float)
         keep &= ~isolated(ranges, sigma)[np.isfinite(ranges)]
         if cfg.min_neighbors > 0 and keep.any():
-            # neighbours among all of the scan's returns (the point itself counts once)
+            # neighbours among all of the scan's returns (the point itself counts once):
+            # more than min_neighbors of them
             q = np.flatnonzero(keep)
-            near = _neighbor_counts(np.ascontiguousarray(pts[:, 0]),
-                                    np.ascontiguousarray(pts[:, 1]), q,
-                                    float(cfg.neighbor_radius))
-            keep[q[near <= cfg.min_neighbors]] = False
+            dense = _dense(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]),
+                           q, float(cfg.neighbor_radius), int(cfg.min_neighbors) + 1)
+            keep[q[~dense]] = False
         pts = np.ascontiguousarray(pts[keep])
         self.last_scan = scan
-        _update_evidence(self.E, self._mark, self.seen, self.x0, self.y0, cfg.cell,
-                         self._border, pts[:, 0].copy(), pts[:, 1].copy(), float(pose[0]),
-                         float(pose[1]), float(pose[2]), np.asarray(scan.angles, float),
-                         np.asarray(scan.ranges, float), float(scan.max_range),
-                         cfg.free_every, cfg.free_margin, cfg.hit_gain, cfg.max_level,
-                         cfg.free_factor)
-        occ = np.empty(self.E.shape, dtype=bool)
-        ii, jj = _occupied(self.E, float(cfg.occupied_level), occ)
-        if dock_pose is not None and ii.size:
+        hits = _update_evidence(self.E, self._mark, self.seen, self.x0, self.y0, cfg.cell,
+                                self._border, pts[:, 0].copy(), pts[:, 1].copy(),
+                                float(pose[0]), float(pose[1]), float(pose[2]),
+                                np.asarray(scan.angles, float), np.asarray(scan.ranges, float),
+                                float(scan.max_range), cfg.free_every, cfg.free_margin,
+                                cfg.hit_gain, cfg.max_level, cfg.free_factor)
+        # The occupied cells: E >= occupied_level. The mask held exactly those before this
+        # scan (the explained ones were zeroed), and only the hit cells gained evidence (the
+        # decay and the freeing keep a fraction of at most 1, AvoidConfig), so only those
+        # and the cells of the mask can be occupied now.
+        flat = _occupied_among(self.E, float(cfg.occupied_level), self._occ, hits)
+        ny = self.E.shape[1]
+        if dock_pose is not None and flat.size:
+            ii, jj = flat // ny, flat % ny
             centers = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
             mine = explained(centers, dock_pose, self.dock, tol + cfg.cell / 2)
             if mine.any():
                 self.E[ii[mine], jj[mine]] = 0.0
-                occ[ii[mine], jj[mine]] = False
-                ii, jj = ii[~mine], jj[~mine]
-        diff = _mask_diff(occ, self.mask)
-        if diff[0].size + diff[2].size == 0:
+                flat = flat[~mine]
+        added, removed = _sorted_diff(flat, self._occ)
+        if added.size + removed.size == 0:
             return False
-        return self._publish(occ, idx=(ii, jj), diff=diff)
+        occ = self.mask.copy()
+        occ.flat[removed] = False
+        occ.flat[added] = True
+        diff = (added // ny, added % ny, removed // ny, removed % ny)
+        return self._publish(occ, idx=(flat // ny, flat % ny), diff=diff)
 
     def _publish(self, occ: np.ndarray, *, idx=None, diff=None) -> bool:
         """Make the occupied cells ``occ`` the map's: its mask, cell centers, version and
         distance field (``idx``: ``(ii, jj)`` ``np.nonzero(occ)`` when the caller has it;
-        ``diff``: :func:`_mask_diff` of ``occ`` and the current mask, given when the field
-        may be updated from the current one, in its buffer). Returns True."""
+        ``diff``: ``(ai, aj, ri, rj)``, the cells added to and removed from the current
+        mask, each in C order (as :func:`~mppidock.control.obstacle_grid._mask_diff` gives
+        them), given when the field may be updated from the current one, in its buffer).
+        Returns True."""
         cfg = self.config
         self.mask = occ
         ii, jj = np.nonzero(occ) if idx is None else idx
+        self._occ = (ii * occ.shape[1] + jj).astype(np.int64)
         self.cells = np.column_stack([self.x0 + ii * cfg.cell, self.y0 + jj * cfg.cell])
         self.version += 1
         if ii.size == 0:
