@@ -174,17 +174,24 @@ def fast_march(phi, blocked, h):
     ph = np.zeros(size)
     flag = np.full(size, _MASK, dtype=np.int8)
     dist = np.zeros(size)
+    up = np.zeros(size, dtype=np.bool_)  # the root's side: phi > machine epsilon
+    # the front: zeros of phi (off the blocked cells), then the cells where phi changes
+    # sign toward a neighbour
+    frozen = 0
+    far = 0
     for i in range(n):
         for j in range(m):
             p = (i + P) * stride + j + P
-            ph[p] = phi[i, j]
+            v = phi[i, j]
+            ph[p] = v
+            up[p] = v > _EPS
             if not blocked[i, j]:
-                flag[p] = _FAR
-    # the front: zeros of phi, then the cells where phi changes sign toward a neighbour
-    for p in range(size):
-        if flag[p] != _MASK and ph[p] == 0.0:
-            flag[p] = _FROZEN
-            dist[p] = 0.0
+                if v == 0.0:
+                    flag[p] = _FROZEN
+                    frozen += 1
+                else:
+                    flag[p] = _FAR
+                    far += 1
     for p in range(size):
         if flag[p] != _FAR:
             continue
@@ -205,22 +212,14 @@ def fast_march(phi, blocked, h):
         if borders:
             dist[p] = -math.sqrt(1 / dsum) if ph[p] < 0 else math.sqrt(1 / dsum)
             flag[p] = _FROZEN
-    frozen = 0
-    far = 0
-    for p in range(size):
-        if flag[p] == _FROZEN:
             frozen += 1
-        elif flag[p] == _FAR:
-            far += 1
+            far -= 1
     if frozen == 0:
         raise ValueError("the array phi contains no zero contour (no zero level set)")
     idx2 = 1 / h / h
     hv = np.empty(far)
     hc = np.empty(far, dtype=np.int64)
     where = np.empty(size, dtype=np.int32)
-    up = np.empty(size, dtype=np.bool_)
-    for p in range(size):
-        up[p] = ph[p] > _EPS
     length = 0
     # the narrow band: far cells next to a frozen one
     for p in range(size):

@@ -133,20 +133,42 @@ def _distance_field_update(D, ci, cj, ai, aj, ri, rj, h, cap):
     of cells, where ``(ai, aj)`` are the cells added since and ``(ri, rj)`` those removed
     (the same numbers: a value is the least of the same offsets' distances). A removed
     cell's window is reset to ``cap`` and stamped again by every cell within twice the
-    reach of it (all that reach into that window); the added cells are stamped."""
+    reach of it (all that reach into that window); the added cells are stamped.
+
+    The stamps again are clipped to the box around the reset windows: outside those
+    windows no removed cell reached, so the values there are already the least over the
+    remaining cells and a stamp leaves them as they are."""
     nx, ny = D.shape
     reach, table = _offset_table(h, cap)
-    for q in range(ri.shape[0]):
-        i0 = ri[q]
-        j0 = rj[q]
-        for i in range(max(0, i0 - reach), min(nx, i0 + reach + 1)):
-            for j in range(max(0, j0 - reach), min(ny, j0 + reach + 1)):
-                D[i, j] = cap
     if ri.shape[0]:
+        bi0, bi1 = nx, -1
+        bj0, bj1 = ny, -1
+        for q in range(ri.shape[0]):
+            i0 = ri[q]
+            j0 = rj[q]
+            for i in range(max(0, i0 - reach), min(nx, i0 + reach + 1)):
+                for j in range(max(0, j0 - reach), min(ny, j0 + reach + 1)):
+                    D[i, j] = cap
+            bi0 = min(bi0, max(0, i0 - reach))
+            bi1 = max(bi1, min(nx - 1, i0 + reach))
+            bj0 = min(bj0, max(0, j0 - reach))
+            bj1 = max(bj1, min(ny - 1, j0 + reach))
+        w = 2 * reach + 1
         for q in range(ci.shape[0]):
             for r in range(ri.shape[0]):
                 if abs(ci[q] - ri[r]) <= 2 * reach and abs(cj[q] - rj[r]) <= 2 * reach:
-                    _stamp_window(D, table, reach, ci[q], cj[q])
+                    i0 = ci[q]
+                    j0 = cj[q]
+                    a0 = max(reach - i0, bi0 - i0 + reach)
+                    a1 = min(w, bi1 - i0 + reach + 1)
+                    b0 = max(reach - j0, bj0 - j0 + reach)
+                    b1 = min(w, bj1 - j0 + reach + 1)
+                    for a in range(max(0, a0), a1):
+                        row = D[i0 + a - reach]
+                        t = table[a]
+                        off = j0 - reach
+                        for b in range(max(0, b0), b1):
+                            row[off + b] = min(row[off + b], t[b])
                     break
     for q in range(ai.shape[0]):
         _stamp_window(D, table, reach, ai[q], aj[q])
