@@ -1,14 +1,15 @@
 """Compiled versions of the two grid algorithms behind the geodesic cost-to-go
-(:func:`mppidock.control.field.march_cost_to_go`, docs/costs.md "Cost-to-go"), written to give
+(:func:`mppidock.control.field.march_cost_to_go`, docs/costs.md "Obstacles"), written to give
 the same numbers as the library calls they replace, bit for bit, in a fraction of the time:
 
 * :func:`fast_march`: the second-order fast marching method (Sethian's upwind update with
   the two-point one-sided difference where two frozen points line up) as scikit-fmm's
   ``skfmm.distance(phi, dx=h)`` computes it for a masked ``phi`` on a 2-D grid: the same
-  initial front, the same binary heap (insertion order, sift rules, equal values frozen
-  together), the same arithmetic in the same order. scikit-fmm's wrapper, its ``long``
-  flag grid and its heap of the whole grid's size cost more than the march on the
-  225 x 225 harbour grid; here the grids are bytes and the march is one compiled loop.
+  initial front, the same updates and fallbacks, the same arithmetic in the same order and
+  the same rounds (the band's cells of the least value frozen together, then their
+  neighbours updated; within a round the order does not matter, so any exact priority
+  queue gives the same numbers: a 4-ary heap here). The grids are bytes, padded, and the
+  march is one compiled loop (15 -> 7.7 ms on the 225 x 225 harbour grid).
 * :func:`nearest_reached`: the exact Euclidean feature transform of Maurer, Qi and
   Raghavan (IEEE PAMI 25, 2003) as ``scipy.ndimage.distance_transform_edt(~free,
   sampling=h, return_indices=True)`` computes it (lower envelope along the first axis, then
@@ -113,15 +114,16 @@ def _update(flag, dist, up, p, stride, idx2):
     return -b1 / (2.0 * a1)
 
 
-# The narrow band's binary min-heap, values stored by heap position: ``hv[k]`` the value
-# at position k, ``hc[k]`` its cell, ``where[cell]`` the cell's position.
+# The narrow band's 4-ary min-heap, values stored by heap position: ``hv[k]`` the value at
+# position k, ``hc[k]`` its cell, ``where[cell]`` the cell's position; the children of k
+# are 4k + 1 .. 4k + 4 (half the levels of a binary heap: 9.5 -> 7.7 ms a harbour march).
 
 @numba.njit(inline="always", cache=True)
 def _heap_up(hv, hc, where, k):
     v = hv[k]
     c = hc[k]
     while k > 0:
-        parent = (k - 1) >> 1
+        parent = (k - 1) >> 2
         if v < hv[parent]:
             hv[k] = hv[parent]
             hc[k] = hc[parent]
@@ -139,16 +141,21 @@ def _heap_down(hv, hc, where, length, k):
     v = hv[k]
     c = hc[k]
     while True:
-        child = 2 * k + 1
-        if child >= length:
+        first = 4 * k + 1
+        if first >= length:
             break
-        if child + 1 < length and hv[child + 1] < hv[child]:
-            child += 1
-        if hv[child] < v:
-            hv[k] = hv[child]
-            hc[k] = hc[child]
+        best = first
+        bv = hv[first]
+        last = min(first + 4, length)
+        for ch in range(first + 1, last):
+            if hv[ch] < bv:
+                bv = hv[ch]
+                best = ch
+        if bv < v:
+            hv[k] = bv
+            hc[k] = hc[best]
             where[hc[k]] = k
-            k = child
+            k = best
         else:
             break
     hv[k] = v

@@ -177,7 +177,7 @@ def march_cost_to_go(radius: np.ndarray, blocked: np.ndarray, h: float) -> np.nd
     The march and the nearest reached cells are :mod:`mppidock.control.fastmarch`'s
     compiled versions of scikit-fmm's ``skfmm.distance(phi, dx=h)`` and scipy's
     ``ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)``: the same
-    numbers, bit for bit (tests/control/test_fastmarch.py), 18 -> 9 ms on the harbour's
+    numbers, bit for bit (tests/control/test_fastmarch.py), 18 -> 8.5 ms on the harbour's
     225 x 225 grid."""
     from mppidock.control.fastmarch import fast_march, nearest_reached
 
