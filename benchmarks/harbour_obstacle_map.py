@@ -3,7 +3,8 @@ CPU time per map update and per cost-to-go recomputation, replayed from recorded
 
 Usage: python benchmarks/harbour_obstacle_map.py [--seeds 0 1 2] [--repeats 3]
 
-Runs ``mppidock run --scenario harbour --seed N`` (into a temporary folder) recording every
+Runs ``mppidock run --scenario harbour --seed N`` (into a temporary folder; its CPU time and
+sim time / CPU time printed, a real-time factor steadier than the wall clock's) recording every
 ``ObstacleMap.update`` (the scan and the dock estimate it was given) and every
 ``obstacle_cost_field`` / ``search_cost_field`` call, then replays them: a fresh map fed
 the episode's scans in order (``--repeats`` times; per scan the least CPU time of the
@@ -22,6 +23,7 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
 
 import argparse  # noqa: E402
 import hashlib  # noqa: E402
+import json  # noqa: E402
 import pathlib  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -54,8 +56,12 @@ def record(seed: int, scenario: str) -> dict:
     ObstacleMap.update, oc.obstacle_cost_field, oc.search_cost_field = update, ocf, scf
     try:
         with tempfile.TemporaryDirectory() as tmp:
+            c0 = time.process_time()
             cli(["run", "--scenario", scenario, "--seed", str(seed), "--out",
                  str(pathlib.Path(tmp) / "run"), "--quiet"])
+            rec["cpu_s"] = time.process_time() - c0
+            metrics = json.loads((pathlib.Path(tmp) / "run" / "metrics.json").read_text())
+            rec["sim_s"] = float(metrics["sim_time_s"])
     finally:
         ObstacleMap.update, oc.obstacle_cost_field, oc.search_cost_field = (
             orig_update, orig_ocf, orig_scf)
@@ -95,7 +101,7 @@ def replay_map(updates, repeats: int, h) -> np.ndarray:
 def replay_fields(calls, fn, repeats: int, h) -> np.ndarray:
     best = np.full(len(calls), np.inf)
     for k, args in enumerate(calls):
-        for r in range(repeats):
+        for _r in range(repeats):
             t0 = time.process_time()
             f = fn(*args)
             best[k] = min(best[k], time.process_time() - t0)
@@ -128,7 +134,9 @@ def main() -> None:
         scf = replay_fields(rec["scf"], oc.search_cost_field, args.repeats, hs)
         digest.update(hs.digest())
         print(f"{args.scenario} seed {seed}: {len(rec['update'])} scans, digest "
-              f"{hs.hexdigest()[:16]}")
+              f"{hs.hexdigest()[:16]}; the recorded run: sim {rec['sim_s']:.1f} s, CPU "
+              f"{rec['cpu_s']:.2f} s (start-up and outputs included), sim / CPU "
+              f"{rec['sim_s'] / rec['cpu_s']:.1f}x")
         row("map update per scan", upd)
         row("cost-to-go around obstacles", ocf)
         row("cost-to-go to a search waypoint", scf)

@@ -49,7 +49,7 @@ STAGES = (
     ("cells and distance field", "mppidock.control.obstacles", "ObstacleMap._publish", 1),
     ("controller command", "mppidock.control.mppi", "MPPIController.command", 0),
     ("obstacle cost-to-go", "mppidock.control.obstacle_costs", "obstacle_cost_field", 1),
-    ("fast marches (scikit-fmm, every field)", "skfmm", "distance", 1),
+    ("fast marches (every field)", "mppidock.control.fastmarch", "fast_march", 1),
     ("noise draw", "mppidock.control.mppi", "standard_normal_f32", 1),
     ("perturb", "mppidock.control.kernel", "perturb", 1),
     ("rollout_costs (kernel)", "mppidock.control.kernel", "rollout_costs", 1),

@@ -367,16 +367,16 @@ def nearest_reached(free, h):
         if not row_has[i]:
             continue
         row = fi[i]
-        l = -1
+        top = -1
         for j in range(m):
             if row[j] < 0:
                 continue
             tw = float(row[j] - i) * h
             wR = tw * tw
             fd = float(j)
-            while l >= 1:
-                idx1 = g[l]
-                idx2 = g[l - 1]
+            while top >= 1:
+                idx1 = g[top]
+                idx2 = g[top - 1]
                 f1 = float(idx1)
                 a = (f1 - float(idx2)) * h
                 b = (fd - f1) * h
@@ -387,29 +387,29 @@ def nearest_reached(free, h):
                 vR = tv * tv
                 if c * vR - b * uR - a * wR - a * b * c <= 0.0:
                     break
-                l -= 1
-            l += 1
-            g[l] = j
-        maxl = l
-        if maxl < 0:
+                top -= 1
+            top += 1
+            g[top] = j
+        maxtop = top
+        if maxtop < 0:
             continue
-        l = 0
+        top = 0
         for j in range(m):
-            t0 = float(row[g[l]] - i) * h
-            t1 = float(g[l] - j) * h
+            t0 = float(row[g[top]] - i) * h
+            t1 = float(g[top] - j) * h
             delta1 = t0 * t0 + t1 * t1
-            while l < maxl:
-                t0 = float(row[g[l + 1]] - i) * h
-                t1 = float(g[l + 1] - j) * h
+            while top < maxtop:
+                t0 = float(row[g[top + 1]] - i) * h
+                t1 = float(g[top + 1] - j) * h
                 delta2 = t0 * t0 + t1 * t1
                 if delta1 <= delta2:
                     break
                 delta1 = delta2
-                l += 1
+                top += 1
             if not free[i, j]:
-                ii[i, j] = row[g[l]]
-                jj[i, j] = g[l]
-                di = float(row[g[l]] - i) * h
-                dj = float(g[l] - j) * h
+                ii[i, j] = row[g[top]]
+                jj[i, j] = g[top]
+                di = float(row[g[top]] - i) * h
+                dj = float(g[top] - j) * h
                 dist[i, j] = math.sqrt(di * di + dj * dj)
     return ii, jj, dist
