@@ -20,8 +20,9 @@ from mppidock.faults.detect import (
     STUCK_T,
     ZERO_BAND,
     ThrusterFaultDetector,
-    np_sum,
 )
+from mppidock.faults.detect_kernels import max_norm, unexplainable
+from mppidock.npsum import np_sum
 
 DT = 0.1
 V = VesselParams()
@@ -191,10 +192,10 @@ def test_np_sum_is_numpys_sum():
 
 
 def test_a_window_no_fault_can_explain_is_never_one_that_qualifies():
-    # _unexplainable decides whether update() may pass over the diagnosis: wherever it
+    # unexplainable decides whether update() may pass over the diagnosis: wherever it
     # says no fault hypothesis can explain EXPLAINED of the window, the diagnosis indeed
     # does not qualify; noise windows are passed over, fault windows are diagnosed
-    from mppidock.faults.detect import EXPLAINED, _unexplainable
+    from mppidock.faults.detect import EXPLAINED
 
     rng = np.random.default_rng(5)
     passed = {k: 0 for k in range(5)}
@@ -205,7 +206,7 @@ def test_a_window_no_fault_can_explain_is_never_one_that_qualifies():
         _, pi, pj = det._live_pairs()
         for case, (R, F, Dn) in enumerate(_windows(rng, det, 150)):
             h = det.diagnose(R, F, Dn)
-            if _unexplainable(R, F, det._Bw, det._bb, skip, pi, pj, EXPLAINED):
+            if unexplainable(R, F, det._Bw, det._bb, skip, pi, pj, EXPLAINED):
                 passed[case % 5] += 1
                 assert not det._qualifies(h, 0.0)
                 assert h is None or h[3] < EXPLAINED or h[0] in ("none", "mismatch")
@@ -227,7 +228,6 @@ def test_last_hypothesis_is_the_diagnosis_of_the_last_window():
 
 
 def test_the_quiet_test_is_numpys_largest_row_norm():
-    from mppidock.faults.detect import _max_norm
 
     rng = np.random.default_rng(8)
     for _ in range(3000):
@@ -236,5 +236,5 @@ def test_the_quiet_test_is_numpys_largest_row_norm():
         if rng.random() < 0.1:
             R[rng.integers(n), rng.integers(3)] = rng.choice([np.nan, np.inf])
         want = float(np.max(np.linalg.norm(R, axis=1)))
-        got = _max_norm(R)
+        got = max_norm(R)
         assert got == want or (math.isnan(got) and math.isnan(want))

@@ -1,58 +1,25 @@
-"""Thruster fault detection from the model's prediction residual (docs/faults.md).
+"""Thruster fault detection from the model's prediction residual (docs/faults.md,
+"Handling": the reference, the detection threshold, the hypotheses, the model selection,
+the excitation rule and the confirmation counts are written out there).
 
 Each tick the model (:func:`~mppidock.vessel.model.rk4_single`) predicts the velocity from
-the previous state and the command, with a *reference* disturbance; the residual body force
-``tau = M (nu - nu_pred) / dt`` is what the model did not explain. The reference is the
-controller's disturbance estimate of ``n + MIN_TICKS`` ticks before (older than a fault's
-first effect) while the residual is quiet, and it is **frozen** from the first tick whose
-residual exceeds the detection threshold (:meth:`ThrusterFaultDetector.noise_threshold`:
-``SUSPECT_K`` times the quiet residual's RMS within ``[THRESHOLD_FLOOR,
-detect_threshold_n]``) and ``SUSPECT_K`` times the RMS of the quiet ticks' residual (the
-noise of the navigation estimate: docs/navigation.md), a *suspicion*: from
-then on the disturbance observer's growing absorption of the fault (docs/mppi.md) cannot
-bias the fit. The suspicion's ticks (at most ``detect_window_s``) are the diagnosis
-window; over it the detector compares hypotheses, least-squares fits with forces and
+the previous state and the command, with a *reference* disturbance (the controller's
+estimate of ``n + MIN_TICKS`` ticks before, **frozen** once the residual exceeds
+:meth:`ThrusterFaultDetector.noise_threshold`: a *suspicion*); the residual body force
+``tau = M (nu - nu_pred) / dt`` is what the model did not explain. Over the suspicion's
+ticks (at most ``detect_window_s``) least-squares hypotheses are compared, forces and
 moment weighed per newton of thrust (``b_i`` thruster ``i``'s column of ``B``, ``f_i`` its
-command per tick):
-
-* *none*: ``tau_k = 0`` (no parameter: the residual is noise);
-* *lost* ``i``: ``tau_k = -b_i f_ik`` (no parameter);
-* *stuck* ``i``: ``tau_k = b_i (v - f_ik)``, it delivers a constant ``v`` (one parameter);
-* *reduced* ``i``: ``tau_k = b_i (g - 1) f_ik``, it delivers a share ``g`` (one parameter);
-* *re-fit* of a thruster already declared stuck: its value fitted again (one parameter);
-* *pair* ``i, j`` lost at once: ``tau_k = -(b_i f_ik + b_j f_jk)`` (no parameter);
-* *mismatch* (no fault, the nuisance): ``tau_k = alpha (B f_k) + beta (D nu_k) + c``, a
-  plant heavier or more damped, or with other thrust, than the model (two parameters
-  shared by all axes, within ``|alpha| <= ALPHA_MAX``, ``|beta| <= BETA_MAX``), and a
-  constant body force ``c`` (three parameters, ``|c| <= OFFSET_MAX`` per axis: what the
-  reference is off by while the observer follows such a mismatch).
-
-The hypotheses are ranked by the Bayesian information criterion
-``N log(SS / N + s0^2) + k log N`` (``N`` residual numbers, ``SS`` the sum of squared
-residuals left, ``k`` parameters, ``s0 = NOISE_FLOOR`` a floor so that an exact fit does not
-win by rounding). A thruster's *stuck* hypothesis replaces its *lost* one only when the
-fitted ``v`` is beyond ``ZERO_BAND`` and ``STUCK_T`` standard errors from zero (the spread
-of the thrust it delivered over the window): a stuck value that explains the window only a
-little better than zero is taken as zero. The best hypothesis must explain ``EXPLAINED``
-of the window's residual energy, a *reduced* one also ``MARGIN`` more than the mismatch (a
-single thruster's share and a whole-plant thrust mismatch look alike when one thruster
-does all the work), and the thrust not delivered must average more than
-the detection threshold. A fault that leaves no less of the window unexplained than the
-bounded mismatch, and whose own signature (the residual it predicts from the commands) that
-mismatch reproduces within ``DISTINCT_N``, is *unresolved*: the window holds too little
-change of the suspected thruster's command to tell the fault from a plant that is not the
-model (docs/faults.md, "Excitation"), and nothing is declared. It is declared after it has
-been the best for ``CONFIRM`` consecutive ticks (``CONFIRM_MORE`` once a fault is known, for
-a pair or a re-fit, and then only over a full window and with more than ``SECOND_MIN_N`` not
-delivered: a second fault ends the docking, so it needs more evidence). A pair as the first
-fault with less than ``SECOND_MIN_N`` not delivered is declared when it has been the best,
-qualifying hypothesis for ``RELEASE`` whole windows in a row (both sway thrusters lost near
-the berth, asked for 0.2-0.9 N: the pair explained 100 % of every window for 6 s and was
-never declared). After a diagnosis
-the window is cleared and :attr:`reference` is what the controller's disturbance estimate
-should be reset to (the absorbed fault removed: docs/faults.md, "Reconfiguration"). A
-suspicion that no fault explains within ``RELEASE`` windows is dropped (the reference
-follows the controller's estimate again).
+command per tick): *none* (``tau_k = 0``), *lost* ``i`` (``-b_i f_ik``), *stuck* ``i``
+(``b_i (v - f_ik)``), *reduced* ``i`` (``b_i (g - 1) f_ik``), a *re-fit* of a stuck
+thruster's value, a *pair* ``i, j`` lost (``-(b_i f_ik + b_j f_jk)``) and the no-fault
+*mismatch* (``alpha (B f_k) + beta (D nu_k) + c`` within the bounds below). They are ranked
+by the Bayesian information criterion ``N log(SS / N + s0^2) + k log N`` (``s0 =
+NOISE_FLOOR``); the best must explain ``EXPLAINED`` of the window and differ from the
+bounded mismatch (``DISTINCT_N``, else it is *unresolved*), and is declared after
+``CONFIRM`` consecutive ticks (``CONFIRM_MORE`` for a second fault, a pair or a re-fit;
+``RELEASE`` whole windows for a weak first pair). After a diagnosis :attr:`reference` is
+what the controller's disturbance estimate is reset to (docs/faults.md,
+"Reconfiguration"). The compiled sums are in :mod:`mppidock.faults.detect_kernels`.
 """
 
 from __future__ import annotations
@@ -60,12 +27,18 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numba
 import numpy as np
 
 from mppidock.config import VesselParams
 from mppidock.faults.boxlsq import box_lsq, mismatch_fits
-from mppidock.vessel.model import param_vector, rk4_single, thrust_matrix
+from mppidock.faults.detect_kernels import (
+    max_norm,
+    predict_and_gain,
+    signature,
+    unexplainable,
+    window_sums,
+)
+from mppidock.vessel.model import param_vector, thrust_matrix
 
 EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
 MARGIN = 0.15  # -, and a reduced thruster this much more than the mismatch hypothesis
@@ -108,265 +81,6 @@ DISTINCT_N = 0.1
 _MISMATCH_LIM = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
 _EYE3 = np.eye(3)
 _EYE_BLOCKS: dict = {}  # ticks n -> the (3 n, 3) identity blocks of the mismatch design
-
-
-@numba.njit(cache=True)
-def _pairwise_block(a: np.ndarray, lo: int, n: int) -> float:
-    """numpy's pairwise summation of ``a[lo:lo + n]`` for ``n <= 128``: below 8 numbers one
-    by one, else eight interleaved partial sums joined as a tree, the rest one by one."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    m = n - n % 8
-    while i < m:
-        r0 += a[lo + i]
-        r1 += a[lo + i + 1]
-        r2 += a[lo + i + 2]
-        r3 += a[lo + i + 3]
-        r4 += a[lo + i + 4]
-        r5 += a[lo + i + 5]
-        r6 += a[lo + i + 6]
-        r7 += a[lo + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@numba.njit(cache=True)
-def _pairwise(a: np.ndarray, lo: int, n: int) -> float:
-    """numpy's pairwise summation of ``a[lo:lo + n]`` (``add.reduce`` of a contiguous
-    float64 run): blocks of up to 128 (:func:`_pairwise_block`), a longer run halved at a
-    multiple of 8 and the halves' sums added (no recursion: numba's cache does not keep
-    recursive functions safely)."""
-    if n <= 128:
-        return _pairwise_block(a, lo, n)
-    # the halving tree, walked with an explicit stack: (lo, n, state, left sum)
-    stack_lo = np.empty(64, dtype=np.int64)
-    stack_n = np.empty(64, dtype=np.int64)
-    stack_left = np.empty(64)
-    stack_state = np.empty(64, dtype=np.int64)
-    top = 0
-    stack_lo[0], stack_n[0], stack_state[0] = lo, n, 0
-    result = 0.0
-    while top >= 0:
-        cl, cn, st = stack_lo[top], stack_n[top], stack_state[top]
-        half = cn // 2
-        half -= half % 8
-        if cn <= 128:
-            value = _pairwise_block(a, cl, cn)
-            top -= 1
-            # hand the value to the parent
-            while True:
-                if top < 0:
-                    result = value
-                    break
-                if stack_state[top] == 1:  # its left half done: now the right
-                    stack_left[top] = value
-                    stack_state[top] = 2
-                    pl, pn = stack_lo[top], stack_n[top]
-                    ph = pn // 2
-                    ph -= ph % 8
-                    top += 1
-                    stack_lo[top], stack_n[top], stack_state[top] = pl + ph, pn - ph, 0
-                    break
-                value = stack_left[top] + value  # both halves: left + right
-                top -= 1
-            continue
-        if st == 0:
-            stack_state[top] = 1
-            top += 1
-            stack_lo[top], stack_n[top], stack_state[top] = cl, half, 0
-    return result
-
-
-@numba.njit(cache=True)
-def np_sum(a: np.ndarray) -> float:
-    """``float(a.sum())`` of a contiguous float64 array ``a`` (1-D), the same number:
-    numpy's reduction starts from its identity 0.0 and adds the pairwise sum."""
-    return 0.0 + _pairwise(a, 0, a.shape[0])
-
-
-@numba.njit(cache=True)
-def _window_sums(R, F, Dn, Bf, Bw, a2, b2, P, pp, bb, g1, skip, pi, pj):
-    """The sums of :meth:`ThrusterFaultDetector.diagnose` that need no BLAS, compiled:
-    each the numpy expression's numbers (the same elementwise operations, summed as
-    :func:`np_sum`). ``P`` (4, n) the projections ``R @ b_i / bb_i``, ``pp`` their squared
-    norms, ``bb`` the columns' squared norms, ``g1`` the reduced fit's gain (NaN: none),
-    ``skip`` thrusters not fitted (reduced), ``pi``, ``pj`` the pairs. Returns ``(total,
-    ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p)``."""
-    n = R.shape[0]
-    buf = np.empty(3 * n)
-    total = _total(R, buf)
-    for k in range(n):
-        for c in range(3):
-            e = (R[k, c] - a2 * Bf[k, c]) - b2 * Dn[k, c]
-            buf[3 * k + c] = e * e
-    ss_mis = 0.0 + _pairwise(buf, 0, 3 * n)
-    v = np.zeros(4)
-    dev = np.zeros(4)
-    ss_s = np.zeros(4)
-    ss_l = np.zeros(4)
-    miss_v = np.zeros(4)
-    miss_0 = np.zeros(4)
-    ss_r = np.zeros(4)
-    miss_r = np.zeros(4)
-    pf = np.empty(n)
-    tmp = np.empty(n)
-    for i in range(4):
-        if skip[i]:
-            continue
-        perp = total - bb[i] * pp[i]
-        for k in range(n):
-            pf[k] = P[i, k] + F[k, i]
-        vi = (0.0 + _pairwise(pf, 0, n)) / n
-        v[i] = vi
-        for k in range(n):
-            d = pf[k] - vi
-            tmp[k] = d * d
-        dev[i] = 0.0 + _pairwise(tmp, 0, n)
-        ss_s[i] = perp + bb[i] * dev[i]
-        for k in range(n):
-            tmp[k] = pf[k] * pf[k]
-        ss_l[i] = perp + bb[i] * (0.0 + _pairwise(tmp, 0, n))
-        for k in range(n):
-            tmp[k] = abs(vi - F[k, i])
-        miss_v[i] = (0.0 + _pairwise(tmp, 0, n)) / n
-        for k in range(n):
-            tmp[k] = abs(F[k, i])
-        miss_0[i] = (0.0 + _pairwise(tmp, 0, n)) / n
-        g = g1[i]
-        if g == g:  # not NaN: the reduced hypothesis is fitted
-            for k in range(n):
-                e = P[i, k] - g * F[k, i]
-                tmp[k] = e * e
-            ss_r[i] = perp + bb[i] * (0.0 + _pairwise(tmp, 0, n))
-            for k in range(n):
-                tmp[k] = abs(g * F[k, i])
-            miss_r[i] = (0.0 + _pairwise(tmp, 0, n)) / n
-    ss_p, miss_p = _pair_sums(R, F, Bw, pi, pj, buf, tmp)
-    return total, ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p
-
-
-@numba.njit(cache=True)
-def _total(R, buf):
-    """``float((R * R).sum())`` of ``R`` (n, 3) (``buf`` (3 n,) scratch)."""
-    n = R.shape[0]
-    for k in range(n):
-        for c in range(3):
-            buf[3 * k + c] = R[k, c] * R[k, c]
-    return 0.0 + _pairwise(buf, 0, 3 * n)
-
-
-@numba.njit(cache=True)
-def _max_norm(R) -> float:
-    """``float(np.max(np.linalg.norm(R, axis=1)))`` of ``R`` (n, 3), n >= 1: each row's
-    three squares summed in order (from numpy's 0.0, which adds nothing to a square) and
-    rooted, the largest."""
-    best = -np.inf
-    for k in range(R.shape[0]):
-        r = math.sqrt((R[k, 0] * R[k, 0] + R[k, 1] * R[k, 1]) + R[k, 2] * R[k, 2])
-        if r > best or r != r:
-            best = r
-            if r != r:
-                break
-    return best
-
-
-@numba.njit(cache=True)
-def _pair_sums(R, F, Bw, pi, pj, buf, tmp):
-    """The pair hypotheses' ``(ss_p, miss_p)``: what ``-(f_i b_i + f_j b_j)`` leaves of
-    ``R`` and the thrust it says is missing per tick (numpy's numbers)."""
-    n = R.shape[0]
-    m = pi.shape[0]
-    ss_p = np.zeros(m)
-    miss_p = np.zeros(m)
-    for q in range(m):
-        i, j = pi[q], pj[q]
-        for k in range(n):
-            for c in range(3):
-                e = R[k, c] - -(F[k, i] * Bw[c, i] + F[k, j] * Bw[c, j])
-                buf[3 * k + c] = e * e
-        ss_p[q] = 0.0 + _pairwise(buf, 0, 3 * n)
-        for k in range(n):
-            tmp[k] = abs(F[k, i]) + abs(F[k, j])
-        miss_p[q] = (0.0 + _pairwise(tmp, 0, n)) / n
-    return ss_p, miss_p
-
-
-@numba.njit(cache=True)
-def _unexplainable(R, F, Bw, bb, skip, pi, pj, explained):
-    """True when no fault hypothesis of :meth:`ThrusterFaultDetector.diagnose` can explain
-    ``explained`` of the window's residual energy (so none qualifies, whatever the
-    ranking): a thruster's hypotheses leave at least the residual off its column, ``total
-    - bb_i |proj_i|^2`` (each adds a non-negative sum to it), here ``|proj_i|^2`` summed
-    in any order and held ``1e-6`` below the share (rounding is ~1e-15 of it); a pair's
-    share exactly as diagnose computes it. False for a zero or non-finite residual."""
-    n = R.shape[0]
-    buf = np.empty(3 * n)
-    tmp = np.empty(n)
-    total = _total(R, buf)
-    if not (total > 1e-12) or not np.isfinite(total):
-        return False
-    for i in range(4):
-        if skip[i]:
-            continue
-        s = 0.0
-        for k in range(n):
-            d = (R[k, 0] * Bw[0, i] + R[k, 1] * Bw[1, i] + R[k, 2] * Bw[2, i]) / bb[i]
-            s += d * d
-        if not (bb[i] * s / total < explained - 1e-6):
-            return False
-    ss_p, _ = _pair_sums(R, F, Bw, pi, pj, buf, tmp)
-    for q in range(ss_p.shape[0]):
-        if not (1.0 - ss_p[q] / total < explained):
-            return False
-    return True
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _predict_and_gain(x0, f, p, ref, dt, unit):
-    """The tick's prediction ``rk4_single(x0, f, p, ref, dt, 4)`` (6,) and the input gain
-    ``G`` (3, 3) of :meth:`ThrusterFaultDetector._body_force`: column ``j`` the velocity
-    change of the same step with ``f + unit[:, j]``; the same calls as one by one."""
-    pred = rk4_single(x0, f, p, ref, dt, 4)
-    G = np.empty((3, 3))
-    fj = np.empty(f.shape[0])
-    for j in range(3):
-        for i in range(f.shape[0]):
-            fj[i] = f[i] + unit[i, j]
-        x1 = rk4_single(x0, fj, p, ref, dt, 4)
-        for c in range(3):
-            G[c, j] = x1[3 + c] - pred[3 + c]
-    return pred, G
-
-
-@numba.njit(cache=True)
-def _signature(F, Bw, thr, par, mode):
-    """``sum_i outer(along_i, Bw[:, i])`` over the thrusters ``thr`` (starting from zeros,
-    one thruster after the other, as ``np.zeros`` and ``+= np.outer`` add them), ``along_i``
-    ``par - f_i`` (``mode`` 0), ``(par - 1) f_i`` (1) or ``-f_i`` (2)."""
-    n = F.shape[0]
-    sig = np.zeros((n, 3))
-    for q in range(thr.shape[0]):
-        i = thr[q]
-        for k in range(n):
-            if mode == 0:
-                along = par - F[k, i]
-            elif mode == 1:
-                along = (par - 1.0) * F[k, i]
-            else:
-                along = -F[k, i]
-            for c in range(3):
-                sig[k, c] += along * Bw[c, i]
-    return sig
 
 
 class ThrusterFaultDetector:
@@ -487,7 +201,7 @@ class ThrusterFaultDetector:
                 g1[i] = float(proj @ fi) / ff
         pl, pi, pj = self._live_pairs()
         (total, ss_mis, v_, dev_, ss_s_, ss_l_, miss_v, miss_0, ss_r_, miss_r, ss_p,
-         miss_p) = _window_sums(R, F, Dn, Bf, self._Bw, a2, b2, P, pp, self._bb, g1, skip,
+         miss_p) = window_sums(R, F, Dn, Bf, self._Bw, a2, b2, P, pp, self._bb, g1, skip,
                                 pi, pj)
         if total <= 1e-12:
             return None
@@ -626,9 +340,9 @@ class ThrusterFaultDetector:
         """The weighted residual (n, 3) hypothesis ``kind`` of thrusters ``thr`` with
         parameter ``par`` predicts for delivered commands ``F`` (n, 4): per thruster the
         thrust it does not deliver (``par - f`` stuck or re-fitted, ``(par - 1) f``
-        reduced, ``-f`` lost or a pair) along its column, summed (:func:`_signature`)."""
+        reduced, ``-f`` lost or a pair) along its column, summed (:func:`signature`)."""
         mode = 0 if kind in ("stuck", "refit") else 1 if kind == "reduced" else 2
-        return _signature(np.ascontiguousarray(F, dtype=float), self._Bw,
+        return signature(np.ascontiguousarray(F, dtype=float), self._Bw,
                           np.array(thr, dtype=np.int64), float(par), mode)
 
     def _body_force(self, x0, f, ref, pred, nu) -> np.ndarray:
@@ -638,7 +352,7 @@ class ThrusterFaultDetector:
         ``M / dt``: damping and the Coriolis coupling take up part of a force within the
         tick (a yaw moment by ``d33 dt / (2 m33)`` = 4.5 %; the stuck values fitted with
         ``M / dt`` came out 3-7 % short)."""
-        _, G = _predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
+        _, G = predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
         return np.linalg.solve(G, nu - pred[3:6])
 
     def noise_threshold(self) -> float:
@@ -669,7 +383,7 @@ class ThrusterFaultDetector:
         self._dist.append(np.array(disturbance, dtype=float))
         ref = self._ref if self._ref is not None else self._dist[0]
         # the prediction and _body_force's gain in one compiled call (the same numbers)
-        pred, G = _predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
+        pred, G = predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
         tau = np.linalg.solve(G, np.asarray(state[3:6], float) - pred[3:6])
         wtau = tau * self._wt
         entry = (wtau, f, self._d * x0[3:6] * self._wt)
@@ -696,7 +410,7 @@ class ThrusterFaultDetector:
         Dn = np.array([d for _, _, d in self._res])
         skip = np.array([i in self.gains for i in range(4)])
         _, pi, pj = self._live_pairs()
-        if _unexplainable(R, F, self._Bw, self._bb, skip, pi, pj, EXPLAINED):
+        if unexplainable(R, F, self._Bw, self._bb, skip, pi, pj, EXPLAINED):
             # no fault hypothesis can explain EXPLAINED of it: whichever diagnosis wins,
             # it does not qualify (the diagnosis itself only if last_hypothesis is read)
             h = None
@@ -706,7 +420,7 @@ class ThrusterFaultDetector:
             self._last_h, self._last_window = (None if h is None else h[:3]), None
         if not self._qualifies(h, thr):
             self._streak = None
-            quiet = _max_norm(R) <= thr
+            quiet = max_norm(R) <= thr
             if quiet and len(self._res) >= self.n or self._suspect_ticks >= RELEASE * self.n:
                 self._ref = None  # nothing there, or nothing a fault explains: drop it
                 self._res.clear()
