@@ -318,6 +318,45 @@ def _hull_clearance(px: float, py: float, cph: float, sph: float, hull: np.ndarr
 
 
 @numba.njit(inline="always", **JIT)
+def _hull_clearance_near(px: float, py: float, cph: float, sph: float, hull: np.ndarray, B,
+                         thr: float) -> float:
+    """:func:`_hull_clearance` to the wall boxes whose :func:`_box_g` at the center
+    ``(px, py)`` is below ``thr`` (``(hull reach + d_warn + margin)^2``, see
+    :func:`rollout_costs`); the others are skipped: none of their points is within
+    ``d_warn``, so the result differs from :func:`_hull_clearance` only where both are
+    beyond ``d_warn`` (clearance level 0, no collision)."""
+    r0 = _box_g(px, py, B[0], B[1], B[2], B[3]) < thr
+    r1 = _box_g(px, py, B[4], B[5], B[6], B[7]) < thr
+    r2 = _box_g(px, py, B[8], B[9], B[10], B[11]) < thr
+    g = 1e18
+    for hp in range(hull.shape[0]):
+        hx = px + cph * hull[hp, 0] - sph * hull[hp, 1]
+        hy = py + sph * hull[hp, 0] + cph * hull[hp, 1]
+        if r0:
+            g = min(g, _box_g(hx, hy, B[0], B[1], B[2], B[3]))
+        if r1:
+            g = min(g, _box_g(hx, hy, B[4], B[5], B[6], B[7]))
+        if r2:
+            g = min(g, _box_g(hx, hy, B[8], B[9], B[10], B[11]))
+    return _signed_sqrt(g)
+
+
+@numba.njit(inline="always", **JIT)
+def _box_min_rows(G, NPX, NPY, NC, NS, hull: np.ndarray, k0, k1, mx: float, my: float,
+                  hx: float, hy: float) -> None:
+    """``G[k] = min(G[k], _box_g)`` of the hull points of samples ``k0 .. k1 - 1`` (dock-frame
+    poses ``NPX .. NS``) against one wall box: one loop over the samples per hull point, so
+    that they vectorise."""
+    for hp in range(hull.shape[0]):
+        bx = hull[hp, 0]
+        by = hull[hp, 1]
+        for k in range(k0, k1):
+            px = NPX[k] + NC[k] * bx - NS[k] * by
+            py = NPY[k] + NS[k] * bx + NC[k] * by
+            G[k] = min(G[k], _box_g(px, py, mx, my, hx, hy))
+
+
+@numba.njit(inline="always", **JIT)
 def _clearance_level(dmin: float, Q) -> float:
     """The clearance term's level for the hull's least clearance ``dmin`` [m] to the
     perceived walls: the paper's piecewise levels or their continuous version."""
@@ -381,10 +420,11 @@ def _obs_lookup(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, px:
     inside = (fx >= 0.0) & (fx <= nx - 1) & (fy >= 0.0) & (fy <= ny - 1)
     cx = min(max(fx, 0.0), nx - 1.0)
     cy = min(max(fy, 0.0), ny - 1.0)
-    i = min(max(int(cx), 0), nx - 2)
-    j = min(max(int(cy), 0), ny - 2)
-    tx = cx - i
-    ty = cy - j
+    # int32 conversions (packed on AVX2, where float64 -> int64 is not)
+    i = min(max(np.int32(cx), np.int32(0)), np.int32(nx - 2))
+    j = min(max(np.int32(cy), np.int32(0)), np.int32(ny - 2))
+    tx = cx - np.float64(i)
+    ty = cy - np.float64(j)
     val = ((1.0 - tx) * (1.0 - ty) * obs[i, j] + tx * (1.0 - ty) * obs[i + 1, j]
            + (1.0 - tx) * ty * obs[i, j + 1] + tx * ty * obs[i + 1, j + 1])
     return val if inside else cap
@@ -556,25 +596,35 @@ def _increment(c: float, sn: float, u: float, v: float, r: float, a0: float, a1:
     """One rollout step's state increment ``(dx, dy, dpsi, du, dv, dr)`` from heading
     ``(c, sn)`` (cos, sin) and velocities ``u, v, r`` under thrust ``a0..a3``: forward Euler
     or RK4 (``h2 = dt / 2``, ``s6 = dt / 6``) through :data:`fossen_rhs_jit`."""
+    # One return statement: numba's alias analysis takes the variable that two inlined
+    # returns assign as a possible array alias, and a parallel loop with any alias loses
+    # the no-alias marking its vectorised field reads need (rollout_costs).
     if integrator == INTEG_EULER:
         d0, d1, d2, d3, d4, d5 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
-        return dt * d0, dt * d1, dt * d2, dt * d3, dt * d4, dt * d5
-    k1 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
-    c2, s2 = rotate(c, sn, h2 * k1[2])
-    k2 = fossen_rhs_jit(c2, s2, u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5],
-                        a0, a1, a2, a3, p, w)
-    c3, s3 = rotate(c, sn, h2 * k2[2])
-    k3 = fossen_rhs_jit(c3, s3, u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5],
-                        a0, a1, a2, a3, p, w)
-    c4, s4 = rotate(c, sn, dt * k3[2])
-    k4 = fossen_rhs_jit(c4, s4, u + dt * k3[3], v + dt * k3[4], r + dt * k3[5],
-                        a0, a1, a2, a3, p, w)
-    return (s6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            s6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-            s6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-            s6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-            s6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-            s6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]))
+        e0 = dt * d0
+        e1 = dt * d1
+        e2 = dt * d2
+        e3 = dt * d3
+        e4 = dt * d4
+        e5 = dt * d5
+    else:
+        k1 = fossen_rhs_jit(c, sn, u, v, r, a0, a1, a2, a3, p, w)
+        c2, s2 = rotate(c, sn, h2 * k1[2])
+        k2 = fossen_rhs_jit(c2, s2, u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5],
+                            a0, a1, a2, a3, p, w)
+        c3, s3 = rotate(c, sn, h2 * k2[2])
+        k3 = fossen_rhs_jit(c3, s3, u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5],
+                            a0, a1, a2, a3, p, w)
+        c4, s4 = rotate(c, sn, dt * k3[2])
+        k4 = fossen_rhs_jit(c4, s4, u + dt * k3[3], v + dt * k3[4], r + dt * k3[5],
+                            a0, a1, a2, a3, p, w)
+        e0 = s6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        e1 = s6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        e2 = s6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        e3 = s6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+        e4 = s6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+        e5 = s6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+    return e0, e1, e2, e3, e4, e5
 
 
 @numba.njit(inline="always", **JIT)
@@ -582,12 +632,22 @@ def _advance(k: int, X, Y, P, C, S, Uu, Vv, R, A0, A1, A2, A3, p: np.ndarray, w:
              dt: float, h2: float, s6: float, integrator: int):
     """Sample ``k``'s state (the arrays ``X .. R``) one rollout step on under thrust
     ``A0[k] .. A3[k]``; returns its new position."""
+    return _advance_by(k, X, Y, P, C, S, Uu, Vv, R, A0[k], A1[k], A2[k], A3[k], p, w, dt, h2,
+                       s6, integrator)
+
+
+@numba.njit(inline="always", **JIT)
+def _advance_by(k: int, X, Y, P, C, S, Uu, Vv, R, a0: float, a1: float, a2: float, a3: float,
+                p: np.ndarray, w: np.ndarray, dt: float, h2: float, s6: float,
+                integrator: int):
+    """Sample ``k``'s state (the arrays ``X .. R``) one rollout step on under thrust
+    ``a0 .. a3``; returns its new position."""
     c = C[k]
     sn = S[k]
     u = Uu[k]
     v = Vv[k]
     r = R[k]
-    dx, dy, dpsi, du, dv, dr = _increment(c, sn, u, v, r, A0[k], A1[k], A2[k], A3[k], p, w,
+    dx, dy, dpsi, du, dv, dr = _increment(c, sn, u, v, r, a0, a1, a2, a3, p, w,
                                           dt, h2, s6, integrator)
     x = X[k] + dx
     y = Y[k] + dy
@@ -605,6 +665,11 @@ def _advance(k: int, X, Y, P, C, S, Uu, Vv, R, A0, A1, A2, A3, p: np.ndarray, w:
     Vv[k] = v + dv
     R[k] = r + dr
     return x, y
+
+
+# Samples per block of rollout_costs: a block's state, per-term sums and scratch stay in the
+# first-level cache for the whole horizon.
+BLOCK = 64
 
 
 @numba.njit(parallel=True, **JIT)
@@ -627,22 +692,30 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     traj : (3, T + 1, K) out, rollout poses when ``store_traj``.
     obs, obs_meta : the obstacle map's distance field ``(nx, ny)`` and ``[x0, y0, h, cap,
     gate]`` (the ``obstacle_clear`` step in the code), read only when ``has_obs``.
-    The ``prange`` loops run on as many threads as ``numba.set_num_threads`` last set in
-    the calling thread (the controller sets ``MPPIConfig.threads``).
+    The samples are independent: they are rolled out in blocks of :data:`BLOCK`, each
+    through the whole horizon (one ``prange`` loop over the blocks, run on as many threads as
+    ``numba.set_num_threads`` last set in the calling thread: the controller sets
+    ``MPPIConfig.threads``); within a block, time is the outer loop and the loops over the
+    block's samples inside vectorise.
     """
     T = applied.shape[1]
     K = applied.shape[2]
     if W.shape[0] != N_TERMS or Q.shape[0] != N_Q:
         raise ValueError("rollout_costs: W must have N_TERMS entries and Q N_Q")
-    X = np.full(K, x0[0])
-    Y = np.full(K, x0[1])
-    P = np.full(K, x0[2])
-    C = np.full(K, math.cos(x0[2]))
-    S = np.full(K, math.sin(x0[2]))
-    Uu = np.full(K, x0[3])
-    Vv = np.full(K, x0[4])
-    R = np.full(K, x0[5])
+    H = hull.shape[0]
+    if H != 6:
+        raise ValueError("rollout_costs: hull must be the six points of terms.hull_points")
+    X = np.empty(K)
+    Y = np.empty(K)
+    P = np.empty(K)
+    C = np.empty(K)
+    S = np.empty(K)
+    Uu = np.empty(K)
+    Vv = np.empty(K)
+    R = np.empty(K)
     CLR = np.empty(K)
+    c0 = math.cos(x0[2])
+    s0 = math.sin(x0[2])
     # Weights and settings as tuples: SSA values the compiler keeps in registers, instead
     # of memory it must reload after every store into ``terms`` (possible aliasing).
     W = to_fixed_tuple(W, N_TERMS)
@@ -657,9 +730,6 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     NC = np.empty(K)
     NS = np.empty(K)
     G = np.empty(K)
-    H = hull.shape[0]
-    if H != 6:
-        raise ValueError("rollout_costs: hull must be the six points of terms.hull_points")
     HB = (hull[0, 0], hull[0, 1], hull[1, 0], hull[1, 1], hull[2, 0], hull[2, 1],
           hull[3, 0], hull[3, 1], hull[4, 0], hull[4, 1], hull[5, 0], hull[5, 1])
     # The obstacle map's field: [x0, y0, h, cap, gate] (see the obstacle_clear step below).
@@ -683,104 +753,134 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     # from the nearest wall corner at such a center: 2.5 mm) and none at its ridges (an
     # underestimate there). So every skipped point is beyond d_warn, where its level is 0.
     near_wall = Q[Q_HULL_R] + Q[Q_DWARN] + GATE_MARGIN_CELLS * meta[2]
+    # A near sample's hull points are costed against the wall boxes within reach of them
+    # only: a box whose distance from the center is at least the hull's reach (its farthest
+    # point from the center) + d_warn has every point beyond d_warn (the distance is
+    # 1-Lipschitz), so it cannot change a clearance below d_warn, and beyond d_warn the
+    # level is 0 whichever box is nearest. (A micrometre of margin covers the rounding of
+    # the distances and of the carried (cos, sin), whose norm stays within 1e-9 of 1.)
+    reach = 0.0
+    for hp in range(H):
+        reach = max(reach, math.sqrt(hull[hp, 0] * hull[hp, 0] + hull[hp, 1] * hull[hp, 1]))
+    thr = reach + Q[Q_DWARN] + 1e-6
+    thr = thr * thr
     paper = Q[Q_PAPER] > 0.5
     costs[:] = 0.0
     terms[:, :] = 0.0
     if W[T_THRUST_RATE] != 0.0:
         _add_thrust_rate(applied, f_prev, W[T_THRUST_RATE], costs, terms)
-    if store_traj:
-        for k in range(K):
-            traj[0, 0, k] = x0[0]
-            traj[1, 0, k] = x0[1]
-            traj[2, 0, k] = x0[2]
     h2 = 0.5 * dt
     s6 = dt / 6.0
-    for t in range(T):
-        A0 = applied[0, t]
-        A1 = applied[1, t]
-        A2 = applied[2, t]
-        A3 = applied[3, t]
-        # The dynamics, one prange loop (see the module doc).
-        for k in numba.prange(K):
-            _advance(k, X, Y, P, C, S, Uu, Vv, R, A0, A1, A2, A3, p, w, dt, h2, s6,
-                     integrator)
-        # Stage costs in their own loop over samples (vectorises; the formulation is fixed
-        # for the whole call). Not in the loop above: fused into it, the geodesic costs came
-        # out different in the last bits (measured; compiled differently), and seeded runs
-        # must repeat those of earlier versions exactly.
-        if not paper:
-            for k in numba.prange(K):
-                cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
-                                           dock, data, meta, W, Q, terms)
-                costs[k] += cost
-                CLR[k] = clr
-        else:  # the paper's stage costs branch (atan2, a hard switch): a plain loop
-            for k in range(K):
-                cost, clr = stage_paper(k, X[k], Y[k], P[k], C[k], S[k], Uu[k], Vv[k], R[k],
-                                        dock, data, meta, W, Q, terms)
-                costs[k] += cost
-                CLR[k] = clr
-        # Hull-point clearance (exact, to the perceived wall boxes) of the samples whose
-        # center is within reach of a wall; every other sample's is >= d_warn, level 0.
-        m = 0
-        for k in range(K):
-            if CLR[k] < near_wall:
-                NEAR[m] = k
-                m += 1
-        if 0 < m and 8 * m < K:  # a few: one by one
-            for q in range(m):
-                k = NEAR[q]
-                costs[k] += _state_clearance_cost(k, X[k], Y[k], C[k], S[k], dock, hull, B,
-                                                  W, Q, terms)
-        elif m > 0:  # many: all samples, one loop per hull point, so that they vectorise
-            for k in range(K):
-                NPX[k], NPY[k], NC[k], NS[k] = _dock_frame(X[k], Y[k], C[k], S[k], dock)
-                G[k] = 1e18
-            for hp in range(H):
-                bx = hull[hp, 0]
-                by = hull[hp, 1]
-                for k in range(K):
-                    hx = NPX[k] + NC[k] * bx - NS[k] * by
-                    hy = NPY[k] + NS[k] * bx + NC[k] * by
-                    G[k] = min(G[k], _walls_g(hx, hy, B))
-            for k in range(K):
-                costs[k] += _add_clearance_terms(k, _signed_sqrt(G[k]), W, Q, terms)
-        # The obstacle_clear term: the clearance level at the hull points' least obstacle
-        # field value, read only for the samples whose center reads below the gate
-        # (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by at most
-        # sqrt(2) m per m, so every hull point of a sample beyond it reads at least d_warn,
-        # level 0; its cost is exactly 0 whether or not it is computed.
-        if has_obs:
-            # (a loop of its own: inside the dynamics' loop it stopped that vectorising)
-            for k in numba.prange(K):
-                D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
-            # The samples below the gate, packed into arrays of their own, costed in a loop
-            # that vectorises, and added back: the list of gated samples walked one sample at
-            # a time (before) was not vectorised, a loop over every sample read the field at
-            # the hull points of all of them (the same sums either way).
-            m = 0
-            for k in range(K):
-                if D0[k] < ogate:
-                    NEAR[m] = k
-                    OX[m] = X[k]
-                    OY[m] = Y[k]
-                    OC[m] = C[k]
-                    OS[m] = S[k]
-                    m += 1
-            for q in numba.prange(m):
-                OCOST[q] = w_obs * _clearance_level(
-                    _obs_hull_min(obs, ox0, oy0, oh, ocap, OX[q], OY[q], OC[q], OS[q], HB), Q)
-            for q in range(m):
-                k = NEAR[q]
-                terms[T_OBSTACLE, k] += OCOST[q]
-                costs[k] += OCOST[q]
+    nblocks = (K + BLOCK - 1) // BLOCK
+    Ku = np.uint64(K)
+    for b in numba.prange(nblocks):
+        # Unsigned sample indices: numba then emits no negative-index wraparound, which
+        # would keep LLVM from vectorising the loops over a block's samples.
+        k0 = np.uint64(b) * np.uint64(BLOCK)
+        k1 = min(Ku, k0 + np.uint64(BLOCK))
+        nb = np.int64(k1 - k0)
+        for k in range(k0, k1):
+            X[k] = x0[0]
+            Y[k] = x0[1]
+            P[k] = x0[2]
+            C[k] = c0
+            S[k] = s0
+            Uu[k] = x0[3]
+            Vv[k] = x0[4]
+            R[k] = x0[5]
         if store_traj:
-            for k in range(K):
-                traj[0, t + 1, k] = X[k]
-                traj[1, t + 1, k] = Y[k]
-                traj[2, t + 1, k] = P[k]
-    for k in range(K):
-        costs[k] += terminal_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q, terms)
+            for k in range(k0, k1):
+                traj[0, 0, k] = x0[0]
+                traj[1, 0, k] = x0[1]
+                traj[2, 0, k] = x0[2]
+        for t in range(T):
+            for k in range(k0, k1):
+                _advance_by(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t, k], applied[1, t, k],
+                            applied[2, t, k], applied[3, t, k], p, w, dt, h2, s6, integrator)
+            if not paper:
+                for k in range(k0, k1):
+                    cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k],
+                                               R[k], dock, data, meta, W, Q, terms)
+                    costs[k] += cost
+                    CLR[k] = clr
+            else:
+                for k in range(k0, k1):
+                    cost, clr = stage_paper(k, X[k], Y[k], P[k], C[k], S[k], Uu[k], Vv[k],
+                                            R[k], dock, data, meta, W, Q, terms)
+                    costs[k] += cost
+                    CLR[k] = clr
+            # Hull-point clearance (exact, to the perceived wall boxes) of the samples whose
+            # center is within reach of a wall; every other sample's is >= d_warn, level 0.
+            m = 0
+            for k in range(k0, k1):
+                if CLR[k] < near_wall:
+                    NEAR[k0 + np.uint64(m)] = k
+                    m += 1
+            if 0 < m and 8 * m < nb:  # a few: one by one
+                for q in range(k0, k0 + np.uint64(m)):
+                    k = NEAR[q]
+                    px, py, cph, sph = _dock_frame(X[k], Y[k], C[k], S[k], dock)
+                    costs[k] += _add_clearance_terms(
+                        k, _hull_clearance_near(px, py, cph, sph, hull, B, thr), W, Q, terms)
+            elif m > 0:  # many: all the block's samples, against the boxes within reach
+                n0 = 0
+                n1 = 0
+                n2 = 0
+                for k in range(k0, k1):
+                    px, py, cph, sph = _dock_frame(X[k], Y[k], C[k], S[k], dock)
+                    NPX[k] = px
+                    NPY[k] = py
+                    NC[k] = cph
+                    NS[k] = sph
+                    G[k] = 1e18
+                    n0 += _box_g(px, py, B[0], B[1], B[2], B[3]) < thr
+                    n1 += _box_g(px, py, B[4], B[5], B[6], B[7]) < thr
+                    n2 += _box_g(px, py, B[8], B[9], B[10], B[11]) < thr
+                if n0 > 0:
+                    _box_min_rows(G, NPX, NPY, NC, NS, hull, k0, k1, B[0], B[1], B[2], B[3])
+                if n1 > 0:
+                    _box_min_rows(G, NPX, NPY, NC, NS, hull, k0, k1, B[4], B[5], B[6], B[7])
+                if n2 > 0:
+                    _box_min_rows(G, NPX, NPY, NC, NS, hull, k0, k1, B[8], B[9], B[10],
+                                  B[11])
+                for k in range(k0, k1):
+                    costs[k] += _add_clearance_terms(k, _signed_sqrt(G[k]), W, Q, terms)
+            # The obstacle_clear term: the clearance level at the hull points' least
+            # obstacle field value, read only for the samples whose center reads below the
+            # gate (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by
+            # at most sqrt(2) m per m, so every hull point of a sample beyond it reads at
+            # least d_warn, level 0; its cost is exactly 0 whether or not it is computed.
+            if has_obs:
+                for k in range(k0, k1):
+                    D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
+                # The samples below the gate, packed, costed in a loop that vectorises, and
+                # added back (the same sums as costing them one by one).
+                m = 0
+                for k in range(k0, k1):
+                    if D0[k] < ogate:
+                        q = k0 + np.uint64(m)
+                        NEAR[q] = k
+                        OX[q] = X[k]
+                        OY[q] = Y[k]
+                        OC[q] = C[k]
+                        OS[q] = S[k]
+                        m += 1
+                for q in range(k0, k0 + np.uint64(m)):
+                    OCOST[q] = w_obs * _clearance_level(
+                        _obs_hull_min(obs, ox0, oy0, oh, ocap, OX[q], OY[q], OC[q], OS[q],
+                                      HB), Q)
+                for q in range(k0, k0 + np.uint64(m)):
+                    k = NEAR[q]
+                    terms[T_OBSTACLE, k] += OCOST[q]
+                    costs[k] += OCOST[q]
+            if store_traj:
+                for k in range(k0, k1):
+                    traj[0, t + 1, k] = X[k]
+                    traj[1, t + 1, k] = Y[k]
+                    traj[2, t + 1, k] = P[k]
+        for k in range(k0, k1):
+            costs[k] += terminal_cost(k, X[k], Y[k], C[k], S[k], dock, data, meta, W, Q,
+                                      terms)
 
 
 @numba.njit(**JIT)
