@@ -151,12 +151,16 @@ def _common_terms(k: int, de: float, px: float, py: float, cph: float, u: float,
                          + Q[Q_WMAXSPD] * spd)
     terms[T_VELOCITY, k] += c
     total = c
-    # Entrance: distance to the entry point while the vessel is still away from it.
-    ex = px - Q[Q_ENTX]
-    ey = py - Q[Q_ENTY]
-    c = Q[Q_ENT_ACTIVE] * W[T_ENTRANCE] * math.sqrt(ex * ex + ey * ey)
-    terms[T_ENTRANCE, k] += c
-    total += c
+    # Entrance: distance to the entry point while the vessel is still away from it. Skipped
+    # at weight 0 (the default) or while inactive: it adds exactly 0 then (for a finite
+    # state; a non-finite one costs non-finite through the other terms all the same).
+    we = Q[Q_ENT_ACTIVE] * W[T_ENTRANCE]
+    if we != 0.0:
+        ex = px - Q[Q_ENTX]
+        ey = py - Q[Q_ENTY]
+        c = we * math.sqrt(ex * ex + ey * ey)
+        terms[T_ENTRANCE, k] += c
+        total += c
     # Arrival: slow down near the berth (no reward for motion there).
     near = smoothstep(1.0 - de / Q[Q_ARRIVAL_R])
     c = W[T_ARRIVAL] * near * (u * u + v * v + r * r)
