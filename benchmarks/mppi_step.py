@@ -264,8 +264,10 @@ def obstacle_rows(args, vessel, dock, cost) -> None:
                      "map": command_fn(with_map, x, dock.pose)}, n)
     ma, mb = t["map"], t["empty"]
     report("command K= 1024 T= 50, no obstacle map", float(np.median(mb)),
-           float(np.percentile(mb, 90)))
-    note = f"   [{'meets' if np.median(ma) <= 2.5 else 'MISSES'} target 2.5 ms]"
+           float(np.percentile(mb, 90)),
+           f"   {np.median(mb) * 1e6 / (1024 * 50):5.1f} ns/sample-step")
+    note = (f"   {np.median(ma) * 1e6 / (1024 * 50):5.1f} ns/sample-step   "
+            f"[{'meets' if np.median(ma) <= 2.5 else 'MISSES'} target 2.5 ms]")
     report(f"command K= 1024 T= 50, obstacle map ({cells} cells)", float(np.median(ma)),
            float(np.percentile(ma, 90)), note)
     share = 100 * np.mean(with_map._terms[K.T_OBSTACLE] > 0)

@@ -1,18 +1,19 @@
 """The compiled MPPI kernel: sample, roll out through the shared vessel model, cost.
 
 Two numba functions do a controller call's heavy work: :func:`perturb` (noise -> applied
-thrust) and :func:`rollout_costs` (rollouts and costs). Arrays are planar, sample index
-last (``(4, T, K)`` thrust, ``(N_TERMS, K)`` terms) and time is the outer loop, with the
-loops over independent samples inside. The dynamics and stage-cost loops are ``prange``
-loops: numba outlines them into functions whose array arguments do not alias, which is what
-lets LLVM vectorise the field's bilinear gathers (a plain loop storing next to a gather is
-never vectorised); they run on ``numba.set_num_threads`` threads (the controller: 1 by
-default). Headings are carried as ``(cos, sin)`` by exact incremental rotation, without
-trigonometric calls. Its structure stays visible in its arguments: the cost-term weights are
-one vector ``W`` indexed by the ``T_*`` term constants, scalar settings one vector ``Q``
-indexed by ``Q_*``, both taken from the declarations in :mod:`mppidock.control.terms` (whose
-numpy formulas the cost code here must match); the dynamics are
-:data:`mppidock.vessel.model.fossen_rhs_jit`, the same function the simulator's plant runs.
+thrust) and :func:`rollout_costs` (rollouts and costs). Arrays are planar, sample index last
+(``(4, T, K)`` thrust, ``(N_TERMS, K)`` terms). The samples go through the horizon in blocks
+of :data:`BLOCK`, one ``prange`` loop over the blocks; within a block time is the outer
+loop, with the loops over the block's samples inside. numba outlines the ``prange`` body
+into a function whose array arguments do not alias, which is what lets LLVM vectorise the
+field's bilinear gathers (a plain loop storing next to a gather is never vectorised); it
+runs on ``numba.set_num_threads`` threads (the controller: 1 by default). Headings are
+carried as ``(cos, sin)`` by exact incremental rotation, without trigonometric calls. Its
+structure stays visible in its arguments: the cost-term weights are one vector ``W`` indexed
+by the ``T_*`` term constants, scalar settings one vector ``Q`` indexed by ``Q_*``, both
+taken from the declarations in :mod:`mppidock.control.terms` (whose numpy formulas the cost
+code here must match); the dynamics are :data:`mppidock.vessel.model.fossen_rhs_jit`, the
+same function the simulator's plant runs.
 """
 
 from __future__ import annotations
