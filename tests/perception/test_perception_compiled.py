@@ -188,3 +188,55 @@ def test_line_extraction_helpers_match_numpy():
         assert np.array_equal(ends, np.array([foot + tt.min() * direction,
                                               foot + tt.max() * direction]))
         assert spread == float(np.sum((tt - tt.mean()) ** 2))
+
+
+def test_numpy_blas_products_from_compiled_code():
+    """The compiled calls of numpy's BLAS (npblas) give numpy's ``@`` to the last bit,
+    a single row included; where they would not, AVAILABLE is False and numpy stays."""
+    from mppidock.perception import npblas
+
+    if not npblas.AVAILABLE:
+        pytest.skip("numpy's OpenBLAS not found: the line fits keep their numpy code")
+    rng = np.random.default_rng(6)
+    for k in list(range(1, 40)) + [257, 1000]:
+        q = rng.normal(size=(k, 2)) * rng.uniform(0.1, 50.0)
+        v = rng.normal(size=2)
+        assert np.array_equal(npblas.matvec2(npblas.FNS, q, v), q @ v)
+        assert npblas.dot(npblas.FNS, k, q, 0, 2, q, 1, 2) == q[:, 0] @ q[:, 1]
+        assert npblas.dot(npblas.FNS, 2, v, 0, 1, q, 0, 1) == v @ q[0]
+
+
+def _walls(rng, n_walls=3):
+    pts = []
+    for w in range(n_walls):
+        k = int(rng.integers(2, 200))
+        t = np.sort(rng.uniform(-3.0, 3.0, k))
+        a = rng.uniform(0.0, math.pi)
+        pts.append(np.column_stack([10.0 + w + t * math.cos(a), -3.0 + w + t * math.sin(a)])
+                   + rng.normal(0.0, 0.05, (k, 2)))
+    return np.vstack(pts)
+
+
+def test_compiled_line_fits_match_the_numpy_fits(monkeypatch):
+    """tls_fit, a line through points and the whole extraction (its RANSAC rounds compiled
+    with numpy's BLAS products) give every number of the numpy code."""
+    from mppidock.perception import lines as L
+    from mppidock.perception.config import PerceptionConfig
+
+    if not L._COMPILED:
+        pytest.skip("numpy's OpenBLAS not found: only the numpy code runs")
+    cfg = PerceptionConfig()
+    rng = np.random.default_rng(7)
+    fields = ("normal", "offset", "ends", "count", "sigma", "index", "spread")
+    for _ in range(60):
+        p = _walls(rng)
+        got = (L.tls_fit(p), L._make_line(p, np.arange(len(p)), np.zeros(2)),
+               L.extract_lines(p, np.zeros(2), cfg, np.random.default_rng(5)))
+        monkeypatch.setattr(L, "_COMPILED", False)
+        want = (L.tls_fit(p), L._make_line(p, np.arange(len(p)), np.zeros(2)),
+                L.extract_lines(p, np.zeros(2), cfg, np.random.default_rng(5)))
+        monkeypatch.setattr(L, "_COMPILED", True)
+        assert np.array_equal(got[0][0], want[0][0]) and got[0][1:] == want[0][1:]
+        assert len(got[2]) == len(want[2]) and len(got[2]) > 0
+        for a, b in [(got[1], want[1])] + list(zip(got[2], want[2], strict=True)):
+            assert all(np.array_equal(getattr(a, f), getattr(b, f)) for f in fields)

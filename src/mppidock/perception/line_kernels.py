@@ -8,8 +8,12 @@ tests/perception/test_perception_compiled.py.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
+
+from mppidock.perception.npblas import dot, matvec2
 
 
 @numba.njit(cache=True)
@@ -244,3 +248,111 @@ def _nearest_inside(dist, inside):  # pragma: no cover - compiled
                 owner[p] = k
         owned[p] = best < np.inf
     return owner, owned
+
+
+# ------------------------------------------------------------------ fits through numpy's BLAS
+# (mppidock.perception.npblas: the products numpy computes with its BLAS, called the same way)
+@numba.njit(cache=True)
+def _tls(fns, points):  # pragma: no cover - compiled
+    """:func:`mppidock.perception.lines.tls_fit` compiled: ``(normal (2,), offset, sigma)``
+    of C-contiguous ``(K, 2)`` points (K >= 2), each product numpy's."""
+    mean, q = _centred(points)
+    k = q.shape[0]
+    sxx = dot(fns, k, q, 0, 2, q, 0, 2)
+    syy = dot(fns, k, q, 1, 2, q, 1, 2)
+    sxy = dot(fns, k, q, 0, 2, q, 1, 2)
+    phi = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    n = np.empty(2)
+    n[0] = -math.sin(phi)
+    n[1] = math.cos(phi)
+    res = matvec2(fns, q, n)
+    rr = dot(fns, k, res, 0, 1, res, 0, 1)
+    return n, dot(fns, 2, n, 0, 1, mean, 0, 1), math.sqrt(max(rr / k, 0.0))
+
+
+@numba.njit(cache=True)
+def _fit_line(fns, q, origin):  # pragma: no cover - compiled
+    """:func:`mppidock.perception.lines._make_line`'s numbers for ``(K, 2)`` points
+    (K >= 2): ``(normal, offset, ends (2, 2), sigma, spread)``, the normal toward
+    ``origin``."""
+    nb, db, sig = _tls(fns, q)
+    if dot(fns, 2, nb, 0, 1, origin, 0, 1) - db < 0:
+        nb = -nb
+        db = -db
+    direction = np.empty(2)
+    direction[0] = -nb[1]
+    direction[1] = nb[0]
+    tt = matvec2(fns, q, direction)
+    n = tt.shape[0]
+    lo, hi = tt[0], tt[0]
+    for i in range(1, n):
+        lo = min(lo, tt[i])
+        hi = max(hi, tt[i])
+    f0, f1 = db * nb[0], db * nb[1]
+    ends = np.empty((2, 2))
+    ends[0, 0] = f0 + lo * direction[0]
+    ends[0, 1] = f1 + lo * direction[1]
+    ends[1, 0] = f0 + hi * direction[0]
+    ends[1, 1] = f1 + hi * direction[1]
+    mean = _pairwise_sum(tt, 0, n) / n
+    dev = np.empty(n)
+    for i in range(n):
+        dev[i] = (tt[i] - mean) * (tt[i] - mean)
+    return nb, db, ends, sig, _pairwise_sum(dev, 0, n)
+
+
+@numba.njit(cache=True)
+def _gather(points, idx):  # pragma: no cover - compiled
+    """``points[idx]`` of ``(M, 2)`` points (C-contiguous)."""
+    out = np.empty((idx.shape[0], 2))
+    for i in range(idx.shape[0]):
+        out[i, 0] = points[idx[i], 0]
+        out[i, 1] = points[idx[i], 1]
+    return out
+
+
+@numba.njit(cache=True)
+def _ransac_step(fns, points, pool, u, base, span, min_pair, sub_idx, thr, max_gap,
+                 min_inliers, min_length, origin):  # pragma: no cover - compiled
+    """One round of :func:`mppidock.perception.lines.extract_lines` after its draw ``u``:
+    ``(state, normal, offset, ends, sigma, spread, run (indices into points), pool left)``
+    with state 0 (stop: no line left), 1 (a line) or 2 (a run too short: points spent).
+    ``sub_idx``: the scored subsample's positions in the pool (empty: all of it)."""
+    q = _gather(points, pool)
+    m = q.shape[0]
+    sub = q if sub_idx.shape[0] == 0 else _gather(q, sub_idx)
+    nb = np.empty(2)
+    ends = np.zeros((2, 2))
+    empty = np.empty(0, dtype=np.int64)
+    best, top, nb0, nb1, db = _best_pair_line(q, u, base, span, min_pair, sub, thr)
+    if best < 0:
+        return 0, nb, 0.0, ends, 0.0, 0.0, empty, pool
+    if top * (m / sub.shape[0]) < min_inliers:
+        return 0, nb, 0.0, ends, 0.0, 0.0, empty, pool
+    nb[0], nb[1] = nb0, nb1
+    inl = _within(matvec2(fns, q, nb), db, thr)
+    if inl.shape[0] < 2:
+        return 0, nb, 0.0, ends, 0.0, 0.0, empty, pool
+    nb, db, _ = _tls(fns, _gather(q, inl))
+    new = _within(matvec2(fns, q, nb), db, thr)
+    if new.shape[0] >= 2:
+        inl = new
+    direction = np.empty(2)
+    direction[0], direction[1] = -nb[1], nb[0]
+    run = inl[_largest_run(matvec2(fns, _gather(q, inl), direction), max_gap)]
+    q_run = _gather(q, run)
+    sig = 0.0
+    if run.shape[0] >= 2:
+        nb, db, sig = _tls(fns, q_run)
+    direction[0], direction[1] = -nb[1], nb[0]
+    tt = matvec2(fns, q_run, direction)
+    state = 2
+    spread = 0.0
+    if run.shape[0] >= min_inliers and tt.max() - tt.min() >= min_length:
+        if dot(fns, 2, nb, 0, 1, origin, 0, 1) - db < 0:  # the normal toward the sensor
+            nb, db, direction, tt = -nb, -db, -direction, -tt
+        ends, spread = _segment(tt, db * nb[0], db * nb[1], direction[0], direction[1])
+        state = 1
+    index = pool[run]
+    left = _drop(pool, run if run.shape[0] >= 2 else inl)
+    return state, nb, db, ends, sig, spread, index, left

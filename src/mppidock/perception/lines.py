@@ -17,18 +17,28 @@ from functools import lru_cache
 
 import numpy as np
 
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.line_kernels import (
     _best_pair_line,
     _centred,
     _corner_clear,
     _drop,
+    _fit_line,
     _largest_run,
     _nearest_inside,
     _ownership,
+    _ransac_step,
     _segment,
+    _tls,
     _within,
 )
+
+# the fits compiled with numpy's own BLAS products where that gives numpy's numbers
+# (mppidock.perception.npblas); the numpy code below otherwise
+_COMPILED = npblas.AVAILABLE
+_FNS = npblas.FNS
+_NO_SUB = np.zeros(0, dtype=np.int64)
 
 
 class cached_property:  # noqa: N801 - named as the functools one it replaces
@@ -120,6 +130,9 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     sigma : float
         RMS perpendicular residual [m].
     """
+    if _COMPILED and points.shape[0] >= 2:
+        n, d, sig = _tls(_FNS, np.ascontiguousarray(points, dtype=np.float64))
+        return n, float(d), float(sig)
     # points.mean(axis=0) as numpy computes it (a running sum down each column, then / K)
     # and the centred points, compiled
     mean, q = _centred(np.ascontiguousarray(points, dtype=np.float64))
@@ -157,6 +170,9 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
     lines: list[Line] = []
     h = config.ransac_hypotheses
     base, span = _pair_layout(h)
+    if _COMPILED:
+        return refine_lines(points, _extract_compiled(points, origin, config, rng, base, span),
+                            origin, config)
     for _ in range(2 * config.max_lines + 2):
         if len(lines) >= config.max_lines or pool.size < config.line_min_inliers:
             break
@@ -208,6 +224,33 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
     return refine_lines(points, lines, origin, config)
 
 
+def _extract_compiled(points: np.ndarray, origin: np.ndarray, config: PerceptionConfig,
+                      rng: np.random.Generator, base: np.ndarray, span: np.ndarray
+                      ) -> list[Line]:
+    """:func:`extract_lines`' rounds, each after its draw in one compiled call
+    (:func:`mppidock.perception.line_kernels._ransac_step`: the same steps and numbers)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    org = np.ascontiguousarray(origin, dtype=np.float64)
+    pool = np.arange(pts.shape[0])
+    lines: list[Line] = []
+    h, k = config.ransac_hypotheses, config.ransac_score_points
+    for _ in range(2 * config.max_lines + 2):
+        if len(lines) >= config.max_lines or pool.size < config.line_min_inliers:
+            break
+        u = rng.random((2, h))
+        m = pool.shape[0]
+        state, nb, db, ends, sig, spread, index, pool = _ransac_step(
+            _FNS, pts, pool, u, base, span, config.ransac_min_pair,
+            _subsample(m, k) if m > k else _NO_SUB, config.ransac_threshold,
+            config.line_max_gap, config.line_min_inliers, config.line_min_length, org)
+        if state == 0:
+            break
+        if state == 1:
+            lines.append(Line(nb, float(db), ends, int(index.shape[0]), float(sig), index,
+                              float(spread)))
+    return lines
+
+
 @lru_cache(maxsize=8)
 def _pair_layout(h: int) -> tuple[np.ndarray, np.ndarray]:
     """``(base, span)`` of :func:`extract_lines`' ``h`` hypotheses (read-only): a third of
@@ -235,6 +278,10 @@ def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | N
     ``origin``."""
     if q.shape[0] < 2:
         return None
+    if _COMPILED:
+        nb, db, ends, sig, spread = _fit_line(_FNS, np.ascontiguousarray(q, dtype=np.float64),
+                                              np.ascontiguousarray(origin, dtype=np.float64))
+        return Line(nb, float(db), ends, int(q.shape[0]), float(sig), index, float(spread))
     nb, db, sig = tls_fit(q)
     if nb @ origin - db < 0:
         nb, db = -nb, -db

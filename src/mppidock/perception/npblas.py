@@ -1,0 +1,162 @@
+"""numpy's own BLAS called from compiled code (docs/perception.md, "Speed round 2").
+
+The line fits' products (``q @ n`` of a ``(K, 2)`` array and a direction, the columns'
+dot products of a scatter) go through the BLAS numpy is linked against, whose kernels
+round differently from a plain compiled loop (they split the sums and use fused
+multiply-adds). To compile the fits without changing a number, the compiled code calls
+the very functions numpy calls, with the arguments numpy passes: ``cblas_ddot`` for a
+1-D ``a @ b`` (``0.0 + ddot``: numpy's ``DOUBLE_dot`` starts its sum at zero) and
+``cblas_dgemv`` (row-major, no transpose) for ``(K, 2) @ (2,)`` with ``K > 1`` (a single
+row numpy multiplies as a dot product).
+
+The functions are found in the OpenBLAS that numpy's wheels ship (``numpy.libs``); their
+addresses travel into the compiled functions as integers (so those still cache on disk).
+At import the compiled products are checked against numpy's on a few hundred seeded
+arrays; where the library is missing or a result differs, :data:`AVAILABLE` is ``False``
+and the callers keep their numpy code.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+
+def _find() -> np.ndarray:
+    """``(ddot, dgemv)`` addresses in numpy's OpenBLAS (zeros when not found)."""
+    libdir = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
+    for path in sorted(glob.glob(os.path.join(libdir, "libscipy_openblas64_*.so"))):
+        try:
+            lib = ctypes.CDLL(path)  # already loaded by numpy: the same handle and code
+            ddot = ctypes.cast(lib.scipy_cblas_ddot64_, ctypes.c_void_p).value
+            dgemv = ctypes.cast(lib.scipy_cblas_dgemv64_, ctypes.c_void_p).value
+        except (OSError, AttributeError):
+            continue
+        if ddot and dgemv:
+            return np.array([ddot, dgemv], dtype=np.int64)
+    return np.zeros(2, dtype=np.int64)
+
+
+@intrinsic
+def _call_ddot(typingctx, fn, n, x, incx, y, incy):
+    """``cblas_ddot(n, x, incx, y, incy)`` (64-bit integers) at address ``fn``."""
+    sig = types.float64(types.int64, types.int64, types.int64, types.int64, types.int64,
+                        types.int64)
+
+    def codegen(context, builder, signature, args):
+        fn_, n_, x_, incx_, y_, incy_ = args
+        i64, f64 = ir.IntType(64), ir.DoubleType()
+        ptr = f64.as_pointer()
+        fnty = ir.FunctionType(f64, [i64, ptr, i64, ptr, i64])
+        f = builder.inttoptr(fn_, fnty.as_pointer())
+        return builder.call(f, [n_, builder.inttoptr(x_, ptr), incx_,
+                                builder.inttoptr(y_, ptr), incy_])
+
+    return sig, codegen
+
+
+@intrinsic
+def _call_dgemv_rm(typingctx, fn, m, n, a, x, y):
+    """``cblas_dgemv(RowMajor, NoTrans, m, n, 1.0, a, lda=n, x, 1, 0.0, y, 1)`` at ``fn``."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64,
+                     types.int64)
+
+    def codegen(context, builder, signature, args):
+        fn_, m_, n_, a_, x_, y_ = args
+        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+        ptr = f64.as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i64, i64, f64, ptr, i64, ptr, i64,
+                                               f64, ptr, i64])
+        f = builder.inttoptr(fn_, fnty.as_pointer())
+        one = i64(1)
+        builder.call(f, [i32(101), i32(111), m_, n_, f64(1.0), builder.inttoptr(a_, ptr), n_,
+                         builder.inttoptr(x_, ptr), one, f64(0.0), builder.inttoptr(y_, ptr),
+                         one])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def dot(fns, n, x, offx, incx, y, offy, incy):  # pragma: no cover - compiled
+    """numpy's ``a @ b`` of two 1-D float64 views of length ``n``: ``a`` is ``x``'s
+    elements ``offx, offx + incx, ...`` (``x`` C-contiguous, any shape), ``b`` likewise.
+    The arrays are arguments, so they stay alive across the call."""
+    s = 0.0
+    s += _call_ddot(fns[0], n, x.ctypes.data + 8 * offx, incx, y.ctypes.data + 8 * offy,
+                    incy)
+    return s
+
+
+@numba.njit(cache=True)
+def matvec2(fns, q, v):  # pragma: no cover - compiled
+    """numpy's ``q @ v`` for a C-contiguous ``(K, 2)`` float64 ``q`` and ``(2,)`` ``v``
+    (``K >= 1``)."""
+    k = q.shape[0]
+    out = np.empty(k)
+    if k == 1:
+        out[0] = dot(fns, 2, q, 0, 1, v, 0, 1)
+    elif k > 1:
+        _call_dgemv_rm(fns[1], k, 2, q.ctypes.data, v.ctypes.data, out.ctypes.data)
+    return out
+
+
+@numba.njit(cache=True)
+def _probe(fns, qs, vs, sizes):  # pragma: no cover - compiled
+    """The compiled products of the import check: per case the column dots, ``q @ v``
+    and ``v @ q[0]`` (concatenated)."""
+    total = 0
+    for c in range(sizes.shape[0]):
+        total += 3 + sizes[c]
+    out = np.empty(total)
+    at = 0
+    row = 0
+    for c in range(sizes.shape[0]):
+        k = sizes[c]
+        q = np.ascontiguousarray(qs[row:row + k])
+        v = np.ascontiguousarray(vs[c])
+        out[at] = dot(fns, k, q, 0, 2, q, 0, 2)
+        out[at + 1] = dot(fns, k, q, 0, 2, q, 1, 2)
+        out[at + 2] = dot(fns, 2, v, 0, 1, q, 0, 1)
+        r = matvec2(fns, q, v)
+        for i in range(k):
+            out[at + 3 + i] = r[i]
+        at += 3 + k
+        row += k
+    return out
+
+
+def _check(fns: np.ndarray) -> bool:
+    """Whether the compiled products give numpy's numbers on 300 seeded cases."""
+    if not fns.all():
+        return False
+    rng = np.random.default_rng(20261224)
+    sizes = rng.integers(1, 300, 300)
+    qs = rng.normal(0.0, 20.0, (int(sizes.sum()), 2))
+    ang = rng.uniform(-np.pi, np.pi, sizes.shape[0])
+    vs = np.column_stack([-np.sin(ang), np.cos(ang)])
+    want, row = [], 0
+    for c, k in enumerate(sizes.tolist()):
+        q, v = qs[row:row + k], vs[c]
+        want += [q[:, 0] @ q[:, 0], q[:, 0] @ q[:, 1], v @ q[0]]
+        want += (q @ v).tolist()
+        row += k
+    try:
+        got = _probe(fns, qs, vs, sizes)
+    except Exception:  # noqa: BLE001 - any failure leaves the numpy code in place
+        return False
+    return bool(np.array_equal(got, np.array(want)))
+
+
+FNS = _find()
+AVAILABLE = _check(FNS)
+"""Whether the compiled products are numpy's here (else the callers use numpy)."""
+
+__all__ = ["AVAILABLE", "FNS", "dot", "matvec2"]
