@@ -356,3 +356,64 @@ def _ransac_step(fns, points, pool, u, base, span, min_pair, sub_idx, thr, max_g
     index = pool[run]
     left = _drop(pool, run if run.shape[0] >= 2 else inl)
     return state, nb, db, ends, sig, spread, index, left
+
+
+@numba.njit(cache=True)
+def _refit_owned(fns, points, owner, owned, owner_all, owned_all, n_lines, min_inliers,
+                 origin):  # pragma: no cover - compiled
+    """:func:`mppidock.perception.lines.refine_lines`' refits: per line ``k`` the line
+    through the points it owns (``owned & (owner == k)``) when they are ``min_inliers`` or
+    more, its ends from all the points it owns corners included (``owned_all & (owner_all
+    == k)``). Returns ``refit (L,)`` (False: the line stays as it was), ``normal (L, 2)``,
+    ``offset``, ``ends (L, 2, 2)``, ``sigma``, ``spread``, and the owned points' indices
+    of line ``k`` as ``index[start[k]:start[k + 1]]``."""
+    m = points.shape[0]
+    refit = np.zeros(n_lines, dtype=np.bool_)
+    normal = np.zeros((n_lines, 2))
+    offset = np.zeros(n_lines)
+    ends = np.zeros((n_lines, 2, 2))
+    sigma = np.zeros(n_lines)
+    spread = np.zeros(n_lines)
+    start = np.zeros(n_lines + 1, dtype=np.int64)
+    index = np.empty(m, dtype=np.int64)
+    at = 0
+    for k in range(n_lines):
+        start[k] = at
+        for p in range(m):
+            if owned[p] and owner[p] == k:
+                index[at] = p
+                at += 1
+        start[k + 1] = at
+        c = at - start[k]
+        if c < min_inliers or c < 2:
+            continue
+        e = 0
+        for p in range(m):
+            if owned_all[p] and owner_all[p] == k:
+                e += 1
+        if e == 0:
+            continue  # (not reached: a line's own points are among those)
+        idx = index[start[k]:at]
+        nb, db, _, sig, spr = _fit_line(fns, _gather(points, idx), origin)
+        ends_idx = np.empty(e, dtype=np.int64)
+        e = 0
+        for p in range(m):
+            if owned_all[p] and owner_all[p] == k:
+                ends_idx[e] = p
+                e += 1
+        direction = np.empty(2)
+        direction[0], direction[1] = -nb[1], nb[0]
+        tt = matvec2(fns, _gather(points, ends_idx), direction)
+        lo, hi = tt[0], tt[0]
+        for i in range(1, tt.shape[0]):
+            lo = min(lo, tt[i])
+            hi = max(hi, tt[i])
+        f0, f1 = db * nb[0], db * nb[1]
+        ends[k, 0, 0] = f0 + lo * direction[0]
+        ends[k, 0, 1] = f1 + lo * direction[1]
+        ends[k, 1, 0] = f0 + hi * direction[0]
+        ends[k, 1, 1] = f1 + hi * direction[1]
+        refit[k] = True
+        normal[k, 0], normal[k, 1] = nb[0], nb[1]
+        offset[k], sigma[k], spread[k] = db, sig, spr
+    return refit, normal, offset, ends, sigma, spread, index, start

@@ -29,6 +29,7 @@ from mppidock.perception.line_kernels import (
     _nearest_inside,
     _ownership,
     _ransac_step,
+    _refit_owned,
     _segment,
     _tls,
     _within,
@@ -349,6 +350,14 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
                 _corner_clear(points, float(x[0]), float(x[1]),
                               float(config.corner_exclusion), inside, i, j)
     owner, owned = _nearest_inside(dist, inside)
+    if _COMPILED:
+        refit, nrm, off, ends, sig, spread, index, start = _refit_owned(
+            _FNS, np.ascontiguousarray(points, dtype=np.float64), owner, owned, owner_all,
+            owned_all, len(lines), config.line_min_inliers,
+            np.ascontiguousarray(origin, dtype=np.float64))
+        return [Line(nrm[k], float(off[k]), ends[k], int(start[k + 1] - start[k]),
+                     float(sig[k]), index[start[k]:start[k + 1]], float(spread[k]))
+                if refit[k] else ln for k, ln in enumerate(lines)]
     out = []
     for k, ln in enumerate(lines):
         idx = (owned & (owner == k)).nonzero()[0]
