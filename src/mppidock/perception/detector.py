@@ -178,6 +178,10 @@ class ScanContext:
     # world frame; lines.unbroken), filled in by the detection of this scan: a reading
     # with a wall along one that runs on past the wall's end is ruled out (uscore.runs_on)
     surfaces: list = field(default_factory=list)
+    # (3, N / stride) the scored beams' cos / sin of psi + angle, NaN until a reading's
+    # scoring first casts that beam, and whether the angles ascend (uscore.score_hypothesis
+    # keeps them for the scan)
+    trig: np.ndarray | None = None
 
 
 def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | None:
@@ -210,6 +214,7 @@ def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | Non
         angles=np.ascontiguousarray(np.asarray(scan.angles, dtype=np.float64)[::stride]),
         ranges=np.ascontiguousarray(pts.ranges[::stride]),
         returns=np.ascontiguousarray(pts.world[::stride]), stride=stride,
+        trig=np.full((3, -(-len(scan.angles) // stride)), np.nan),
         max_range=min(config.max_range, float(getattr(scan, "max_range", np.inf))),
         config=eff, base=config, noise_sigma=sigma, noise_scale=scale, dropout=dropout)
 
@@ -233,7 +238,7 @@ def _pose_counts(ctx: ScanContext, center, theta: float, dock: DockConfig,
                    roles=(), kind="pose", covariance=np.zeros((3, 3)))
     cfg = _scaled(ctx, config)
     score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
-                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
+                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout, ctx.trig)
     return h, cfg
 
 
@@ -318,7 +323,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     def _score(h: Hypothesis) -> bool:
         """Score ``h``; whether its structure test was made."""
         score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
-                         max_range, stride, ctx.dropout)
+                         max_range, stride, ctx.dropout, ctx.trig)
         # every reading is judged by accepted() alone: the structure, run-on and shape
         # checks only where they can change its outcome, the cheapest first (elsewhere
         # crossed / runs_on / misfit stay False, read by nothing but _score_short's caller)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ctypes
 import glob
+import math
 import os
 
 import numba
@@ -30,18 +31,19 @@ from numba.extending import intrinsic
 
 
 def _find() -> np.ndarray:
-    """``(ddot, dgemv)`` addresses in numpy's OpenBLAS (zeros when not found)."""
+    """``(ddot, dgemv, dgemm)`` addresses in numpy's OpenBLAS (zeros when not found)."""
     libdir = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
     for path in sorted(glob.glob(os.path.join(libdir, "libscipy_openblas64_*.so"))):
         try:
             lib = ctypes.CDLL(path)  # already loaded by numpy: the same handle and code
             ddot = ctypes.cast(lib.scipy_cblas_ddot64_, ctypes.c_void_p).value
             dgemv = ctypes.cast(lib.scipy_cblas_dgemv64_, ctypes.c_void_p).value
+            dgemm = ctypes.cast(lib.scipy_cblas_dgemm64_, ctypes.c_void_p).value
         except (OSError, AttributeError):
             continue
-        if ddot and dgemv:
-            return np.array([ddot, dgemv], dtype=np.int64)
-    return np.zeros(2, dtype=np.int64)
+        if ddot and dgemv and dgemm:
+            return np.array([ddot, dgemv, dgemm], dtype=np.int64)
+    return np.zeros(3, dtype=np.int64)
 
 
 @intrinsic
@@ -84,6 +86,28 @@ def _call_dgemv_rm(typingctx, fn, m, n, a, x, y):
     return sig, codegen
 
 
+@intrinsic
+def _call_dgemm_abt(typingctx, fn, a, b, c):
+    """``cblas_dgemm(RowMajor, NoTrans, Trans, 2, 2, 2, 1.0, a, 2, b, 2, 0.0, c, 2)`` at
+    ``fn``: ``c = a @ b.T`` of row-major 2 x 2 blocks."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        fn_, a_, b_, c_ = args
+        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+        ptr = f64.as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i32, i64, i64, i64, f64, ptr, i64,
+                                               ptr, i64, f64, ptr, i64])
+        f = builder.inttoptr(fn_, fnty.as_pointer())
+        two = i64(2)
+        builder.call(f, [i32(101), i32(111), i32(112), two, two, two, f64(1.0),
+                         builder.inttoptr(a_, ptr), two, builder.inttoptr(b_, ptr), two,
+                         f64(0.0), builder.inttoptr(c_, ptr), two])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @numba.njit(cache=True)
 def dot(fns, n, x, offx, incx, y, offy, incy):  # pragma: no cover - compiled
     """numpy's ``a @ b`` of two 1-D float64 views of length ``n``: ``a`` is ``x``'s
@@ -105,6 +129,28 @@ def matvec2(fns, q, v):  # pragma: no cover - compiled
         out[0] = dot(fns, 2, q, 0, 1, v, 0, 1)
     elif k > 1:
         _call_dgemv_rm(fns[1], k, 2, q.ctypes.data, v.ctypes.data, out.ctypes.data)
+    return out
+
+
+@numba.njit(cache=True)
+def place_segments(fns, segs, cx, cy, theta):  # pragma: no cover - compiled
+    """numpy's ``transform_segments(segs, (cx, cy), theta)``
+    (mppidock.world.frames: ``segs.reshape(-1, 2, 2) @ rotation(theta).T + center``) of
+    C-contiguous ``(S, 4)`` segments: one 2 x 2 product per segment, as numpy's matmul
+    loop makes them."""
+    c, s = math.cos(theta), math.sin(theta)
+    rot = np.empty((2, 2))
+    rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1] = c, -s, s, c
+    n = segs.shape[0]
+    out = np.empty((n, 4))
+    for i in range(n):
+        _call_dgemm_abt(fns[2], segs.ctypes.data + 32 * i, rot.ctypes.data,
+                        out.ctypes.data + 32 * i)
+    for i in range(n):
+        out[i, 0] += cx
+        out[i, 1] += cy
+        out[i, 2] += cx
+        out[i, 3] += cy
     return out
 
 
@@ -148,15 +194,22 @@ def _check(fns: np.ndarray) -> bool:
         want += [q[:, 0] @ q[:, 0], q[:, 0] @ q[:, 1], v @ q[0]]
         want += (q @ v).tolist()
         row += k
+    segs = rng.normal(0.0, 5.0, (12, 4))
+    poses = rng.uniform(-60.0, 60.0, (50, 3))
     try:
         got = _probe(fns, qs, vs, sizes)
+        placed = [place_segments(fns, segs, x, y, a) for x, y, a in poses.tolist()]
     except Exception:  # noqa: BLE001 - any failure leaves the numpy code in place
         return False
-    return bool(np.array_equal(got, np.array(want)))
+    from mppidock.world.frames import transform_segments
+
+    return bool(np.array_equal(got, np.array(want))) and all(
+        np.array_equal(p, transform_segments(segs, (x, y), a))
+        for p, (x, y, a) in zip(placed, poses.tolist(), strict=True))
 
 
 FNS = _find()
 AVAILABLE = _check(FNS)
 """Whether the compiled products are numpy's here (else the callers use numpy)."""
 
-__all__ = ["AVAILABLE", "FNS", "dot", "matvec2"]
+__all__ = ["AVAILABLE", "FNS", "dot", "matvec2", "place_segments"]

@@ -23,6 +23,7 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.control.field import wall_boxes
 from mppidock.control.kernel import walls_clearance
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 from mppidock.world.frames import transform_segments
 from mppidock.world.geometry import dock_walls
@@ -56,11 +57,54 @@ def place_segments(segs: np.ndarray, center: np.ndarray, theta: float) -> np.nda
 
 
 @numba.njit(cache=True)
+def _sector(angles, psi, bearing, half, windows, ordered):  # pragma: no cover - compiled
+    """The beams the bearing sector can hold, as index ranges ``windows[w] = (lo, hi)``
+    (their number returned): beam ``i`` lies in the sector where
+    ``|wrap(psi + angles[i] - bearing)| <= half``. With the angles ascending in
+    ``[-2 pi, 2 pi]`` and ``half < pi / 2 + 0.02``, a beam in the sector lies within
+    ``half`` (plus 1e-6 rad for the rounding of that test) of ``bearing - psi`` or that
+    plus or minus ``2 pi``: three disjoint angle intervals found by bisection, every beam
+    outside them out of the sector. Otherwise one range, all beams (each beam is still
+    tested as before: the ranges only leave out beams the test refuses). ``ordered``:
+    1 when the caller knows the angles ascend, 0 when not, -1 to check here."""
+    n = angles.shape[0]
+    windows[0, 0], windows[0, 1] = 0, n
+    if n == 0 or half >= math.pi / 2 + 0.02 or not (angles[0] >= -2.0 * math.pi) or \
+            not (angles[n - 1] <= 2.0 * math.pi):
+        return 1
+    if ordered == 0:
+        return 1
+    if ordered < 0:
+        for i in range(1, n):
+            if not angles[i] > angles[i - 1]:
+                return 1
+    two_pi = 2.0 * math.pi
+    b = bearing - psi
+    b -= two_pi * math.floor((b + math.pi) / two_pi)
+    reach = half + 1e-6
+    nw = 0
+    for k in range(-1, 2):
+        i0 = np.searchsorted(angles, b - reach + two_pi * k, side="left")
+        i1 = np.searchsorted(angles, b + reach + two_pi * k, side="right")
+        if i1 > i0:
+            windows[nw, 0], windows[nw, 1] = i0, i1
+            nw += 1
+    return nw
+
+
+@numba.njit(cache=True, error_model="numpy")  # a parallel edge's 0 / 0 is skipped, not raised
 def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, max_range,
-                  range_tol, pose_tol, cos_floor, end_margin, wall_support, wall_through):
+                  range_tol, pose_tol, cos_floor, end_margin, wall_support, wall_through,
+                  trig, ordered):
     """Cast the beams against the model edges; count support / see-through / occlusion
     (``wall_support (3,)`` and ``wall_through (2, 3)``: see-through returns, missing
-    returns, per wall)."""
+    returns, per wall). Only the beams of the bearing sector the model lies in are cast
+    (:func:`_sector` finds them; the counts are integers, the same in any order). Each
+    edge's terms that do not depend on the beam (:func:`mppidock.world.rays.ray_segment`'s
+    ``p``, ``e`` and the numerator of ``t``, the edge's length) are computed once, with the
+    same operations. ``trig (2, N)``: the beams' ``cos`` / ``sin`` of ``psi + angle``
+    (NaN: not yet computed, filled in here) kept by the caller for one scan and ``psi``;
+    ``(2, 0)``: none kept. ``ordered``: whether the angles ascend (:func:`_sector`)."""
     n_pred = 0
     n_sup = 0
     n_con = 0
@@ -69,47 +113,97 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
     dist = math.sqrt(dcx * dcx + dcy * dcy)
     half = math.pi
     bearing = 0.0
+    windows = np.empty((3, 2), dtype=np.int64)
+    n_windows = 1
+    windows[0, 0], windows[0, 1] = 0, angles.shape[0]
     if dist > radius:
         half = math.asin(radius / dist) + 0.01
         bearing = math.atan2(dcy, dcx)
-    for i in range(angles.shape[0]):
-        r = ranges[i]
-        if math.isnan(r):
-            continue
-        a = psi + angles[i]
-        if half < math.pi:
-            da = (a - bearing + math.pi) % (2.0 * math.pi) - math.pi
-            if abs(da) > half:
+        n_windows = _sector(angles, psi, bearing, half, windows, ordered)
+    ns = segs.shape[0]
+    px, py = np.empty(ns), np.empty(ns)
+    ex, ey = np.empty(ns), np.empty(ns)
+    tn, elen = np.empty(ns), np.empty(ns)
+    for j in range(ns):
+        px[j], py[j] = segs[j, 0] - ox, segs[j, 1] - oy
+        ex[j], ey[j] = segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
+        tn[j] = px[j] * ey[j] - py[j] * ex[j]
+        elen[j] = math.sqrt(ex[j] * ex[j] + ey[j] * ey[j])
+    dd, ss = np.empty(ns), np.empty(ns)
+    dz = np.empty(ns, dtype=np.bool_)
+    cached = trig.shape[1] == angles.shape[0]
+    for w in range(n_windows):
+        for i in range(windows[w, 0], windows[w, 1]):
+            r = ranges[i]
+            if math.isnan(r):
                 continue
-        dx, dy = math.cos(a), math.sin(a)
-        best = np.inf
-        bj = -1
-        bs = 0.0
-        for j in range(segs.shape[0]):
-            t, s = ray_segment(segs, j, ox, oy, dx, dy)
-            if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
-                best = t
-                bj = j
-                bs = s
-        if bj < 0 or best > max_range:
-            continue
-        ex, ey = segs[bj, 2] - segs[bj, 0], segs[bj, 3] - segs[bj, 1]
-        length = math.sqrt(ex * ex + ey * ey)
-        cosinc = abs(dx * ey - dy * ex) / length
-        tol = range_tol + pose_tol / max(cosinc, cos_floor)
-        n_pred += 1
-        if abs(r - best) <= tol:
-            n_sup += 1
-            wall_support[seg_wall[bj]] += 1
-        elif r > best + tol:
-            if min(bs, 1.0 - bs) * length >= end_margin:
-                if math.isinf(r):
-                    n_miss += 1
-                    wall_through[1, seg_wall[bj]] += 1
-                else:
-                    n_con += 1
-                    wall_through[0, seg_wall[bj]] += 1
+            a = psi + angles[i]
+            if half < math.pi:
+                da = (a - bearing + math.pi) % (2.0 * math.pi) - math.pi
+                if abs(da) > half:
+                    continue
+            if cached:
+                if math.isnan(trig[0, i]):
+                    trig[0, i] = math.cos(a)
+                    trig[1, i] = math.sin(a)
+                dx, dy = trig[0, i], trig[1, i]
+            else:
+                dx, dy = math.cos(a), math.sin(a)
+            for j in range(ns):  # ray_segment's s for every edge
+                den = dx * ey[j] - dy * ex[j]
+                dz[j] = den == 0.0
+                dd[j] = den
+                ss[j] = (px[j] * dy - py[j] * dx) / den
+            best = np.inf
+            bj = -1
+            bs = 0.0
+            for j in range(ns):
+                if dz[j]:
+                    continue  # parallel: no crossing
+                s = ss[j]
+                if not 0.0 <= s <= 1.0:
+                    continue
+                t = tn[j] / dd[j]  # and its t where the crossing is on the edge
+                if t >= 0.0 and t < best:
+                    best = t
+                    bj = j
+                    bs = s
+            if bj < 0 or best > max_range:
+                continue
+            length = elen[bj]
+            cosinc = abs(dx * ey[bj] - dy * ex[bj]) / length
+            tol = range_tol + pose_tol / max(cosinc, cos_floor)
+            n_pred += 1
+            if abs(r - best) <= tol:
+                n_sup += 1
+                wall_support[seg_wall[bj]] += 1
+            elif r > best + tol:
+                if min(bs, 1.0 - bs) * length >= end_margin:
+                    if math.isinf(r):
+                        n_miss += 1
+                        wall_through[1, seg_wall[bj]] += 1
+                    else:
+                        n_con += 1
+                        wall_through[0, seg_wall[bj]] += 1
     return n_pred, n_sup, n_con, n_miss
+
+
+@numba.njit(cache=True)
+def _score_placed(fns, segs_local, seg_wall, ox, oy, psi, angles, ranges, points, cx, cy,
+                  theta, radius, max_range, range_tol, pose_tol, cos_floor, end_margin, hd,
+                  hw, ht, boxes, margin, tol, face_band, wall_support,
+                  wall_through, trig, ordered):  # pragma: no cover - compiled
+    """:func:`score_hypothesis`' counts in one call: the model placed at ``(cx, cy,
+    theta)`` with numpy's products (:func:`mppidock.perception.npblas.place_segments`),
+    the beams cast (:func:`_score_kernel`) and the intruders counted (:func:`_intruders`).
+    Returns ``(n_pred, support, see-through, missing, intruders, blocked)``."""
+    segs = npblas.place_segments(fns, segs_local, cx, cy, theta)
+    n_pred, sup, con, miss = _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx,
+                                           cy, radius, max_range, range_tol, pose_tol,
+                                           cos_floor, end_margin, wall_support, wall_through,
+                                           trig, ordered)
+    intr, blk = _intruders(points, cx, cy, theta, hd, hw, ht, boxes, margin, tol, face_band)
+    return n_pred, sup, con, miss, intr, blk
 
 
 @numba.njit(cache=True)
@@ -142,6 +236,21 @@ def _intruders(points, cx, cy, theta, hd, hw, ht, B, margin, tol, face_band):
                 nb += 1
     return n, nb
 
+
+_NO_TRIG = np.zeros((2, 0))
+
+
+def _trig(trig, angles) -> tuple[np.ndarray, int]:
+    """The kernel's ``(trig, ordered)`` for :func:`score_hypothesis`' ``trig``: the
+    caller's array and its ascending-angles flag (row 2's first entry: 1 / 0, NaN not yet
+    known), or none kept and "check"."""
+    if trig is None:
+        return _NO_TRIG, -1
+    flag = trig[2, 0] if trig.shape[0] > 2 and trig.shape[1] else 0.0
+    if flag != flag:  # NaN: first use on this scan
+        a = np.asarray(angles)
+        flag = trig[2, 0] = float(a.shape[0] > 0 and bool(np.all(a[1:] > a[:-1])))
+    return trig, int(flag)
 
 _BOX_CACHE: dict[tuple[float, float, float], tuple] = {}
 # m, the radius of the disc around the U's center its walls lie in, per berth size (the
@@ -203,7 +312,7 @@ class Hypothesis:
 def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.ndarray,
                      ranges: np.ndarray, points: np.ndarray, dock: DockConfig,
                      config: PerceptionConfig, max_range: float, stride: int = 1,
-                     dropout: float = 0.0) -> None:
+                     dropout: float = 0.0, trig: np.ndarray | None = None) -> None:
     """Fill ``h``'s support / contradiction counts from the scan (in place).
 
     ``angles`` / ``ranges`` ``(N,)`` are the beams, ``points`` ``(M, 2)`` the returns (world),
@@ -214,24 +323,39 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     beams per supporting one are expected of a real wall, ``dropout_excuse`` times that are
     excused (with no dropout measured, every such beam counts, as open water behind a
     hypothesised wall should). NaN (unknown) is never evidence.
+
+    ``trig``: optional ``(3, N)`` float array, NaN at first, that keeps the beams' ``cos`` /
+    ``sin`` of ``psi + angle`` (rows 0, 1) and whether the angles ascend (row 2's first
+    entry) across the readings of one scan (same ``psi`` and ``angles``;
+    :class:`~mppidock.perception.detector.ScanContext` holds one).
     """
     segs_local, wall = model_segments_local(dock)
-    segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
     radius = _RADIUS.get((dock.depth, dock.width, dock.wall_thickness))
     if radius is None:
         radius = _RADIUS[(dock.depth, dock.width, dock.wall_thickness)] = 0.5 * math.hypot(
             dock.depth + dock.wall_thickness, dock.width + dock.wall_thickness) + 0.05
     ws = np.zeros(3, dtype=np.int64)
     wt = np.zeros((2, 3), dtype=np.int64)
-    n_pred, sup, con, miss = _score_kernel(
-        float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
-        float(h.center[0]), float(h.center[1]), radius, float(max_range),
-        config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
-        config.score_end_margin, ws, wt)
     t = dock.wall_thickness
-    intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
-                           dock.depth / 2, dock.width / 2, t / 2, _wall_box_tuple(dock),
-                           config.intrude_margin, config.intrude_tol, config.open_face_band)
+    if npblas.AVAILABLE:
+        n_pred, sup, con, miss, intr, blk = _score_placed(
+            npblas.FNS, segs_local, wall, float(origin[0]), float(origin[1]), float(psi),
+            angles, ranges, points, float(h.center[0]), float(h.center[1]), float(h.theta),
+            radius, float(max_range), config.score_range_tol, config.score_pose_tol,
+            config.score_cos_floor, config.score_end_margin, dock.depth / 2, dock.width / 2,
+            t / 2, _wall_box_tuple(dock), config.intrude_margin, config.intrude_tol,
+            config.open_face_band, ws, wt, *_trig(trig, angles))
+    else:
+        segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
+        n_pred, sup, con, miss = _score_kernel(
+            float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
+            float(h.center[0]), float(h.center[1]), radius, float(max_range),
+            config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
+            config.score_end_margin, ws, wt, *_trig(trig, angles))
+        intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]),
+                               float(h.theta), dock.depth / 2, dock.width / 2, t / 2,
+                               _wall_box_tuple(dock), config.intrude_margin,
+                               config.intrude_tol, config.open_face_band)
     h.n_pred, h.support = int(n_pred) * stride, int(sup) * stride
     h.intruders = int(intr) * stride
     h.blocked = int(blk) * stride
