@@ -90,12 +90,11 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
             lines = [ln.shifted(half_t) for ln in raw]
             thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined) + \
                 [(ta, tb)[g] for g in own]
+            # the readings within one group (read there already) are not made
+            alone = [g if g < 2 else -1 for g in src]
             for kinds in STAGES[:-1]:
                 found = False
-                for h in enumerate_hypotheses(lines, dock, config, kinds, run_on):
-                    used = {src[k] for k, _ in h.roles}
-                    if used == {0} or used == {1}:
-                        continue  # read within one group already
+                for h in enumerate_hypotheses(lines, dock, config, kinds, run_on, alone):
                     score(h)
                     if accepted(h, config) and walls_supported(h, lines, thins):
                         if h.kind == "pair":

@@ -163,7 +163,7 @@ STAGES = (("full",), ("pair", "L"), ("back", "side"))
 
 def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: PerceptionConfig,
                          kinds: tuple[str, ...] = ("full", "pair", "L", "back", "side"),
-                         run_on: bool = False) -> list[Hypothesis]:
+                         run_on: bool = False, alone=None) -> list[Hypothesis]:
     """U readings of the (center-line) ``lines`` of the given ``kinds``.
 
     ``run_on``: the scan shows a straight structure longer than any wall (a quay), into
@@ -174,6 +174,10 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     ``"full"``: a parallel pair ``width`` apart plus a perpendicular back wall; ``"pair"``:
     the pair alone (both directions); ``"L"``: a side wall and the back wall meeting at a
     corner; ``"back"`` / ``"side"``: one wall alone, read every way it can be.
+
+    ``alone``: optional per line a group number (``-1``: none); the readings all of whose
+    walls are lines of one group are left out (the caller has read that group on its own),
+    the others listed as without it, in the same order.
     """
     hw, hd = dock.width / 2, dock.depth / 2
     t = dock.wall_thickness
@@ -185,6 +189,11 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     pair_run_on = config.ransac_threshold if run_on else math.inf
     out: list[Hypothesis] = []
     n = len(lines)
+    grp = list(alone) if alone is not None else [-1] * n
+
+    def one_group(*ks: int) -> bool:
+        """Whether lines ``ks`` all belong to one group (their readings are left out)."""
+        return grp[ks[0]] >= 0 and all(grp[k] == grp[ks[0]] for k in ks)
 
     inv_w = [1.0 / _direction_weight(ln, config) for ln in lines]  # [rad^2] per line
 
@@ -205,6 +214,8 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
         for j in range(i + 1, n):
             if not (ok[i] and ok[j]):
                 continue
+            if "full" not in kinds and one_group(i, j):
+                continue  # every reading of this pair alone is left out
             li, lj = lines[i], lines[j]
             if abs(_wrap_pi_half(li.angle - lj.angle)) > par(i, j):
                 continue
@@ -222,7 +233,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             lab_i, lab_j = side_labels(i, j, perp)
             mid_lat = 0.5 * (li.midpoint @ perp + lj.midpoint @ perp)
             for k in range(n if "full" in kinds else 0):
-                if k in (i, j) or not ok[k]:
+                if k in (i, j) or not ok[k] or one_group(i, j, k):
                     continue
                 lk = lines[k]
                 if abs(_wrap_pi_half(lk.angle - ax - math.pi / 2)) > par(k, k):
@@ -246,7 +257,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                     roles = ((i, lab_j), (j, lab_i), (k, "back"))
                 out.append(_make(lines, roles, sgn * dirp, dock, config, "full"))
             # pair alone: both directions, along-axis position from the extents
-            for sgn in ((1.0, -1.0) if "pair" in kinds else ()):
+            for sgn in ((1.0, -1.0) if "pair" in kinds and not one_group(i, j) else ()):
                 roles = ((i, lab_i), (j, lab_j)) if sgn > 0 else ((i, lab_j), (j, lab_i))
                 for a0 in _anchors(lo, hi, dock.depth, pair_run_on):
                     out.append(_make(lines, roles, sgn * dirp, dock, config, "pair",
@@ -255,7 +266,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     # --- L: one side wall + the back wall meeting it at a corner
     for i in range(n if "L" in kinds else 0):
         for k in range(n):
-            if i == k or not (ok[i] and ok[k]):
+            if i == k or not (ok[i] and ok[k]) or one_group(i, k):
                 continue
             li, lk = lines[i], lines[k]
             if abs(_wrap_pi_half(li.angle - lk.angle - math.pi / 2)) > par(i, k):
@@ -286,7 +297,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     if "back" in kinds or "side" in kinds:
         for k in range(n):
             lk = lines[k]
-            if not ok[k] or lk.length < config.single_wall_min_length:
+            if not ok[k] or lk.length < config.single_wall_min_length or one_group(k):
                 continue
             nk, dk = lk.normal, lk.direction
             # as the back wall, berth toward the sensor (u = -n) or away (u = +n)
