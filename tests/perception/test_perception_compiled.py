@@ -240,3 +240,15 @@ def test_compiled_line_fits_match_the_numpy_fits(monkeypatch):
         assert len(got[2]) == len(want[2]) and len(got[2]) > 0
         for a, b in [(got[1], want[1])] + list(zip(got[2], want[2], strict=True)):
             assert all(np.array_equal(getattr(a, f), getattr(b, f)) for f in fields)
+
+
+def test_seeded_rng_draws_as_a_fresh_generator():
+    """The detection's kept generators start where default_rng(seed) starts, every time."""
+    from mppidock.perception.lines import seeded_rng
+
+    for seed in (0, 1, 7):
+        want = np.random.default_rng(seed).random((2, 30))
+        for _ in range(3):
+            rng = seeded_rng(seed)
+            assert np.array_equal(rng.random((2, 30)), want)
+            rng.random(5)  # left part-used: the next call starts over

@@ -15,7 +15,7 @@ from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.crossing import cut_at_crossings
 from mppidock.perception.linejoin import cut_long_lines, join_collinear, refit_near_parallel
-from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.lines import Line, extract_lines, seeded_rng
 from mppidock.perception.segmentation import ScanPoints, dock_diameter
 from mppidock.perception.ufit import STAGES, Hypothesis, enumerate_hypotheses
 from mppidock.perception.uscore import accepted
@@ -52,7 +52,7 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
     their walls is supported where its returns are (:func:`walls_supported`). ``run_on``:
     as :func:`mppidock.perception.ufit.enumerate_hypotheses`'.
     """
-    xrng = np.random.default_rng(config.ransac_seed + 2)  # the earlier draws stay as they were
+    xrng = seeded_rng(config.ransac_seed + 2)  # the earlier draws stay as they were
     sets = list(examined)
     for g in small:
         if g.size < config.line_min_inliers:

@@ -17,7 +17,7 @@ from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
 from mppidock.perception.linejoin import refit_near_parallel, step_parts
-from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.lines import Line, extract_lines, seeded_rng
 from mppidock.perception.noisefit import debiased_lines, refit_reading
 from mppidock.perception.quality import (
     adapted,
@@ -288,13 +288,13 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     labels = cluster_points(pts.world, config)
     oversized: list[np.ndarray] = []
     groups = candidate_groups(pts.world, labels, dock, config, oversized)
-    rng = np.random.default_rng(config.ransac_seed)
+    rng = seeded_rng(config.ransac_seed)
     structures: list[Line] = []
     if oversized:
         # a berth against a quay: the dock-sized parts of the larger structures, after the
         # ordinary groups (a scan without such clusters draws nothing more from rng); the
         # long structures themselves are kept: no reading may lie across one
-        split_rng = np.random.default_rng(config.ransac_seed + 1)
+        split_rng = seeded_rng(config.ransac_seed + 1)
         for big in oversized:
             groups += split_oversized(pts.world, big, pts.origin, dock, config, split_rng,
                                       structures)

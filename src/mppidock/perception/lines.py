@@ -12,6 +12,7 @@ is sought. Finally every line is refit on the points nearest to it, corners left
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -40,6 +41,25 @@ from mppidock.perception.line_kernels import (
 _COMPILED = npblas.AVAILABLE
 _FNS = npblas.FNS
 _NO_SUB = np.zeros(0, dtype=np.int64)
+_RNGS = threading.local()  # per thread: seed -> (generator, its state when seeded)
+
+
+def seeded_rng(seed: int) -> np.random.Generator:
+    """``np.random.default_rng(seed)`` as it starts: a generator of this thread kept per
+    seed, its state set back to the one seeding gave it (the same draws; seeding a new one
+    takes ~30 us, a third of the line extraction on a clean scan). Valid until the next
+    call with the same seed on this thread (the detection's generators are its own)."""
+    kept = getattr(_RNGS, "kept", None)
+    if kept is None:
+        kept = _RNGS.kept = {}
+    got = kept.get(seed)
+    if got is None:
+        rng = np.random.default_rng(seed)
+        kept[seed] = (rng, rng.bit_generator.state)
+        return rng
+    rng, state = got
+    rng.bit_generator.state = state
+    return rng
 
 
 class cached_property:  # noqa: N801 - named as the functools one it replaces
@@ -376,4 +396,4 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     return out
 
 
-__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines"]
+__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines", "seeded_rng"]
