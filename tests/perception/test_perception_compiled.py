@@ -252,3 +252,23 @@ def test_seeded_rng_draws_as_a_fresh_generator():
             rng = seeded_rng(seed)
             assert np.array_equal(rng.random((2, 30)), want)
             rng.random(5)  # left part-used: the next call starts over
+
+
+def test_voxel_grid_compiled_matches_numpy():
+    """The compiled voxel grid numbers voxels, counts and averages as np.unique /
+    np.bincount do."""
+    from mppidock.perception import segmentation as S
+
+    rng = np.random.default_rng(8)
+    for m in list(range(1, 40)) + [500, 3000]:
+        p = rng.normal(size=(m, 2)) * rng.uniform(0.1, 30.0) + rng.normal(size=2) * 80.0
+        got = S._voxel_grid(np.ascontiguousarray(p), 0.2)
+        ij = np.floor(p / 0.2).astype(np.int64)
+        ij -= ij.min(axis=0)
+        key = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        inverse = inverse.reshape(-1)
+        cent = np.column_stack([np.bincount(inverse, weights=p[:, 0]) / counts,
+                                np.bincount(inverse, weights=p[:, 1]) / counts])
+        assert np.array_equal(got[0], cent) and np.array_equal(got[1], counts)
+        assert np.array_equal(got[2], inverse)

@@ -113,7 +113,14 @@ def voxel_grid(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray,
         Points per voxel.
     inverse : ndarray, shape (M,)
         Voxel index of every point.
+
+    Voxels are numbered in ascending key order (``np.unique``'s); the centroids are the
+    points' sums in point order over the counts (``np.bincount``'s). Compiled
+    (:func:`_voxel_grid`, the same numbers) for finite points.
     """
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    if p.ndim == 2 and p.shape[0] > 0 and p.shape[1] == 2 and bool(np.isfinite(p).all()):
+        return _voxel_grid(p, float(size))
     ij = np.floor(points / size).astype(np.int64)
     ij -= ij.min(axis=0)
     key = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
@@ -122,6 +129,44 @@ def voxel_grid(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray,
     cx = np.bincount(inverse, weights=points[:, 0]) / counts
     cy = np.bincount(inverse, weights=points[:, 1]) / counts
     return np.column_stack([cx, cy]), counts, inverse
+
+
+@numba.njit(cache=True)
+def _voxel_grid(points, size):  # pragma: no cover - compiled
+    """:func:`voxel_grid` of ``M >= 1`` finite points."""
+    m = points.shape[0]
+    i0 = np.empty(m, dtype=np.int64)
+    i1 = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        i0[i] = np.int64(np.floor(points[i, 0] / size))
+        i1[i] = np.int64(np.floor(points[i, 1] / size))
+    lo0, lo1 = i0.min(), i1.min()
+    for i in range(m):
+        i0[i] -= lo0
+        i1[i] -= lo1
+    width = i1.max() + 1
+    key = i0 * width + i1
+    order = np.argsort(key)
+    inverse = np.empty(m, dtype=np.int64)
+    n = 0
+    for k in range(m):
+        if k > 0 and key[order[k]] != key[order[k - 1]]:
+            n += 1
+        inverse[order[k]] = n
+    n += 1
+    counts = np.zeros(n, dtype=np.int64)
+    sx = np.zeros(n)
+    sy = np.zeros(n)
+    for i in range(m):
+        v = inverse[i]
+        counts[v] += 1
+        sx[v] += points[i, 0]
+        sy[v] += points[i, 1]
+    cent = np.empty((n, 2))
+    for v in range(n):
+        cent[v, 0] = sx[v] / counts[v]
+        cent[v, 1] = sy[v] / counts[v]
+    return cent, counts, inverse
 
 
 @numba.njit(cache=True)
