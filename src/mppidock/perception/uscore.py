@@ -451,6 +451,14 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
         s0, s1 = -reach + 2.0 * reach * span[0], -reach + 2.0 * reach * span[1]
         if s1 - s0 < min_chord:
             continue  # the line only clips a corner of the water: not through the berth
+        if npblas.AVAILABLE:
+            if _chord_returns(npblas.FNS, np.ascontiguousarray(pts, dtype=np.float64),
+                              np.ascontiguousarray(mid, dtype=np.float64),
+                              np.ascontiguousarray(d, dtype=np.float64), s0 - reach_out,
+                              s1 + reach_out, cx, cy, c, s, hd, hw, ht, config.intrude_tol,
+                              config.structure_min_returns):
+                return True
+            continue
         t = (pts - mid) @ d
         near = (t >= s0 - reach_out) & (t <= s1 + reach_out)
         if int(near.sum()) < config.structure_min_returns:
@@ -467,6 +475,42 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
         if int(np.sum(dw > config.intrude_tol)) >= config.structure_min_returns:
             return True
     return False
+
+
+@numba.njit(cache=True)
+def _chord_returns(fns, pts, mid, d, t_lo, t_hi, cx, cy, c, s, hd, hw, ht, tol,
+                   min_returns):  # pragma: no cover - compiled
+    """:func:`crosses_structure`'s test of one structure, compiled: whether
+    ``min_returns`` of its returns ``pts`` along the chord (``t_lo <= (p - mid) . d <=
+    t_hi``, numpy's product) also lie ``tol`` clear of the three wall boxes (the same
+    element-wise numbers as the numpy code)."""
+    k = pts.shape[0]
+    rel = np.empty((k, 2))
+    for i in range(k):
+        rel[i, 0] = pts[i, 0] - mid[0]
+        rel[i, 1] = pts[i, 1] - mid[1]
+    t = npblas.matvec2(fns, rel, d) if k > 0 else np.empty(0)
+    n_near = 0
+    for i in range(k):
+        if t[i] >= t_lo and t[i] <= t_hi:
+            n_near += 1
+    if n_near < min_returns:
+        return False
+    clear = 0
+    for i in range(k):
+        if not (t[i] >= t_lo and t[i] <= t_hi):
+            continue
+        dx, dy = pts[i, 0] - cx, pts[i, 1] - cy
+        x = c * dx + s * dy
+        y = -s * dx + c * dy
+        ex = max(abs(x) - hd, 0.0)
+        dw = min(np.hypot(ex, max(abs(y + hw) - ht, 0.0)),
+                 np.hypot(ex, max(abs(y - hw) - ht, 0.0)))
+        bx = max(abs(x - hd) - ht, 0.0)
+        dw = min(dw, np.hypot(bx, max(abs(y) - hw - ht, 0.0)))
+        if dw > tol:
+            clear += 1
+    return clear >= min_returns
 
 
 def _clip(ax: float, ay: float, bx: float, by: float, x0: float, x1: float, y0: float,
