@@ -91,6 +91,14 @@ def band_returns(points: np.ndarray, ln: Line, config: PerceptionConfig
     return idx, t_all[idx]
 
 
+# the latest step_parts results, ``(points, line, origin, config, result)``, held (so that
+# their identities stay theirs) and matched by identity: the detection asks it of a long
+# line when it decides whether the line is an unbroken surface, then again when it cuts
+# the line (cut_long_lines), on the same objects
+_STEP_MEMO: list = []
+_STEP_MEMO_SIZE = 4
+
+
 def step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: PerceptionConfig,
                idx: np.ndarray | None = None) -> tuple[Line, Line] | None:
     """The two lines ``ln``'s band returns make when they are two straight surfaces, one
@@ -98,7 +106,22 @@ def step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: Percept
     wall continued by a surface beside it"): over every split along the line leaving
     ``line_min_inliers`` returns and ``line_min_length`` either side, the one where two TLS
     lines fit best; taken when its F statistic against the single line, ``((RSS1 - RSS2) /
-    3) / (RSS2 / (K - 4))``, reaches ``STEP_F``. ``None`` otherwise."""
+    3) / (RSS2 / (K - 4))``, reaches ``STEP_F``. ``None`` otherwise. ``idx``: the band
+    returns when the caller has them (``band_returns(points, ln, config)[0]``).
+
+    The result depends on ``points``, ``ln``, ``origin`` and ``config`` alone; asked again of
+    the same four objects it is returned as computed the first time."""
+    for p, line, o, c, res in _STEP_MEMO:
+        if p is points and line is ln and o is origin and c is config:
+            return res
+    res = _step_parts(points, ln, origin, config, idx)
+    _STEP_MEMO.insert(0, (points, ln, origin, config, res))
+    del _STEP_MEMO[_STEP_MEMO_SIZE:]
+    return res
+
+
+def _step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: PerceptionConfig,
+                idx: np.ndarray | None) -> tuple[Line, Line] | None:
     if idx is None:  # (the caller may have them: band_returns)
         idx = band_returns(points, ln, config)[0]
     m = config.line_min_inliers
