@@ -272,3 +272,21 @@ def test_voxel_grid_compiled_matches_numpy():
                                 np.bincount(inverse, weights=p[:, 1]) / counts])
         assert np.array_equal(got[0], cent) and np.array_equal(got[1], counts)
         assert np.array_equal(got[2], inverse)
+
+
+def test_noise_sigma_compiled_matches_numpy(monkeypatch):
+    """The compiled noise estimate (median, then two trimmed RMS passes) gives numpy's."""
+    from mppidock.perception import npblas, quality
+
+    if not npblas.AVAILABLE:
+        pytest.skip("numpy's OpenBLAS not found: only the numpy code runs")
+    rng = np.random.default_rng(9)
+    cases = [local_residuals(_ranges(rng, n)) for n in (10, 60, 61, 300, 600, 3600)]
+    cases += [np.abs(rng.normal(size=n)) * 0.1 for n in (49, 50, 51, 52, 1000)]
+    for e in cases:
+        got = quality.sigma_from_residuals(e, 50)
+        monkeypatch.setattr(npblas, "AVAILABLE", False)
+        want = quality.sigma_from_residuals(e, 50)
+        monkeypatch.setattr(npblas, "AVAILABLE", True)
+        assert got[1] == want[1] and (got[0] == want[0] or (math.isnan(got[0])
+                                                            and math.isnan(want[0])))

@@ -29,6 +29,7 @@ import math
 import numba
 import numpy as np
 
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 
 # median |N(0, 1)| (Gaussian MAD constant)
@@ -73,10 +74,43 @@ def _local_residuals(r, max_step):  # pragma: no cover - compiled
     return out
 
 
+@numba.njit(cache=True)
+def _sigma(fns, e, min_samples, mad, trunc3):  # pragma: no cover - compiled
+    """:func:`sigma_from_residuals` compiled: numba's median is numpy's (the middle value,
+    or the mean of the two middle values), ``inl @ inl`` numpy's product."""
+    n = 0
+    for i in range(e.shape[0]):
+        if math.isfinite(e[i]):
+            n += 1
+    if n < min_samples:
+        return np.nan, n
+    f = np.empty(n)
+    n = 0
+    for i in range(e.shape[0]):
+        if math.isfinite(e[i]):
+            f[n] = e[i]
+            n += 1
+    s = np.median(f) / mad
+    buf = np.empty(n)
+    for _ in range(2):
+        k = 0
+        for i in range(n):
+            if f[i] <= 3.0 * s:
+                buf[k] = f[i]
+                k += 1
+        if k < min_samples or s <= 0.0:
+            break
+        s = math.sqrt(npblas.dot(fns, k, buf, 0, 1, buf, 0, 1) / k) / trunc3
+    return s / math.sqrt(1.5), n
+
+
 def sigma_from_residuals(e: np.ndarray, min_samples: int = 50) -> tuple[float, int]:
     """Range-noise sigma [m] from :func:`local_residuals` values (NaN ignored) and how many
     were used (``nan`` when fewer than ``min_samples``)."""
     e = np.asarray(e, dtype=float)
+    if npblas.AVAILABLE and e.ndim == 1:
+        s, n = _sigma(npblas.FNS, np.ascontiguousarray(e), int(min_samples), _MAD, _TRUNC3)
+        return float(s), int(n)
     e = e[np.isfinite(e)]
     n = int(e.size)
     if n < min_samples:
