@@ -460,7 +460,8 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         counts.append(ln.count * thin[k])  # points the fit stands for
     agree = h.support / max(h.n_pred, 1)
     seen = int(np.sum(h.wall_support >= 10))
-    quality = float(np.clip(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0, 1.0))
+    # np.clip of one number (not NaN: a ratio of counts) as min / max
+    quality = float(min(max(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0), 1.0))
     theta = float(wrap_angle(h.theta))
     status = "full" if h.kind == "full" else "partial"
     return DockEstimate(

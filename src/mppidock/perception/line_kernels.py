@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from mppidock.perception.npblas import dot, matvec2
+from mppidock.perception.npblas import dot, matmul_t2, matvec2
 
 
 @numba.njit(cache=True)
@@ -417,3 +417,25 @@ def _refit_owned(fns, points, owner, owned, owner_all, owned_all, n_lines, min_i
         normal[k, 0], normal[k, 1] = nb[0], nb[1]
         offset[k], sigma[k], spread[k] = db, sig, spr
     return refit, normal, offset, ends, sigma, spread, index, start
+
+
+@numba.njit(cache=True)
+def _bands(fns, points, normals, offsets, dirs, ends, thr):  # pragma: no cover - compiled
+    """:func:`mppidock.perception.lines.refine_lines`' distances to and positions along the
+    ``L`` lines of ``M >= 2`` points (numpy's ``points @ normals.T`` and ``points @
+    dirs.T``), the lines' extents (``ends[k] @ dirs[k]`` widened by ``thr``) and
+    :func:`_ownership` of them: ``(dist, along, lo, hi, inside, owner_all, owned_all)``."""
+    m, n_lines = points.shape[0], normals.shape[0]
+    dist = matmul_t2(fns, points, normals)
+    for i in range(m):
+        for k in range(n_lines):
+            dist[i, k] = abs(dist[i, k] - offsets[k])
+    along = matmul_t2(fns, points, dirs)
+    lo = np.empty(n_lines)
+    hi = np.empty(n_lines)
+    for k in range(n_lines):
+        t = matvec2(fns, np.ascontiguousarray(ends[k]), np.ascontiguousarray(dirs[k]))
+        lo[k] = min(t[0], t[1]) - thr
+        hi[k] = max(t[0], t[1]) + thr
+    inside, owner_all, owned_all = _ownership(dist, along, lo, hi, thr)
+    return dist, along, lo, hi, inside, owner_all, owned_all

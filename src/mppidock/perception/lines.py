@@ -21,6 +21,7 @@ import numpy as np
 from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.line_kernels import (
+    _bands,
     _best_pair_line,
     _centred,
     _corner_clear,
@@ -349,14 +350,22 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
         return lines
     n = np.array([ln.normal for ln in lines])  # (L, 2)
     d = np.array([ln.offset for ln in lines])
-    dist = np.abs(points @ n.T - d)  # (M, L)
-    along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
-    ends_t = [ln.ends @ ln.direction for ln in lines]
-    lo = np.array([_MIN(t) for t in ends_t]) - config.ransac_threshold
-    hi = np.array([_MAX(t) for t in ends_t]) + config.ransac_threshold
-    # the nearest line each point is inside, corners included (for the ends)
-    inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
-                                              float(config.ransac_threshold))
+    if _COMPILED and points.shape[0] >= 2:
+        # the same products and extents, and the nearest line each point is inside, in one
+        # compiled call
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        dist, _, lo, hi, inside, owner_all, owned_all = _bands(
+            _FNS, points, n, d, np.array([ln.direction for ln in lines]),
+            np.array([ln.ends for ln in lines]), float(config.ransac_threshold))
+    else:
+        dist = np.abs(points @ n.T - d)  # (M, L)
+        along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
+        ends_t = [ln.ends @ ln.direction for ln in lines]
+        lo = np.array([_MIN(t) for t in ends_t]) - config.ransac_threshold
+        hi = np.array([_MAX(t) for t in ends_t]) + config.ransac_threshold
+        # the nearest line each point is inside, corners included (for the ends)
+        inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
+                                                  float(config.ransac_threshold))
     # near a corner (two crossing lines) the walls' returns mix: leave them out
     for i in range(len(lines)):
         for j in range(i + 1, len(lines)):

@@ -108,6 +108,27 @@ def _call_dgemm_abt(typingctx, fn, a, b, c):
     return sig, codegen
 
 
+@intrinsic
+def _call_dgemm_nt(typingctx, fn, m, n, k, a, b, c):
+    """``cblas_dgemm(RowMajor, NoTrans, Trans, m, n, k, 1.0, a, k, b, k, 0.0, c, n)`` at
+    ``fn``: ``c = a @ b.T`` of row-major ``a (m, k)``, ``b (n, k)``."""
+    sig = types.void(*([types.int64] * 7))
+
+    def codegen(context, builder, signature, args):
+        fn_, m_, n_, k_, a_, b_, c_ = args
+        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+        ptr = f64.as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i32, i64, i64, i64, f64, ptr, i64,
+                                               ptr, i64, f64, ptr, i64])
+        f = builder.inttoptr(fn_, fnty.as_pointer())
+        builder.call(f, [i32(101), i32(111), i32(112), m_, n_, k_, f64(1.0),
+                         builder.inttoptr(a_, ptr), k_, builder.inttoptr(b_, ptr), k_,
+                         f64(0.0), builder.inttoptr(c_, ptr), n_])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @numba.njit(cache=True)
 def dot(fns, n, x, offx, incx, y, offy, incy):  # pragma: no cover - compiled
     """numpy's ``a @ b`` of two 1-D float64 views of length ``n``: ``a`` is ``x``'s
@@ -129,6 +150,20 @@ def matvec2(fns, q, v):  # pragma: no cover - compiled
         out[0] = dot(fns, 2, q, 0, 1, v, 0, 1)
     elif k > 1:
         _call_dgemv_rm(fns[1], k, 2, q.ctypes.data, v.ctypes.data, out.ctypes.data)
+    return out
+
+
+@numba.njit(cache=True)
+def matmul_t2(fns, p, v):  # pragma: no cover - compiled
+    """numpy's ``p @ v.T`` for C-contiguous ``p (M, 2)``, ``M >= 2``, and ``v (L, 2)``,
+    ``L >= 1``: one matrix-vector product where ``L == 1`` (numpy's choice there), else
+    the matrix product."""
+    m, n = p.shape[0], v.shape[0]
+    out = np.empty((m, n))
+    if n == 1:
+        out[:, 0] = matvec2(fns, p, np.ascontiguousarray(v[0]))
+    else:
+        _call_dgemm_nt(fns[2], m, n, 2, p.ctypes.data, v.ctypes.data, out.ctypes.data)
     return out
 
 
@@ -194,16 +229,20 @@ def _check(fns: np.ndarray) -> bool:
         want += [q[:, 0] @ q[:, 0], q[:, 0] @ q[:, 1], v @ q[0]]
         want += (q @ v).tolist()
         row += k
+    mats = [(rng.normal(0.0, 20.0, (int(rng.integers(2, 300)), 2)),
+             rng.normal(0.0, 1.0, (int(rng.integers(1, 9)), 2))) for _ in range(100)]
     segs = rng.normal(0.0, 5.0, (12, 4))
     poses = rng.uniform(-60.0, 60.0, (50, 3))
     try:
         got = _probe(fns, qs, vs, sizes)
         placed = [place_segments(fns, segs, x, y, a) for x, y, a in poses.tolist()]
+        products = [matmul_t2(fns, p, v) for p, v in mats]
     except Exception:  # noqa: BLE001 - any failure leaves the numpy code in place
         return False
     from mppidock.world.frames import transform_segments
 
     return bool(np.array_equal(got, np.array(want))) and all(
+        np.array_equal(r, p @ v.T) for r, (p, v) in zip(products, mats, strict=True)) and all(
         np.array_equal(p, transform_segments(segs, (x, y), a))
         for p, (x, y, a) in zip(placed, poses.tolist(), strict=True))
 
@@ -212,4 +251,4 @@ FNS = _find()
 AVAILABLE = _check(FNS)
 """Whether the compiled products are numpy's here (else the callers use numpy)."""
 
-__all__ = ["AVAILABLE", "FNS", "dot", "matvec2", "place_segments"]
+__all__ = ["AVAILABLE", "FNS", "dot", "matvec2", "matmul_t2", "place_segments"]

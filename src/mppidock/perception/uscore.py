@@ -366,16 +366,17 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
         p = min(dropout, 0.95)
         miss = max(0, int(miss - math.floor(config.dropout_excuse * p / (1.0 - p) * sup)))
     h.contra = (int(con) + int(miss)) * stride + h.intruders + extra
-    h.wall_support = ws * stride
+    h.wall_support = ws * stride if stride != 1 else ws  # (ws is this call's own array)
     # each wall on its own: seen through over a stretch (a U of another size read on its
     # walls: the nominal wall reaches past the real one's end into open water). Only where
     # the scan shows no dropout: a wall's few dozen beams are too few to tell a real wall's
     # dropout from open water (docs/perception.md, "A wall of the U ends at its corners")
-    h.wall_through = np.zeros(3, dtype=np.int64)
     h.seen_through = False
-    if dropout <= 0.0:
+    if dropout > 0.0:
+        h.wall_through = np.zeros(3, dtype=np.int64)
+    else:
         through = wt[0] + wt[1]
-        h.wall_through = through * stride
+        h.wall_through = through * stride if stride != 1 else through
         # per wall, on Python numbers (the same comparisons: the counts are small integers,
         # exact as floats): wall_through >= wall_through_min and through > ratio (ws + through)
         ratio, least = config.wall_through_ratio, config.wall_through_min
