@@ -69,10 +69,15 @@ def axis_angle(lines: list[Line], roles, config: PerceptionConfig) -> tuple[floa
     turned by pi/2 first (it is perpendicular to the axis). The variance is
     ``theta_var_scale / sum(w)``.
     """
+    return _axis_of([(lines[k].angle, _direction_weight(lines[k], config), label)
+                     for k, label in roles], config)
+
+
+def _axis_of(walls, config: PerceptionConfig) -> tuple[float, float]:
+    """:func:`axis_angle` of ``(angle, direction weight, label)`` per wall."""
     sx = sy = wsum = 0.0
-    for k, label in roles:
-        a = lines[k].angle + (math.pi / 2 if label == "back" else 0.0)
-        w = _direction_weight(lines[k], config)
+    for angle, w, label in walls:
+        a = angle + (math.pi / 2 if label == "back" else 0.0)
         sx += w * math.cos(2 * a)
         sy += w * math.sin(2 * a)
         wsum += w
@@ -98,16 +103,23 @@ def solve_center(lines: list[Line], roles, theta: float, var_theta: float, dock:
     covariance : ndarray, shape (3, 3)
         ``(cx, cy, theta)``; the heading's variance is ``var_theta`` (cross terms ignored).
     """
+    return _center_of([(label, float(lines[k].midpoint[0]), float(lines[k].midpoint[1]),
+                        1.0 / _offset_var(lines[k], config)) for k, label in roles],
+                      theta, var_theta, dock, config, priors)
+
+
+def _center_of(walls, theta: float, var_theta: float, dock: DockConfig,
+               config: PerceptionConfig, priors=()) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_center` of ``(label, midpoint x, midpoint y, 1 / offset variance)`` per
+    wall."""
     ux, uy = math.cos(theta), math.sin(theta)
     vx, vy = -uy, ux
     hw, hd = dock.width / 2, dock.depth / 2
     # normal equations of the 2x2 weighted least squares, accumulated in scalars
     a11 = a12 = a22 = b1 = b2 = 0.0
-    for k, label in roles:
-        ln = lines[k]
+    for label, mx, my, w in walls:
         # the wall's ideal normal (+-v for a side wall, +-u for the back wall) through the
         # seen segment's midpoint: two nearly parallel side walls must not "intersect"
-        mx, my = float(ln.midpoint[0]), float(ln.midpoint[1])
         if label == "back":
             nx, ny = ux, uy
             rhs = nx * mx + ny * my - hd
@@ -115,7 +127,6 @@ def solve_center(lines: list[Line], roles, theta: float, var_theta: float, dock:
             s = 1.0 if label == "side_port" else -1.0
             nx, ny = vx, vy
             rhs = nx * mx + ny * my - s * hw
-        w = 1.0 / _offset_var(ln, config)
         a11 += w * nx * nx
         a12 += w * nx * ny
         a22 += w * ny * ny
@@ -146,11 +157,43 @@ def _sign_toward(theta_axis: float, hint: np.ndarray) -> float:
 
 def _make(lines, roles, hint, dock, config, kind, priors=()):
     """Hypothesis from wall roles; ``hint`` picks the sign of the axis (into the berth)."""
-    ax, var_t = axis_angle(lines, roles, config)
-    theta = wrap_angle_scalar(_sign_toward(ax, hint))
-    center, cov = solve_center(lines, roles, theta, var_t, dock, config, priors)
-    return Hypothesis(center=center, theta=theta, roles=tuple(roles), kind=kind,
-                      covariance=cov)
+    return _LineTable(lines, config, [k for k, _ in roles]).make(roles, hint, dock, config,
+                                                                  kind, priors)
+
+
+class _LineTable:
+    """Per line of one :func:`enumerate_hypotheses` call, the numbers :func:`axis_angle` and
+    :func:`solve_center` read of it (direction weight, angle, midpoint, offset weight),
+    computed once; :meth:`make` is :func:`_make` on them, the same operations in the same
+    order."""
+
+    __slots__ = ("angle", "weight", "mid", "ow")
+
+    def __init__(self, lines: list[Line], config: PerceptionConfig, only=None) -> None:
+        """``only``: the indices of the lines to take (``None``: all)."""
+        n = len(lines)
+        self.angle, self.weight = [0.0] * n, [0.0] * n
+        self.mid, self.ow = [(0.0, 0.0)] * n, [0.0] * n
+        for k in range(n) if only is None else only:
+            ln = lines[k]
+            self.angle[k] = ln.angle
+            self.weight[k] = _direction_weight(ln, config)
+            self.mid[k] = (float(ln.midpoint[0]), float(ln.midpoint[1]))
+            # (a line without returns has no offset weight: reading one fails, as before)
+            self.ow[k] = 1.0 / _offset_var(ln, config) if ln.count else None
+
+    def axis_angle(self, roles, config: PerceptionConfig) -> tuple[float, float]:
+        return _axis_of([(self.angle[k], self.weight[k], label) for k, label in roles], config)
+
+    def make(self, roles, hint, dock: DockConfig, config: PerceptionConfig, kind: str,
+             priors=()) -> Hypothesis:
+        """:func:`_make` of these lines."""
+        ax, var_t = self.axis_angle(roles, config)
+        theta = wrap_angle_scalar(_sign_toward(ax, hint))
+        center, cov = _center_of([(label, *self.mid[k], self.ow[k]) for k, label in roles],
+                                 theta, var_t, dock, config, priors)
+        return Hypothesis(center=center, theta=theta, roles=tuple(roles), kind=kind,
+                          covariance=cov)
 
 
 def _extent(line: Line, axis: np.ndarray) -> tuple[float, float]:
@@ -195,7 +238,14 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
         """Whether lines ``ks`` all belong to one group (their readings are left out)."""
         return grp[ks[0]] >= 0 and all(grp[k] == grp[ks[0]] for k in ks)
 
-    inv_w = [1.0 / _direction_weight(ln, config) for ln in lines]  # [rad^2] per line
+    tab = _LineTable(lines, config)
+    inv_w = [1.0 / w for w in tab.weight]  # [rad^2] per line
+
+    def _make(lines, roles, hint, dock, config, kind, priors=()):  # noqa: F811 - the table's
+        return tab.make(roles, hint, dock, config, kind, priors)
+
+    def axis_angle(lines, roles, config):  # noqa: F811 - the table's
+        return tab.axis_angle(roles, config)
 
     def par(a: int, b: int) -> float:
         """Angle tolerance [rad] of lines ``a`` and ``b``: parallel_tol, widened to 3 sigma of
