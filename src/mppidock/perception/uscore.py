@@ -92,17 +92,15 @@ def _sector(angles, psi, bearing, half, windows, ordered):  # pragma: no cover -
     return nw
 
 
-@numba.njit(cache=True, error_model="numpy")  # a parallel edge's 0 / 0 is skipped, not raised
+@numba.njit(cache=True)
 def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, max_range,
                   range_tol, pose_tol, cos_floor, end_margin, wall_support, wall_through,
                   trig, ordered):
     """Cast the beams against the model edges; count support / see-through / occlusion
     (``wall_support (3,)`` and ``wall_through (2, 3)``: see-through returns, missing
     returns, per wall). Only the beams of the bearing sector the model lies in are cast
-    (:func:`_sector` finds them; the counts are integers, the same in any order). Each
-    edge's terms that do not depend on the beam (:func:`mppidock.world.rays.ray_segment`'s
-    ``p``, ``e`` and the numerator of ``t``, the edge's length) are computed once, with the
-    same operations. ``trig (2, N)``: the beams' ``cos`` / ``sin`` of ``psi + angle``
+    (:func:`_sector` finds them; the counts are integers, the same in any order).
+    ``trig (2, N)``: the beams' ``cos`` / ``sin`` of ``psi + angle``
     (NaN: not yet computed, filled in here) kept by the caller for one scan and ``psi``;
     ``(2, 0)``: none kept. ``ordered``: whether the angles ascend (:func:`_sector`)."""
     n_pred = 0
@@ -120,17 +118,6 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
         half = math.asin(radius / dist) + 0.01
         bearing = math.atan2(dcy, dcx)
         n_windows = _sector(angles, psi, bearing, half, windows, ordered)
-    ns = segs.shape[0]
-    px, py = np.empty(ns), np.empty(ns)
-    ex, ey = np.empty(ns), np.empty(ns)
-    tn, elen = np.empty(ns), np.empty(ns)
-    for j in range(ns):
-        px[j], py[j] = segs[j, 0] - ox, segs[j, 1] - oy
-        ex[j], ey[j] = segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
-        tn[j] = px[j] * ey[j] - py[j] * ex[j]
-        elen[j] = math.sqrt(ex[j] * ex[j] + ey[j] * ey[j])
-    dd, ss = np.empty(ns), np.empty(ns)
-    dz = np.empty(ns, dtype=np.bool_)
     cached = trig.shape[1] == angles.shape[0]
     for w in range(n_windows):
         for i in range(windows[w, 0], windows[w, 1]):
@@ -149,29 +136,20 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
                 dx, dy = trig[0, i], trig[1, i]
             else:
                 dx, dy = math.cos(a), math.sin(a)
-            for j in range(ns):  # ray_segment's s for every edge
-                den = dx * ey[j] - dy * ex[j]
-                dz[j] = den == 0.0
-                dd[j] = den
-                ss[j] = (px[j] * dy - py[j] * dx) / den
             best = np.inf
             bj = -1
             bs = 0.0
-            for j in range(ns):
-                if dz[j]:
-                    continue  # parallel: no crossing
-                s = ss[j]
-                if not 0.0 <= s <= 1.0:
-                    continue
-                t = tn[j] / dd[j]  # and its t where the crossing is on the edge
-                if t >= 0.0 and t < best:
+            for j in range(segs.shape[0]):
+                t, s = ray_segment(segs, j, ox, oy, dx, dy)
+                if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
                     best = t
                     bj = j
                     bs = s
             if bj < 0 or best > max_range:
                 continue
-            length = elen[bj]
-            cosinc = abs(dx * ey[bj] - dy * ex[bj]) / length
+            ex, ey = segs[bj, 2] - segs[bj, 0], segs[bj, 3] - segs[bj, 1]
+            length = math.sqrt(ex * ex + ey * ey)
+            cosinc = abs(dx * ey - dy * ex) / length
             tol = range_tol + pose_tol / max(cosinc, cos_floor)
             n_pred += 1
             if abs(r - best) <= tol:
