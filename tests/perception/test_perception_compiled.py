@@ -188,3 +188,105 @@ def test_line_extraction_helpers_match_numpy():
         assert np.array_equal(ends, np.array([foot + tt.min() * direction,
                                               foot + tt.max() * direction]))
         assert spread == float(np.sum((tt - tt.mean()) ** 2))
+
+
+def test_numpy_blas_products_from_compiled_code():
+    """The compiled calls of numpy's BLAS (npblas) give numpy's ``@`` to the last bit,
+    a single row included; where they would not, AVAILABLE is False and numpy stays."""
+    from mppidock.perception import npblas
+
+    if not npblas.AVAILABLE:
+        pytest.skip("numpy's OpenBLAS not found: the line fits keep their numpy code")
+    rng = np.random.default_rng(6)
+    for k in list(range(1, 40)) + [257, 1000]:
+        q = rng.normal(size=(k, 2)) * rng.uniform(0.1, 50.0)
+        v = rng.normal(size=2)
+        assert np.array_equal(npblas.matvec2(npblas.FNS, q, v), q @ v)
+        assert npblas.dot(npblas.FNS, k, q, 0, 2, q, 1, 2) == q[:, 0] @ q[:, 1]
+        assert npblas.dot(npblas.FNS, 2, v, 0, 1, q, 0, 1) == v @ q[0]
+
+
+def _walls(rng, n_walls=3):
+    pts = []
+    for w in range(n_walls):
+        k = int(rng.integers(2, 200))
+        t = np.sort(rng.uniform(-3.0, 3.0, k))
+        a = rng.uniform(0.0, math.pi)
+        pts.append(np.column_stack([10.0 + w + t * math.cos(a), -3.0 + w + t * math.sin(a)])
+                   + rng.normal(0.0, 0.05, (k, 2)))
+    return np.vstack(pts)
+
+
+def test_compiled_line_fits_match_the_numpy_fits(monkeypatch):
+    """tls_fit, a line through points and the whole extraction (its RANSAC rounds compiled
+    with numpy's BLAS products) give every number of the numpy code."""
+    from mppidock.perception import lines as L
+    from mppidock.perception.config import PerceptionConfig
+
+    if not L._COMPILED:
+        pytest.skip("numpy's OpenBLAS not found: only the numpy code runs")
+    cfg = PerceptionConfig()
+    rng = np.random.default_rng(7)
+    fields = ("normal", "offset", "ends", "count", "sigma", "index", "spread")
+    for _ in range(60):
+        p = _walls(rng)
+        got = (L.tls_fit(p), L._make_line(p, np.arange(len(p)), np.zeros(2)),
+               L.extract_lines(p, np.zeros(2), cfg, np.random.default_rng(5)))
+        monkeypatch.setattr(L, "_COMPILED", False)
+        want = (L.tls_fit(p), L._make_line(p, np.arange(len(p)), np.zeros(2)),
+                L.extract_lines(p, np.zeros(2), cfg, np.random.default_rng(5)))
+        monkeypatch.setattr(L, "_COMPILED", True)
+        assert np.array_equal(got[0][0], want[0][0]) and got[0][1:] == want[0][1:]
+        assert len(got[2]) == len(want[2]) and len(got[2]) > 0
+        for a, b in [(got[1], want[1])] + list(zip(got[2], want[2], strict=True)):
+            assert all(np.array_equal(getattr(a, f), getattr(b, f)) for f in fields)
+
+
+def test_seeded_rng_draws_as_a_fresh_generator():
+    """The detection's kept generators start where default_rng(seed) starts, every time."""
+    from mppidock.perception.lines import seeded_rng
+
+    for seed in (0, 1, 7):
+        want = np.random.default_rng(seed).random((2, 30))
+        for _ in range(3):
+            rng = seeded_rng(seed)
+            assert np.array_equal(rng.random((2, 30)), want)
+            rng.random(5)  # left part-used: the next call starts over
+
+
+def test_voxel_grid_compiled_matches_numpy():
+    """The compiled voxel grid numbers voxels, counts and averages as np.unique /
+    np.bincount do."""
+    from mppidock.perception import segmentation as S
+
+    rng = np.random.default_rng(8)
+    for m in list(range(1, 40)) + [500, 3000]:
+        p = rng.normal(size=(m, 2)) * rng.uniform(0.1, 30.0) + rng.normal(size=2) * 80.0
+        got = S._voxel_grid(np.ascontiguousarray(p), 0.2)
+        ij = np.floor(p / 0.2).astype(np.int64)
+        ij -= ij.min(axis=0)
+        key = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        inverse = inverse.reshape(-1)
+        cent = np.column_stack([np.bincount(inverse, weights=p[:, 0]) / counts,
+                                np.bincount(inverse, weights=p[:, 1]) / counts])
+        assert np.array_equal(got[0], cent) and np.array_equal(got[1], counts)
+        assert np.array_equal(got[2], inverse)
+
+
+def test_noise_sigma_compiled_matches_numpy(monkeypatch):
+    """The compiled noise estimate (median, then two trimmed RMS passes) gives numpy's."""
+    from mppidock.perception import npblas, quality
+
+    if not npblas.AVAILABLE:
+        pytest.skip("numpy's OpenBLAS not found: only the numpy code runs")
+    rng = np.random.default_rng(9)
+    cases = [local_residuals(_ranges(rng, n)) for n in (10, 60, 61, 300, 600, 3600)]
+    cases += [np.abs(rng.normal(size=n)) * 0.1 for n in (49, 50, 51, 52, 1000)]
+    for e in cases:
+        got = quality.sigma_from_residuals(e, 50)
+        monkeypatch.setattr(npblas, "AVAILABLE", False)
+        want = quality.sigma_from_residuals(e, 50)
+        monkeypatch.setattr(npblas, "AVAILABLE", True)
+        assert got[1] == want[1] and (got[0] == want[0] or (math.isnan(got[0])
+                                                            and math.isnan(want[0])))

@@ -17,7 +17,7 @@ from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
 from mppidock.perception.linejoin import refit_near_parallel, step_parts
-from mppidock.perception.lines import Line, extract_lines
+from mppidock.perception.lines import Line, extract_lines, seeded_rng
 from mppidock.perception.noisefit import debiased_lines, refit_reading
 from mppidock.perception.quality import (
     adapted,
@@ -178,6 +178,10 @@ class ScanContext:
     # world frame; lines.unbroken), filled in by the detection of this scan: a reading
     # with a wall along one that runs on past the wall's end is ruled out (uscore.runs_on)
     surfaces: list = field(default_factory=list)
+    # (3, N / stride) the scored beams' cos / sin of psi + angle, NaN until a reading's
+    # scoring first casts that beam, and whether the angles ascend (uscore.score_hypothesis
+    # keeps them for the scan)
+    trig: np.ndarray | None = None
 
 
 def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | None:
@@ -210,6 +214,7 @@ def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | Non
         angles=np.ascontiguousarray(np.asarray(scan.angles, dtype=np.float64)[::stride]),
         ranges=np.ascontiguousarray(pts.ranges[::stride]),
         returns=np.ascontiguousarray(pts.world[::stride]), stride=stride,
+        trig=np.full((3, -(-len(scan.angles) // stride)), np.nan),
         max_range=min(config.max_range, float(getattr(scan, "max_range", np.inf))),
         config=eff, base=config, noise_sigma=sigma, noise_scale=scale, dropout=dropout)
 
@@ -233,7 +238,7 @@ def _pose_counts(ctx: ScanContext, center, theta: float, dock: DockConfig,
                    roles=(), kind="pose", covariance=np.zeros((3, 3)))
     cfg = _scaled(ctx, config)
     score_hypothesis(h, ctx.pts.origin, ctx.pts.psi, ctx.angles, ctx.ranges, ctx.returns,
-                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout)
+                     dock, cfg, ctx.max_range, ctx.stride, ctx.dropout, ctx.trig)
     return h, cfg
 
 
@@ -283,13 +288,13 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     labels = cluster_points(pts.world, config)
     oversized: list[np.ndarray] = []
     groups = candidate_groups(pts.world, labels, dock, config, oversized)
-    rng = np.random.default_rng(config.ransac_seed)
+    rng = seeded_rng(config.ransac_seed)
     structures: list[Line] = []
     if oversized:
         # a berth against a quay: the dock-sized parts of the larger structures, after the
         # ordinary groups (a scan without such clusters draws nothing more from rng); the
         # long structures themselves are kept: no reading may lie across one
-        split_rng = np.random.default_rng(config.ransac_seed + 1)
+        split_rng = seeded_rng(config.ransac_seed + 1)
         for big in oversized:
             groups += split_oversized(pts.world, big, pts.origin, dock, config, split_rng,
                                       structures)
@@ -318,7 +323,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     def _score(h: Hypothesis) -> bool:
         """Score ``h``; whether its structure test was made."""
         score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
-                         max_range, stride, ctx.dropout)
+                         max_range, stride, ctx.dropout, ctx.trig)
         # every reading is judged by accepted() alone: the structure, run-on and shape
         # checks only where they can change its outcome, the cheapest first (elsewhere
         # crossed / runs_on / misfit stay False, read by nothing but _score_short's caller)
@@ -455,7 +460,8 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         counts.append(ln.count * thin[k])  # points the fit stands for
     agree = h.support / max(h.n_pred, 1)
     seen = int(np.sum(h.wall_support >= 10))
-    quality = float(np.clip(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0, 1.0))
+    # np.clip of one number (not NaN: a ratio of counts) as min / max
+    quality = float(min(max(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0), 1.0))
     theta = float(wrap_angle(h.theta))
     status = "full" if h.kind == "full" else "partial"
     return DockEstimate(

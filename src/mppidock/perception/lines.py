@@ -12,23 +12,55 @@ is sought. Finally every line is refit on the points nearest to it, corners left
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.line_kernels import (
+    _bands,
     _best_pair_line,
     _centred,
     _corner_clear,
     _drop,
+    _fit_line,
     _largest_run,
     _nearest_inside,
     _ownership,
+    _ransac_step,
+    _refit_owned,
     _segment,
+    _tls,
     _within,
 )
+
+# the fits compiled with numpy's own BLAS products where that gives numpy's numbers
+# (mppidock.perception.npblas); the numpy code below otherwise
+_COMPILED = npblas.AVAILABLE
+_FNS = npblas.FNS
+_NO_SUB = np.zeros(0, dtype=np.int64)
+_RNGS = threading.local()  # per thread: seed -> (generator, its state when seeded)
+
+
+def seeded_rng(seed: int) -> np.random.Generator:
+    """``np.random.default_rng(seed)`` as it starts: a generator of this thread kept per
+    seed, its state set back to the one seeding gave it (the same draws; seeding a new one
+    takes ~30 us, a third of the line extraction on a clean scan). Valid until the next
+    call with the same seed on this thread (the detection's generators are its own)."""
+    kept = getattr(_RNGS, "kept", None)
+    if kept is None:
+        kept = _RNGS.kept = {}
+    got = kept.get(seed)
+    if got is None:
+        rng = np.random.default_rng(seed)
+        kept[seed] = (rng, rng.bit_generator.state)
+        return rng
+    rng, state = got
+    rng.bit_generator.state = state
+    return rng
 
 
 class cached_property:  # noqa: N801 - named as the functools one it replaces
@@ -120,6 +152,9 @@ def tls_fit(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     sigma : float
         RMS perpendicular residual [m].
     """
+    if _COMPILED and points.shape[0] >= 2:
+        n, d, sig = _tls(_FNS, np.ascontiguousarray(points, dtype=np.float64))
+        return n, float(d), float(sig)
     # points.mean(axis=0) as numpy computes it (a running sum down each column, then / K)
     # and the centred points, compiled
     mean, q = _centred(np.ascontiguousarray(points, dtype=np.float64))
@@ -157,6 +192,9 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
     lines: list[Line] = []
     h = config.ransac_hypotheses
     base, span = _pair_layout(h)
+    if _COMPILED:
+        return refine_lines(points, _extract_compiled(points, origin, config, rng, base, span),
+                            origin, config)
     for _ in range(2 * config.max_lines + 2):
         if len(lines) >= config.max_lines or pool.size < config.line_min_inliers:
             break
@@ -208,6 +246,33 @@ def extract_lines(points: np.ndarray, origin: np.ndarray, config: PerceptionConf
     return refine_lines(points, lines, origin, config)
 
 
+def _extract_compiled(points: np.ndarray, origin: np.ndarray, config: PerceptionConfig,
+                      rng: np.random.Generator, base: np.ndarray, span: np.ndarray
+                      ) -> list[Line]:
+    """:func:`extract_lines`' rounds, each after its draw in one compiled call
+    (:func:`mppidock.perception.line_kernels._ransac_step`: the same steps and numbers)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    org = np.ascontiguousarray(origin, dtype=np.float64)
+    pool = np.arange(pts.shape[0])
+    lines: list[Line] = []
+    h, k = config.ransac_hypotheses, config.ransac_score_points
+    for _ in range(2 * config.max_lines + 2):
+        if len(lines) >= config.max_lines or pool.size < config.line_min_inliers:
+            break
+        u = rng.random((2, h))
+        m = pool.shape[0]
+        state, nb, db, ends, sig, spread, index, pool = _ransac_step(
+            _FNS, pts, pool, u, base, span, config.ransac_min_pair,
+            _subsample(m, k) if m > k else _NO_SUB, config.ransac_threshold,
+            config.line_max_gap, config.line_min_inliers, config.line_min_length, org)
+        if state == 0:
+            break
+        if state == 1:
+            lines.append(Line(nb, float(db), ends, int(index.shape[0]), float(sig), index,
+                              float(spread)))
+    return lines
+
+
 @lru_cache(maxsize=8)
 def _pair_layout(h: int) -> tuple[np.ndarray, np.ndarray]:
     """``(base, span)`` of :func:`extract_lines`' ``h`` hypotheses (read-only): a third of
@@ -235,6 +300,10 @@ def _make_line(q: np.ndarray, index: np.ndarray, origin: np.ndarray) -> Line | N
     ``origin``."""
     if q.shape[0] < 2:
         return None
+    if _COMPILED:
+        nb, db, ends, sig, spread = _fit_line(_FNS, np.ascontiguousarray(q, dtype=np.float64),
+                                              np.ascontiguousarray(origin, dtype=np.float64))
+        return Line(nb, float(db), ends, int(q.shape[0]), float(sig), index, float(spread))
     nb, db, sig = tls_fit(q)
     if nb @ origin - db < 0:
         nb, db = -nb, -db
@@ -281,14 +350,22 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
         return lines
     n = np.array([ln.normal for ln in lines])  # (L, 2)
     d = np.array([ln.offset for ln in lines])
-    dist = np.abs(points @ n.T - d)  # (M, L)
-    along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
-    ends_t = [ln.ends @ ln.direction for ln in lines]
-    lo = np.array([_MIN(t) for t in ends_t]) - config.ransac_threshold
-    hi = np.array([_MAX(t) for t in ends_t]) + config.ransac_threshold
-    # the nearest line each point is inside, corners included (for the ends)
-    inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
-                                              float(config.ransac_threshold))
+    if _COMPILED and points.shape[0] >= 2:
+        # the same products and extents, and the nearest line each point is inside, in one
+        # compiled call
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        dist, _, lo, hi, inside, owner_all, owned_all = _bands(
+            _FNS, points, n, d, np.array([ln.direction for ln in lines]),
+            np.array([ln.ends for ln in lines]), float(config.ransac_threshold))
+    else:
+        dist = np.abs(points @ n.T - d)  # (M, L)
+        along = points @ np.array([ln.direction for ln in lines]).T  # (M, L)
+        ends_t = [ln.ends @ ln.direction for ln in lines]
+        lo = np.array([_MIN(t) for t in ends_t]) - config.ransac_threshold
+        hi = np.array([_MAX(t) for t in ends_t]) + config.ransac_threshold
+        # the nearest line each point is inside, corners included (for the ends)
+        inside, owner_all, owned_all = _ownership(dist, along, lo, hi,
+                                                  float(config.ransac_threshold))
     # near a corner (two crossing lines) the walls' returns mix: leave them out
     for i in range(len(lines)):
         for j in range(i + 1, len(lines)):
@@ -302,6 +379,14 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
                 _corner_clear(points, float(x[0]), float(x[1]),
                               float(config.corner_exclusion), inside, i, j)
     owner, owned = _nearest_inside(dist, inside)
+    if _COMPILED:
+        refit, nrm, off, ends, sig, spread, index, start = _refit_owned(
+            _FNS, np.ascontiguousarray(points, dtype=np.float64), owner, owned, owner_all,
+            owned_all, len(lines), config.line_min_inliers,
+            np.ascontiguousarray(origin, dtype=np.float64))
+        return [Line(nrm[k], float(off[k]), ends[k], int(start[k + 1] - start[k]),
+                     float(sig[k]), index[start[k]:start[k + 1]], float(spread[k]))
+                if refit[k] else ln for k, ln in enumerate(lines)]
     out = []
     for k, ln in enumerate(lines):
         idx = (owned & (owner == k)).nonzero()[0]
@@ -320,4 +405,4 @@ def refine_lines(points: np.ndarray, lines: list[Line], origin: np.ndarray,
     return out
 
 
-__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines"]
+__all__ = ["Line", "tls_fit", "extract_lines", "refine_lines", "seeded_rng"]
