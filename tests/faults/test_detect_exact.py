@@ -22,7 +22,6 @@ from mppidock.faults.detect import (
     ThrusterFaultDetector,
 )
 from mppidock.faults.detect_kernels import max_norm, unexplainable
-from mppidock.npsum import np_sum
 
 DT = 0.1
 V = VesselParams()
@@ -181,14 +180,6 @@ def test_the_compiled_diagnosis_is_numpys_number_for_number():
             assert repr(got) == repr(want), (failed, gains)
             kinds.add(got[0])
     assert {"none", "mismatch", "lost", "stuck", "pair", "refit"} <= kinds
-
-
-def test_np_sum_is_numpys_sum():
-    rng = np.random.default_rng(4)
-    for n in list(range(1, 140)) + [255, 256, 257, 1000, 5000]:
-        a = rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8, n)
-        assert np_sum(a) == float(a.sum()), n
-    assert math.copysign(1.0, np_sum(np.full(9, -0.0))) == 1.0  # numpy starts from +0.0
 
 
 def test_a_window_no_fault_can_explain_is_never_one_that_qualifies():

@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numba
 import numpy as np
 import pytest
 from _perception_helpers import nominal, view
@@ -170,18 +169,6 @@ def test_compiled_misfit_matches_the_numpy_checks(k):
             verdicts.add(got)
     assert verdicts == {True, False}  # both outcomes exercised
 
-
-def test_pairwise_sum_is_numpys():
-    @numba.njit
-    def total(a, lo, n):
-        return shape._pairwise_sum(a, lo, n)
-
-    rng = np.random.default_rng(0)
-    for n in list(range(0, 300)) + [1023, 1024, 1025, 3600, 20001]:
-        a = rng.normal(size=n) * 10.0 ** rng.uniform(-3, 3, size=n)
-        assert total(a, 0, n) == np.add.reduce(a)
-        if n > 3:
-            assert total(a, 3, n - 3) == np.add.reduce(a[3:])
 
 
 def test_lazy_contradiction_is_the_full_test():

@@ -17,12 +17,12 @@ from mppidock.vessel.model import rk4_single
 
 @numba.njit(cache=True)
 def window_sums(R, F, Dn, Bf, Bw, a2, b2, P, pp, bb, g1, skip, pi, pj):
-    """The sums of :meth:`ThrusterFaultDetector.diagnose` that need no BLAS, compiled:
-    each the numpy expression's numbers (the same elementwise operations, summed as
-    :func:`mppidock.npsum.np_sum`). ``P`` (4, n) the projections ``R @ b_i / bb_i``, ``pp`` their squared
-    norms, ``bb`` the columns' squared norms, ``g1`` the reduced fit's gain (NaN: none),
-    ``skip`` thrusters not fitted (reduced), ``pi``, ``pj`` the pairs. Returns ``(total,
-    ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p)``."""
+    """The sums of ``ThrusterFaultDetector.diagnose`` that need no BLAS, compiled: each the
+    numpy expression's numbers (the same elementwise operations, summed as
+    :func:`mppidock.npsum.np_sum`). ``P`` (4, n) the projections ``R @ b_i / bb_i``, ``pp``
+    their squared norms, ``bb`` the columns' squared norms, ``g1`` the reduced fit's gain
+    (NaN: none), ``skip`` thrusters not fitted (reduced), ``pi``, ``pj`` the pairs. Returns
+    ``(total, ss_mis, v, dev, ss_s, ss_l, miss_v, miss_0, ss_r, miss_r, ss_p, miss_p)``."""
     n = R.shape[0]
     buf = np.empty(3 * n)
     total = residual_total(R, buf)

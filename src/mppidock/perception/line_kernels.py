@@ -13,6 +13,7 @@ import math
 import numba
 import numpy as np
 
+from mppidock.npsum import pairwise_sum
 from mppidock.perception.npblas import dot, matmul_t2, matvec2
 
 
@@ -35,71 +36,6 @@ def _centred(points):  # pragma: no cover - compiled
         q[i, 0] = points[i, 0] - mean[0]
         q[i, 1] = points[i, 1] - mean[1]
     return mean, q
-
-
-@numba.njit(cache=True)
-def _block_sum(a, lo, n):  # pragma: no cover - compiled
-    """numpy's pairwise-sum leaf over ``a[lo:lo + n]`` (``n <= 128``): below 8 one running
-    sum, else 8 accumulators combined as a tree, then the remainder."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    while i < n - n % 8:
-        r0 += a[lo + i]
-        r1 += a[lo + i + 1]
-        r2 += a[lo + i + 2]
-        r3 += a[lo + i + 3]
-        r4 += a[lo + i + 4]
-        r5 += a[lo + i + 5]
-        r6 += a[lo + i + 6]
-        r7 += a[lo + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@numba.njit(cache=True)
-def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
-    """``np.add.reduce`` of the contiguous ``a[lo:lo + n]`` as numpy sums it (pairwise:
-    leaves of at most 128 (:func:`_block_sum`), a longer run split in halves at a multiple of
-    8 and the halves' sums added), so that a mean taken from it is numpy's to the last bit.
-    The recursion is walked on an explicit stack (a compiled recursive function does not
-    cache)."""
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    s_lo = np.empty(128, dtype=np.int64)
-    s_n = np.empty(128, dtype=np.int64)
-    s_join = np.empty(128, dtype=np.bool_)
-    res = np.empty(128)
-    sp = 1
-    s_lo[0], s_n[0], s_join[0] = lo, n, False
-    rp = 0
-    while sp > 0:
-        sp -= 1
-        at, m, join = s_lo[sp], s_n[sp], s_join[sp]
-        if join:  # both halves summed: left, right on top
-            res[rp - 2] = res[rp - 2] + res[rp - 1]
-            rp -= 1
-        elif m <= 128:
-            res[rp] = _block_sum(a, at, m)
-            rp += 1
-        else:
-            n2 = m // 2
-            n2 -= n2 % 8
-            # popped in the order: left half, right half, then the join
-            s_lo[sp], s_n[sp], s_join[sp] = at, m, True
-            s_lo[sp + 1], s_n[sp + 1], s_join[sp + 1] = at + n2, m - n2, False
-            s_lo[sp + 2], s_n[sp + 2], s_join[sp + 2] = at, n2, False
-            sp += 3
-    return res[0]
 
 
 @numba.njit(cache=True)
@@ -142,7 +78,7 @@ def _drop(pool, idx):  # pragma: no cover - compiled
 def _segment(tt, foot0, foot1, d0, d1):  # pragma: no cover - compiled
     """A fitted segment's ``ends (2, 2)`` (``foot + min(tt) direction``, ``foot + max(tt)
     direction``) and its spread ``sum (tt - mean tt)^2``, as numpy computes them (the
-    mean and sum pairwise, :func:`_pairwise_sum`)."""
+    mean and sum pairwise, :func:`mppidock.npsum.pairwise_sum`)."""
     n = tt.shape[0]
     lo, hi = tt[0], tt[0]
     for i in range(1, n):
@@ -153,11 +89,11 @@ def _segment(tt, foot0, foot1, d0, d1):  # pragma: no cover - compiled
     ends[0, 1] = foot1 + lo * d1
     ends[1, 0] = foot0 + hi * d0
     ends[1, 1] = foot1 + hi * d1
-    mean = _pairwise_sum(tt, 0, n) / n
+    mean = pairwise_sum(tt, 0, n) / n
     dev = np.empty(n)
     for i in range(n):
         dev[i] = (tt[i] - mean) * (tt[i] - mean)
-    return ends, _pairwise_sum(dev, 0, n)
+    return ends, pairwise_sum(dev, 0, n)
 
 
 @numba.njit(cache=True)
@@ -294,11 +230,11 @@ def _fit_line(fns, q, origin):  # pragma: no cover - compiled
     ends[0, 1] = f1 + lo * direction[1]
     ends[1, 0] = f0 + hi * direction[0]
     ends[1, 1] = f1 + hi * direction[1]
-    mean = _pairwise_sum(tt, 0, n) / n
+    mean = pairwise_sum(tt, 0, n) / n
     dev = np.empty(n)
     for i in range(n):
         dev[i] = (tt[i] - mean) * (tt[i] - mean)
-    return nb, db, ends, sig, _pairwise_sum(dev, 0, n)
+    return nb, db, ends, sig, pairwise_sum(dev, 0, n)
 
 
 @numba.njit(cache=True)

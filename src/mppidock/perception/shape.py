@@ -27,8 +27,8 @@ import numba
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.npsum import pairwise_sum
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.line_kernels import _pairwise_sum
 from mppidock.perception.runon import max_missing_run
 from mppidock.world.geometry import dock_wall_segments_local
 
@@ -220,7 +220,7 @@ def _shortfall(beam, ranges, off, along, near, lo, hi, band, sens_along, sens_of
         b_first = min(b_first, beam[i])
         b_last = max(b_last, beam[i])
     order = idx[np.argsort(vals, kind="mergesort")]
-    if along[order[-1]] - along[order[0]] < lml + 6.0 * sigma * (_pairwise_sum(cos_along, 0, n)
+    if along[order[-1]] - along[order[0]] < lml + 6.0 * sigma * (pairwise_sum(cos_along, 0, n)
                                                                   / n):
         return 0.0  # a patch across the line (another wall's corner), not a wall along it
     total = 0.0
