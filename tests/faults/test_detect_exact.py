@@ -12,9 +12,7 @@ from mppidock.config import VesselParams
 from mppidock.faults.detect import (
     ALPHA_MAX,
     BETA_MAX,
-    DISTINCT_N,
     LOST_GAIN,
-    MARGIN,
     NOISE_FLOOR,
     REDUCED_MAX,
     STUCK_T,
@@ -115,24 +113,7 @@ class _PlainNumpy(ThrusterFaultDetector):
             ss_nuis = float(np.sum(mis_left ** 2))
             hyps[i_mis] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
             scored = sorted(hyps, key=lambda h: bic(h[3], h[4]))
-        kind, thr, par, ss, _, miss = scored[0]
-        explained = 1.0 - ss / total
-        if kind == "stuck" and abs(par) < ZERO_BAND:
-            kind, par = "lost", 0.0
-        if kind == "reduced" and par < LOST_GAIN:
-            kind, par = "lost", 0.0
-        if kind == "reduced" and explained < 1.0 - ss_mis / total + MARGIN:
-            kind = "mismatch"  # a single thruster's share, or the whole plant's thrust
-        if kind not in ("none", "mismatch") and ss >= ss_nuis:
-            # the fault wins only by its fewer parameters, and its own signature over the
-            # window is one the (bounded) mismatch reproduces too: the window cannot tell
-            # this fault from a healthy plant that is not the model (commands too small or
-            # too steady on the suspected thruster); wait for more excitation
-            sig = self._signature(kind, thr, par, F)
-            _, sig_left = self._mismatch_left(sig, A)
-            if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
-                kind = "unresolved"
-        return kind, thr, par, explained, miss
+        return self._verdict(scored[0], total, ss_mis, ss_nuis, F, A, n_t)
 
     def _signature(self, kind: str, thr: tuple, par: float, F: np.ndarray) -> np.ndarray:
         """The weighted residual (n, 3) hypothesis ``kind`` of thrusters ``thr`` with

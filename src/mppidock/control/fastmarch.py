@@ -54,6 +54,18 @@ def _side_ok(d2, v1):
 
 
 @numba.njit(inline="always", cache=True)
+def _quadratic_root(a, b, c, upper):
+    """``(True, root)`` of ``a x^2 + b x + c`` (the larger where ``upper``), or ``(False,
+    0.0)`` where it has no real root."""
+    det = b * b - 4 * a * c
+    if det >= 0:
+        if upper:
+            return True, (-b + math.sqrt(det)) / 2.0 / a
+        return True, (-b - math.sqrt(det)) / 2.0 / a
+    return False, 0.0
+
+
+@numba.njit(inline="always", cache=True)
 def _update(flag, dist, up, p, stride, idx2):
     """The second-order upwind value of cell ``p`` from its frozen neighbours; where its
     quadratic has no real root, the first-order value; where that has none either, the
@@ -98,19 +110,12 @@ def _update(flag, dist, up, p, stride, idx2):
         a1 += idx2 if one else 0.0
         b1 -= (idx2 * 2 * v1) if one else 0.0
         c1 += (idx2 * (v1 * v1)) if one else 0.0
-    c -= 1
-    det = b * b - 4 * a * c
-    if det >= 0:
-        if up[p]:
-            return (-b + math.sqrt(det)) / 2.0 / a
-        return (-b - math.sqrt(det)) / 2.0 / a
-    # first order
-    c1 -= 1
-    det = b1 * b1 - 4 * a1 * c1
-    if det >= 0:
-        if up[p]:
-            return (-b1 + math.sqrt(det)) / 2.0 / a1
-        return (-b1 - math.sqrt(det)) / 2.0 / a1
+    ok, root = _quadratic_root(a, b, c - 1, up[p])
+    if ok:
+        return root
+    ok, root = _quadratic_root(a1, b1, c1 - 1, up[p])  # first order
+    if ok:
+        return root
     return -b1 / (2.0 * a1)
 
 
@@ -119,21 +124,25 @@ def _update(flag, dist, up, p, stride, idx2):
 # are 4k + 1 .. 4k + 4 (half the levels of a binary heap: 9.5 -> 7.7 ms a harbour march).
 
 @numba.njit(inline="always", cache=True)
+def _heap_put(hv, hc, where, k, v, c):
+    """Entry ``k`` of the heap holds cell ``c`` at value ``v``."""
+    hv[k] = v
+    hc[k] = c
+    where[c] = k
+
+
+@numba.njit(inline="always", cache=True)
 def _heap_up(hv, hc, where, k):
     v = hv[k]
     c = hc[k]
     while k > 0:
         parent = (k - 1) >> 2
         if v < hv[parent]:
-            hv[k] = hv[parent]
-            hc[k] = hc[parent]
-            where[hc[k]] = k
+            _heap_put(hv, hc, where, k, hv[parent], hc[parent])
             k = parent
         else:
             break
-    hv[k] = v
-    hc[k] = c
-    where[c] = k
+    _heap_put(hv, hc, where, k, v, c)
 
 
 @numba.njit(inline="always", cache=True)
@@ -152,15 +161,27 @@ def _heap_down(hv, hc, where, length, k):
                 bv = hv[ch]
                 best = ch
         if bv < v:
-            hv[k] = bv
-            hc[k] = hc[best]
-            where[hc[k]] = k
+            _heap_put(hv, hc, where, k, bv, hc[best])
             k = best
         else:
             break
-    hv[k] = v
-    hc[k] = c
-    where[c] = k
+    _heap_put(hv, hc, where, k, v, c)
+
+
+@numba.njit(inline="always", cache=True)
+def _renew(flag, dist, up, q, stride, idx2, hv, hc, where, length):
+    """Update the narrow-band cell ``q`` (:func:`_update`) and move it in the heap (``length``
+    entries) to its new value; an update that finds nothing (0.0) leaves it as it was."""
+    d = _update(flag, dist, up, q, stride, idx2)
+    if d != 0.0:
+        w = where[q]
+        old = hv[w]
+        hv[w] = abs(d)
+        if hv[w] < old:
+            _heap_up(hv, hc, where, w)
+        elif hv[w] > old:
+            _heap_down(hv, hc, where, length, w)
+        dist[q] = d
 
 
 @numba.njit(cache=True)
@@ -272,16 +293,7 @@ def fast_march(phi, blocked, h):
                     if q != -1:
                         f = flag[q]
                         if f == _NARROW:
-                            d = _update(flag, dist, up, q, stride, idx2)
-                            if d != 0.0:
-                                w = where[q]
-                                old = hv[w]
-                                hv[w] = abs(d)
-                                if hv[w] < old:
-                                    _heap_up(hv, hc, where, w)
-                                elif hv[w] > old:
-                                    _heap_down(hv, hc, where, length, w)
-                                dist[q] = d
+                            _renew(flag, dist, up, q, stride, idx2, hv, hc, where, length)
                         elif f == _FAR:
                             d = _update(flag, dist, up, q, stride, idx2)
                             if d != 0.0:
@@ -297,16 +309,7 @@ def fast_march(phi, blocked, h):
                     if q1 != -1 and flag[q1] == _FROZEN:
                         q2 = _nbr(flag, p, 2 * s * step, _FROZEN)
                         if q2 != -1 and flag[q2] == _NARROW:
-                            d = _update(flag, dist, up, q2, stride, idx2)
-                            if d != 0.0:
-                                w = where[q2]
-                                old = hv[w]
-                                hv[w] = abs(d)
-                                if hv[w] < old:
-                                    _heap_up(hv, hc, where, w)
-                                elif hv[w] > old:
-                                    _heap_down(hv, hc, where, length, w)
-                                dist[q2] = d
+                            _renew(flag, dist, up, q2, stride, idx2, hv, hc, where, length)
     out = np.empty((n, m))
     for i in range(n):
         for j in range(m):

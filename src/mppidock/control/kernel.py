@@ -898,29 +898,17 @@ def rollout_poses(x0: np.ndarray, applied: np.ndarray, order: np.ndarray, p: np.
     K = applied.shape[2]
     h2 = 0.5 * dt
     s6 = dt / 6.0
-    # Sample k's state at entry k, the other entries unused (so that the step is
-    # _advance, the rollouts' own).
-    X = np.empty(K)
-    Y = np.empty(K)
-    P = np.empty(K)
-    C = np.empty(K)
-    S = np.empty(K)
-    Uu = np.empty(K)
-    Vv = np.empty(K)
-    R = np.empty(K)
+    # Sample k's state (x, y, psi, cos, sin, u, v, r) in column k, the other columns unused
+    # (so that the step is _advance, the rollouts' own).
+    st = np.empty((8, K))
+    X, Y, P, C, S = st[0], st[1], st[2], st[3], st[4]
+    Uu, Vv, R = st[5], st[6], st[7]
+    start = np.array([x0[0], x0[1], x0[2], math.cos(x0[2]), math.sin(x0[2]), x0[3], x0[4],
+                      x0[5]])
     for q in range(order.shape[0]):
         k = order[q]
-        X[k] = x0[0]
-        Y[k] = x0[1]
-        P[k] = x0[2]
-        C[k] = math.cos(x0[2])
-        S[k] = math.sin(x0[2])
-        Uu[k] = x0[3]
-        Vv[k] = x0[4]
-        R[k] = x0[5]
-        out[q, 0, 0] = x0[0]
-        out[q, 0, 1] = x0[1]
-        out[q, 0, 2] = x0[2]
+        st[:, k] = start
+        out[q, 0, :] = x0[:3]
         for t in range(T):
             _advance(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t], applied[1, t],
                      applied[2, t], applied[3, t], p, w, dt, h2, s6, integrator)

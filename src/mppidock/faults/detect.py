@@ -245,6 +245,14 @@ class ThrusterFaultDetector:
             hyps[i_mis] = ("mismatch", (), alpha, ss_nuis, 5, 0.0)
             keys[i_mis] = N * log(max(ss_nuis, 0.0) / N + floor) + 5 * log_n
             best = hyps[sorted(range(len(hyps)), key=keys.__getitem__)[0]]
+        return self._verdict(best, total, ss_mis, ss_nuis, F, A, n_t)
+
+    def _verdict(self, best: tuple, total: float, ss_mis: float, ss_nuis: float,
+                 F: np.ndarray, A: np.ndarray, n_t: int) -> tuple:
+        """The diagnosis ``(kind, thrusters, parameter, explained, missing)`` from the
+        best-ranked hypothesis ``best`` of a window of residual energy ``total`` (``ss_mis``
+        left by the mismatch fit, ``ss_nuis`` by the bounded nuisance; ``F`` the delivered
+        commands, ``A`` the mismatch design, ``n_t`` the window's ticks)."""
         kind, thr, par, ss, _, miss = best
         explained = 1.0 - ss / total
         if kind == "stuck" and abs(par) < ZERO_BAND:

@@ -46,20 +46,25 @@ def _find() -> np.ndarray:
     return np.zeros(3, dtype=np.int64)
 
 
+_I32, _I64, _F64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+_PTR = _F64.as_pointer()
+
+
+def _foreign(builder, fn_, ret, argtys):
+    """The function at address ``fn_`` (an int64 value) with LLVM type ``ret (argtys)``."""
+    return builder.inttoptr(fn_, ir.FunctionType(ret, argtys).as_pointer())
+
+
 @intrinsic
 def _call_ddot(typingctx, fn, n, x, incx, y, incy):
     """``cblas_ddot(n, x, incx, y, incy)`` (64-bit integers) at address ``fn``."""
-    sig = types.float64(types.int64, types.int64, types.int64, types.int64, types.int64,
-                        types.int64)
+    sig = types.float64(*([types.int64] * 6))
 
     def codegen(context, builder, signature, args):
         fn_, n_, x_, incx_, y_, incy_ = args
-        i64, f64 = ir.IntType(64), ir.DoubleType()
-        ptr = f64.as_pointer()
-        fnty = ir.FunctionType(f64, [i64, ptr, i64, ptr, i64])
-        f = builder.inttoptr(fn_, fnty.as_pointer())
-        return builder.call(f, [n_, builder.inttoptr(x_, ptr), incx_,
-                                builder.inttoptr(y_, ptr), incy_])
+        f = _foreign(builder, fn_, _F64, [_I64, _PTR, _I64, _PTR, _I64])
+        return builder.call(f, [n_, builder.inttoptr(x_, _PTR), incx_,
+                                builder.inttoptr(y_, _PTR), incy_])
 
     return sig, codegen
 
@@ -67,42 +72,16 @@ def _call_ddot(typingctx, fn, n, x, incx, y, incy):
 @intrinsic
 def _call_dgemv_rm(typingctx, fn, m, n, a, x, y):
     """``cblas_dgemv(RowMajor, NoTrans, m, n, 1.0, a, lda=n, x, 1, 0.0, y, 1)`` at ``fn``."""
-    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64,
-                     types.int64)
+    sig = types.void(*([types.int64] * 6))
 
     def codegen(context, builder, signature, args):
         fn_, m_, n_, a_, x_, y_ = args
-        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
-        ptr = f64.as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i64, i64, f64, ptr, i64, ptr, i64,
-                                               f64, ptr, i64])
-        f = builder.inttoptr(fn_, fnty.as_pointer())
-        one = i64(1)
-        builder.call(f, [i32(101), i32(111), m_, n_, f64(1.0), builder.inttoptr(a_, ptr), n_,
-                         builder.inttoptr(x_, ptr), one, f64(0.0), builder.inttoptr(y_, ptr),
-                         one])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
-def _call_dgemm_abt(typingctx, fn, a, b, c):
-    """``cblas_dgemm(RowMajor, NoTrans, Trans, 2, 2, 2, 1.0, a, 2, b, 2, 0.0, c, 2)`` at
-    ``fn``: ``c = a @ b.T`` of row-major 2 x 2 blocks."""
-    sig = types.void(types.int64, types.int64, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        fn_, a_, b_, c_ = args
-        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
-        ptr = f64.as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i32, i64, i64, i64, f64, ptr, i64,
-                                               ptr, i64, f64, ptr, i64])
-        f = builder.inttoptr(fn_, fnty.as_pointer())
-        two = i64(2)
-        builder.call(f, [i32(101), i32(111), i32(112), two, two, two, f64(1.0),
-                         builder.inttoptr(a_, ptr), two, builder.inttoptr(b_, ptr), two,
-                         f64(0.0), builder.inttoptr(c_, ptr), two])
+        f = _foreign(builder, fn_, ir.VoidType(), [_I32, _I32, _I64, _I64, _F64, _PTR, _I64,
+                                                   _PTR, _I64, _F64, _PTR, _I64])
+        one = _I64(1)
+        builder.call(f, [_I32(101), _I32(111), m_, n_, _F64(1.0), builder.inttoptr(a_, _PTR),
+                         n_, builder.inttoptr(x_, _PTR), one, _F64(0.0),
+                         builder.inttoptr(y_, _PTR), one])
         return context.get_dummy_value()
 
     return sig, codegen
@@ -116,14 +95,11 @@ def _call_dgemm_nt(typingctx, fn, m, n, k, a, b, c):
 
     def codegen(context, builder, signature, args):
         fn_, m_, n_, k_, a_, b_, c_ = args
-        i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
-        ptr = f64.as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [i32, i32, i32, i64, i64, i64, f64, ptr, i64,
-                                               ptr, i64, f64, ptr, i64])
-        f = builder.inttoptr(fn_, fnty.as_pointer())
-        builder.call(f, [i32(101), i32(111), i32(112), m_, n_, k_, f64(1.0),
-                         builder.inttoptr(a_, ptr), k_, builder.inttoptr(b_, ptr), k_,
-                         f64(0.0), builder.inttoptr(c_, ptr), n_])
+        f = _foreign(builder, fn_, ir.VoidType(), [_I32, _I32, _I32, _I64, _I64, _I64, _F64,
+                                                   _PTR, _I64, _PTR, _I64, _F64, _PTR, _I64])
+        builder.call(f, [_I32(101), _I32(111), _I32(112), m_, n_, k_, _F64(1.0),
+                         builder.inttoptr(a_, _PTR), k_, builder.inttoptr(b_, _PTR), k_,
+                         _F64(0.0), builder.inttoptr(c_, _PTR), n_])
         return context.get_dummy_value()
 
     return sig, codegen
@@ -179,7 +155,7 @@ def place_segments(fns, segs, cx, cy, theta):  # pragma: no cover - compiled
     n = segs.shape[0]
     out = np.empty((n, 4))
     for i in range(n):
-        _call_dgemm_abt(fns[2], segs.ctypes.data + 32 * i, rot.ctypes.data,
+        _call_dgemm_nt(fns[2], 2, 2, 2, segs.ctypes.data + 32 * i, rot.ctypes.data,
                         out.ctypes.data + 32 * i)
     for i in range(n):
         out[i, 0] += cx

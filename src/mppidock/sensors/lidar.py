@@ -17,7 +17,7 @@ import numpy as np
 
 from mppidock.config import LidarConfig
 from mppidock.world.geometry import World
-from mppidock.world.rays import ray_segment
+from mppidock.world.rays import ray_circle, ray_segment
 
 
 @dataclass(frozen=True)
@@ -92,15 +92,7 @@ def cast_rays(ox: float, oy: float, psi: float, angles: np.ndarray, segments: np
             if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
                 best = t
         for j in range(circles.shape[0]):
-            cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
-            b = cx * dx + cy * dy
-            disc = b * b - (cx * cx + cy * cy - rad * rad)
-            if disc < 0.0:
-                continue
-            sq = math.sqrt(disc)
-            t = b - sq
-            if t < 0.0:
-                t = b + sq
+            t = ray_circle(circles, j, ox, oy, dx, dy)
             if t >= 0.0 and t < best:
                 best = t
         out[i] = best if best <= max_range else np.inf
@@ -203,15 +195,7 @@ def cast_beams(ox: float, oy: float, psi: float, angles: np.ndarray, segments: n
         for j in range(nc):
             if not cand[i, ns + j]:
                 continue
-            cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
-            b = cx * dx + cy * dy
-            disc = b * b - (cx * cx + cy * cy - rad * rad)
-            if disc < 0.0:
-                continue
-            sq = math.sqrt(disc)
-            t = b - sq
-            if t < 0.0:
-                t = b + sq
+            t = ray_circle(circles, j, ox, oy, dx, dy)
             if t >= 0.0 and t < best:
                 best = t
         out[i] = best if best <= max_range else np.inf

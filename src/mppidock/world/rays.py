@@ -1,8 +1,11 @@
-"""The one ray-segment intersection, for the compiled LiDAR caster
-(:func:`mppidock.sensors.lidar.cast_rays`) and the U fit's scoring
-(:mod:`mppidock.perception.uscore`), which casts the same beams against a hypothesis."""
+"""The one ray-segment and ray-circle intersection, for the compiled LiDAR casters
+(:func:`mppidock.sensors.lidar.cast_rays`, :func:`~mppidock.sensors.lidar.cast_beams`) and
+the U fit's scoring (:mod:`mppidock.perception.uscore`), which casts the same beams against
+a hypothesis."""
 
 from __future__ import annotations
+
+import math
 
 import numba
 
@@ -19,3 +22,20 @@ def ray_segment(segs, j: int, ox: float, oy: float, dx: float, dy: float):
     if den == 0.0:
         return -1.0, -1.0
     return (px * ey - py * ex) / den, (px * dy - py * dx) / den
+
+
+@numba.njit(cache=True, inline="always")
+def ray_circle(circles, j: int, ox: float, oy: float, dx: float, dy: float) -> float:
+    """Distance [m] along the ray from ``(ox, oy)`` along the unit direction ``(dx, dy)`` to
+    where it first meets circle ``circles[j] = [x, y, r]`` at or after its start (the far
+    crossing from inside the circle); ``-1`` where it misses."""
+    cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
+    b = cx * dx + cy * dy
+    disc = b * b - (cx * cx + cy * cy - rad * rad)
+    if disc < 0.0:
+        return -1.0
+    sq = math.sqrt(disc)
+    t = b - sq
+    if t < 0.0:
+        t = b + sq
+    return t
