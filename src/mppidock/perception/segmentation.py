@@ -16,11 +16,11 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.segment_kernels import _cluster_extents, _dbscan, _grow, _voxel_grid
 
 # Directions the cluster extents are measured along (0, 45, 90, 135 deg); the largest spread
 # is within cos(22.5 deg) = 0.92 of the true diameter.
@@ -131,121 +131,6 @@ def voxel_grid(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray,
     return np.column_stack([cx, cy]), counts, inverse
 
 
-@numba.njit(cache=True)
-def _voxel_grid(points, size):  # pragma: no cover - compiled
-    """:func:`voxel_grid` of ``M >= 1`` finite points."""
-    m = points.shape[0]
-    i0 = np.empty(m, dtype=np.int64)
-    i1 = np.empty(m, dtype=np.int64)
-    for i in range(m):
-        i0[i] = np.int64(np.floor(points[i, 0] / size))
-        i1[i] = np.int64(np.floor(points[i, 1] / size))
-    lo0, lo1 = i0.min(), i1.min()
-    for i in range(m):
-        i0[i] -= lo0
-        i1[i] -= lo1
-    width = i1.max() + 1
-    key = i0 * width + i1
-    order = np.argsort(key)
-    inverse = np.empty(m, dtype=np.int64)
-    n = 0
-    for k in range(m):
-        if k > 0 and key[order[k]] != key[order[k - 1]]:
-            n += 1
-        inverse[order[k]] = n
-    n += 1
-    counts = np.zeros(n, dtype=np.int64)
-    sx = np.zeros(n)
-    sy = np.zeros(n)
-    for i in range(m):
-        v = inverse[i]
-        counts[v] += 1
-        sx[v] += points[i, 0]
-        sy[v] += points[i, 1]
-    cent = np.empty((n, 2))
-    for v in range(n):
-        cent[v, 0] = sx[v] / counts[v]
-        cent[v, 1] = sy[v] / counts[v]
-    return cent, counts, inverse
-
-
-@numba.njit(cache=True)
-def _dbscan(points, eps, min_samples, grid):  # pragma: no cover - compiled
-    n = points.shape[0]
-    labels = np.full(n, -1, dtype=np.int64)
-    if n == 0:
-        return labels
-    # neighbours through a grid of eps cells: only the 3 x 3 cells around a point's own
-    # can hold points within eps; points sorted by cell, each cell a contiguous run
-    inv = 1.0 / eps
-    ix = np.empty(n, dtype=np.int64)
-    iy = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        if grid:
-            ix[i] = int(math.floor(points[i, 0] * inv))
-            iy[i] = int(math.floor(points[i, 1] * inv))
-        else:  # too many cells for int64 keys: one cell, every pair tested
-            ix[i] = 0
-            iy[i] = 0
-    x0, y0 = ix.min(), iy.min()
-    ny = iy.max() - y0 + 3
-    key = (ix - x0 + 1) * ny + (iy - y0 + 1)
-    order = np.argsort(key, kind="mergesort")
-    skey = key[order]
-    eps2 = eps * eps
-    # neighbourhoods (a point is its own neighbour, as in scikit-learn), CSR layout
-    start = np.zeros(n + 1, dtype=np.int64)
-    buf = np.empty(16 * n, dtype=np.int64)
-    m = 0
-    for i in range(n):
-        start[i] = m
-        for dxc in range(-1, 2):
-            for dyc in range(-1, 2):
-                k = key[i] + dxc * ny + dyc
-                lo = np.searchsorted(skey, k, side="left")
-                hi = np.searchsorted(skey, k, side="right")
-                for q in range(lo, hi):
-                    j = order[q]
-                    dx = points[j, 0] - points[i, 0]
-                    dy = points[j, 1] - points[i, 1]
-                    if dx * dx + dy * dy <= eps2:
-                        if m >= buf.shape[0]:
-                            grown = np.empty(2 * buf.shape[0], dtype=np.int64)
-                            grown[:m] = buf[:m]
-                            buf = grown
-                        buf[m] = j
-                        m += 1
-    start[n] = m
-    core = np.empty(n, dtype=np.bool_)
-    for i in range(n):
-        core[i] = start[i + 1] - start[i] >= min_samples
-    # scikit-learn's dbscan_inner: clusters numbered in the order of their lowest-index
-    # core point, grown depth-first through core points; a border point joins the first
-    # cluster that reaches it (so the labels do not depend on the neighbours' order)
-    stack = np.empty(m + 1, dtype=np.int64)
-    label = 0
-    for s in range(n):
-        if labels[s] != -1 or not core[s]:
-            continue
-        top = 0
-        i = s
-        while True:
-            if labels[i] == -1:
-                labels[i] = label
-                if core[i]:
-                    for q in range(start[i], start[i + 1]):
-                        v = buf[q]
-                        if labels[v] == -1:
-                            stack[top] = v
-                            top += 1
-            if top == 0:
-                break
-            top -= 1
-            i = stack[top]
-        label += 1
-    return labels
-
-
 def dbscan(points: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
     """``(V,)`` DBSCAN labels of ``(V, 2)`` points (``-1`` = noise), as
     ``sklearn.cluster.DBSCAN(eps, min_samples=min_samples).fit_predict`` gives them: a point
@@ -341,76 +226,6 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
         if len(groups) >= config.max_candidates:
             break
     return groups
-
-
-@numba.njit(cache=True)
-def _cluster_extents(proj, labels, ids):  # pragma: no cover - compiled
-    """Per cluster ``ids[c]`` (sorted labels >= 0): the least and largest ``proj`` ``(M, D)``
-    of its points ``(C, D)`` each, and its members in ascending order,
-    ``flat[start[c]:start[c + 1]]`` (``np.flatnonzero(labels == ids[c])``)."""
-    c_n = ids.shape[0]
-    d_n = proj.shape[1]
-    pos = np.full(ids[c_n - 1] + 1, -1, dtype=np.int64)
-    for c in range(c_n):
-        pos[ids[c]] = c
-    lo = np.full((c_n, d_n), np.inf)
-    hi = np.full((c_n, d_n), -np.inf)
-    count = np.zeros(c_n, dtype=np.int64)
-    for p in range(labels.shape[0]):
-        lab = labels[p]
-        if lab < 0:
-            continue
-        c = pos[lab]
-        count[c] += 1
-        for d in range(d_n):
-            v = proj[p, d]
-            # NaN wins, as numpy's min / max propagate it
-            if v < lo[c, d] or v != v:
-                lo[c, d] = v
-            if v > hi[c, d] or v != v:
-                hi[c, d] = v
-    start = np.zeros(c_n + 1, dtype=np.int64)
-    for c in range(c_n):
-        start[c + 1] = start[c] + count[c]
-    fill = start[:-1].copy()
-    flat = np.empty(start[c_n], dtype=np.int64)
-    for p in range(labels.shape[0]):
-        lab = labels[p]
-        if lab < 0:
-            continue
-        c = pos[lab]
-        flat[fill[c]] = p
-        fill[c] += 1
-    return lo, hi, start, flat
-
-
-@numba.njit(cache=True)
-def _grow(ks, used, lo, hi, glo, ghi, limit, chosen):  # pragma: no cover - compiled
-    """The greedy merge of :func:`candidate_groups` for one seed: each unused cluster ``k``
-    in the order ``ks`` joins while the union's spread ``max(max(ghi, hi[k]) - min(glo,
-    lo[k]))`` stays within ``limit`` (``glo`` / ``ghi`` grow in place, ``used`` is marked).
-    Writes the clusters taken into ``chosen`` and returns how many."""
-    n = 0
-    d_n = glo.shape[0]
-    for q in range(ks.shape[0]):
-        k = ks[q]
-        if used[k]:
-            continue
-        m = -np.inf
-        for d in range(d_n):
-            v = max(ghi[d], hi[k, d]) - min(glo[d], lo[k, d])
-            if v > m or v != v:
-                m = v
-                if v != v:
-                    break
-        if m <= limit:
-            for d in range(d_n):
-                glo[d] = min(glo[d], lo[k, d])
-                ghi[d] = max(ghi[d], hi[k, d])
-            chosen[n] = k
-            n += 1
-            used[k] = True
-    return n
 
 
 def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
