@@ -633,20 +633,10 @@ def _increment(c: float, sn: float, u: float, v: float, r: float, a0: float, a1:
 
 
 @numba.njit(inline="always", **JIT)
-def _advance(k: int, X, Y, P, C, S, Uu, Vv, R, A0, A1, A2, A3, p: np.ndarray, w: np.ndarray,
-             dt: float, h2: float, s6: float, integrator: int):
+def _advance(k: int, X, Y, P, C, S, Uu, Vv, R, a0: float, a1: float, a2: float, a3: float,
+             p: np.ndarray, w: np.ndarray, dt: float, h2: float, s6: float, integrator: int):
     """Sample ``k``'s state (the arrays ``X .. R``) one rollout step on under thrust
-    ``A0[k] .. A3[k]``; returns its new position."""
-    return _advance_by(k, X, Y, P, C, S, Uu, Vv, R, A0[k], A1[k], A2[k], A3[k], p, w, dt, h2,
-                       s6, integrator)
-
-
-@numba.njit(inline="always", **JIT)
-def _advance_by(k: int, X, Y, P, C, S, Uu, Vv, R, a0: float, a1: float, a2: float, a3: float,
-                p: np.ndarray, w: np.ndarray, dt: float, h2: float, s6: float,
-                integrator: int):
-    """Sample ``k``'s state (the arrays ``X .. R``) one rollout step on under thrust
-    ``a0 .. a3``; returns its new position."""
+    ``a0 .. a3`` [N]; returns its new position."""
     c = C[k]
     sn = S[k]
     u = Uu[k]
@@ -800,8 +790,8 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                 traj[2, 0, k] = x0[2]
         for t in range(T):
             for k in range(k0, k1):
-                _advance_by(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t, k], applied[1, t, k],
-                            applied[2, t, k], applied[3, t, k], p, w, dt, h2, s6, integrator)
+                _advance(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t, k], applied[1, t, k],
+                         applied[2, t, k], applied[3, t, k], p, w, dt, h2, s6, integrator)
             if not paper:
                 for k in range(k0, k1):
                     cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k],
@@ -910,8 +900,8 @@ def rollout_poses(x0: np.ndarray, applied: np.ndarray, order: np.ndarray, p: np.
         st[:, k] = start
         out[q, 0, :] = x0[:3]
         for t in range(T):
-            _advance(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t], applied[1, t],
-                     applied[2, t], applied[3, t], p, w, dt, h2, s6, integrator)
+            _advance(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t, k], applied[1, t, k],
+                     applied[2, t, k], applied[3, t, k], p, w, dt, h2, s6, integrator)
             out[q, t + 1, 0] = X[k]
             out[q, t + 1, 1] = Y[k]
             out[q, t + 1, 2] = P[k]
