@@ -176,7 +176,6 @@ def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
         _dense,
         _distance_field,
         _neighbor_counts,
-        _occupied,
         _occupied_among,
     )
 
@@ -199,11 +198,6 @@ def test_the_compiled_map_helpers_match_the_numpy_and_scipy_they_replaced():
             assert np.array_equal(dense, full >= need)
             assert need == 1 or 0 < dense.sum() < dense.size
     E = rng.uniform(0.0, 3.0, (40, 50))
-    occ = np.empty(E.shape, dtype=bool)
-    ii, jj = _occupied(E, 1.5, occ)
-    assert np.array_equal(occ, E >= 1.5)
-    ri, rj = np.nonzero(E >= 1.5)
-    assert np.array_equal(ii, ri) and np.array_equal(jj, rj)
     # among candidates: the old occupied cells and the hit ones (repeats, any order)
     old = np.flatnonzero(E >= 2.5)
     hits = np.concatenate([rng.integers(0, E.size, 300), old[:5]])
@@ -258,7 +252,6 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
     from mppidock.control.obstacle_grid import (
         _distance_field,
         _distance_field_update,
-        _mask_diff,
         _sorted_diff,
     )
 
@@ -275,8 +268,6 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
         new.flat[flip] = ~new.flat[flip]
         ai, aj = np.nonzero(new & ~occ)
         ri, rj = np.nonzero(occ & ~new)
-        got = _mask_diff(new, occ)
-        assert all(np.array_equal(g, w) for g, w in zip(got, (ai, aj, ri, rj), strict=True))
         added, removed = _sorted_diff(np.flatnonzero(new), np.flatnonzero(occ))
         assert np.array_equal(added, np.flatnonzero(new & ~occ))
         assert np.array_equal(removed, np.flatnonzero(occ & ~new))

@@ -175,34 +175,10 @@ def _distance_field_update(D, ci, cj, ai, aj, ri, rj, h, cap):
 
 
 @numba.njit(cache=True)
-def _occupied(E, level, occ):
-    """``occ[:] = E >= level``; returns the indices of the occupied cells in C order (as
-    ``np.nonzero(occ)`` orders them)."""
-    nx, ny = E.shape
-    n = 0
-    for i in range(nx):
-        for j in range(ny):
-            v = E[i, j] >= level
-            occ[i, j] = v
-            if v:
-                n += 1
-    ii = np.empty(n, dtype=np.int64)
-    jj = np.empty(n, dtype=np.int64)
-    k = 0
-    for i in range(nx):
-        for j in range(ny):
-            if occ[i, j]:
-                ii[k] = i
-                jj[k] = j
-                k += 1
-    return ii, jj
-
-
-@numba.njit(cache=True)
 def _occupied_among(E, level, old, hits):
     """The flat (C order) indices, sorted, of the cells with ``E >= level`` among the
-    cells ``old`` (sorted) and ``hits`` (any order): :func:`_occupied`'s cells where no
-    other cell can be occupied, as after an evidence update whose only gains are the hit
+    cells ``old`` (sorted) and ``hits`` (any order): every occupied cell where no other
+    cell can be occupied, as after an evidence update whose only gains are the hit
     cells' (the decay and the freeing keep a fraction at most 1 of a cell's evidence, so a
     cell below ``level`` before and not hit stays below)."""
     Ef = E.ravel()
@@ -231,8 +207,8 @@ def _occupied_among(E, level, old, hits):
 @numba.njit(cache=True)
 def _sorted_diff(new, old):
     """``(added, removed)``: the values of sorted ``new`` not in sorted ``old`` and those of
-    ``old`` not in ``new``, each sorted (flat cell indices: the C order of
-    :func:`_mask_diff`)."""
+    ``old`` not in ``new``, each sorted (flat cell indices: C order, as ``np.nonzero``
+    orders cells)."""
     added = np.empty(new.shape[0], dtype=np.int64)
     removed = np.empty(old.shape[0], dtype=np.int64)
     na = 0
@@ -252,49 +228,6 @@ def _sorted_diff(new, old):
             a += 1
             b += 1
     return added[:na].copy(), removed[:nr].copy()
-
-
-@numba.njit(cache=True)
-def _mask_diff(new, old):
-    """The cells set in ``new`` and not ``old`` ``(ai, aj)`` and those set in ``old`` and not
-    ``new`` ``(ri, rj)``, each in C order (as ``np.nonzero`` orders them), of two C-ordered
-    bool grids of one shape. The grids are compared 8 cells (one 64-bit word) at a time and
-    only the words that differ are looked into (a scan changes a few cells of 130 000)."""
-    nf = new.ravel()
-    of = old.ravel()
-    n = nf.shape[0]
-    ny = new.shape[1]
-    nw = n // 8
-    w_new = nf[: 8 * nw].view(np.uint64)
-    w_old = of[: 8 * nw].view(np.uint64)
-    # The cells to look at, as ranges: the differing words, then the cells past the last
-    # whole word.
-    starts = np.empty(nw + 1, dtype=np.int64)
-    m = 0
-    for w in range(nw):
-        starts[m] = 8 * w
-        m += w_new[w] != w_old[w]
-    starts[m] = 8 * nw
-    # at most every cell looked at differs
-    bound = min(n, 8 * m + (n - 8 * nw))
-    ai = np.empty(bound, dtype=np.int64)
-    aj = np.empty(bound, dtype=np.int64)
-    ri = np.empty(bound, dtype=np.int64)
-    rj = np.empty(bound, dtype=np.int64)
-    a = 0
-    r = 0
-    for q in range(m + 1):
-        for c in range(starts[q], starts[q] + 8 if q < m else n):
-            if nf[c] != of[c]:
-                if nf[c]:
-                    ai[a] = c // ny
-                    aj[a] = c % ny
-                    a += 1
-                else:
-                    ri[r] = c // ny
-                    rj[r] = c % ny
-                    r += 1
-    return ai[:a].copy(), aj[:a].copy(), ri[:r].copy(), rj[:r].copy()
 
 
 @numba.njit(cache=True)

@@ -283,8 +283,8 @@ class ObstacleMap:
         """Make the occupied cells ``occ`` the map's: its mask, cell centers, version and
         distance field (``idx``: ``(ii, jj)`` ``np.nonzero(occ)`` when the caller has it;
         ``diff``: ``(ai, aj, ri, rj)``, the cells added to and removed from the current
-        mask, each in C order (as :func:`~mppidock.control.obstacle_grid._mask_diff` gives
-        them), given when the field may be updated from the current one, in its buffer).
+        mask, each in C order (as ``np.nonzero`` gives them), given when the field may be
+        updated from the current one, in its buffer).
         Returns True."""
         cfg = self.config
         self.mask = occ
