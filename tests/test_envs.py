@@ -471,7 +471,7 @@ def test_environment_action_space_is_the_fast_box():
 def test_lidar_sectors_are_numpys_reduceat_minima():
     # the compiled sector minima against np.minimum.reduceat of the clipped ranges: misses,
     # NaN, ranges past the maximum, zeros of either sign and negatives (numpy's path)
-    from mppidock.envs.docking import sector_minima
+    from mppidock.envs.observe import sector_minima
 
     def numpy_minima(r, mr, sectors):
         r = np.clip(np.where(np.isfinite(r) & (r <= mr), r, mr), 0.0, mr)

@@ -9,7 +9,9 @@ import math
 import numpy as np
 
 from mppidock.config import VesselParams
-from mppidock.faults.detect import (
+from mppidock.faults.detect import ThrusterFaultDetector
+from mppidock.faults.detect_kernels import max_norm, unexplainable
+from mppidock.faults.detect_rules import (
     ALPHA_MAX,
     BETA_MAX,
     LOST_GAIN,
@@ -17,9 +19,7 @@ from mppidock.faults.detect import (
     REDUCED_MAX,
     STUCK_T,
     ZERO_BAND,
-    ThrusterFaultDetector,
 )
-from mppidock.faults.detect_kernels import max_norm, unexplainable
 
 DT = 0.1
 V = VesselParams()
@@ -167,7 +167,7 @@ def test_a_window_no_fault_can_explain_is_never_one_that_qualifies():
     # unexplainable decides whether update() may pass over the diagnosis: wherever it
     # says no fault hypothesis can explain EXPLAINED of the window, the diagnosis indeed
     # does not qualify; noise windows are passed over, fault windows are diagnosed
-    from mppidock.faults.detect import EXPLAINED
+    from mppidock.faults.detect_rules import EXPLAINED
 
     rng = np.random.default_rng(5)
     passed = {k: 0 for k in range(5)}

@@ -30,6 +30,7 @@ from collections import deque
 import numpy as np
 
 from mppidock.config import VesselParams
+from mppidock.faults import detect_rules as rules
 from mppidock.faults.boxlsq import box_lsq, mismatch_fits
 from mppidock.faults.detect_kernels import (
     max_norm,
@@ -40,45 +41,8 @@ from mppidock.faults.detect_kernels import (
 )
 from mppidock.vessel.model import param_vector, thrust_matrix
 
-EXPLAINED = 0.8  # -, share of the window's residual energy a fault hypothesis must explain
-MARGIN = 0.15  # -, and a reduced thruster this much more than the mismatch hypothesis
-ZERO_BAND = 0.5  # N, a fitted stuck value this close to zero is taken as zero
-REDUCED_MAX = 0.9  # -, a share above this is no reduced thruster
-LOST_GAIN = 0.25  # -, a reduced thruster delivering less than this share is taken as lost
-STUCK_T = 3.0  # -, standard errors a fitted stuck value must be from zero (else: lost)
-NOISE_FLOOR = 0.05  # N (per thruster), the residual's floor in the information criterion
-MIN_TICKS = 4  # ticks of a suspicion before it is diagnosed
-CONFIRM = 3  # consecutive ticks the same first fault must be the best hypothesis
-CONFIRM_MORE = 6  # the same, for a fault while another is known (or a re-fit)
-SUSPECT_K = 3.0  # -, a suspicion needs this many times the quiet residual's RMS too
-NOISE_TAU = 100  # ticks, the time constant of that RMS (updated on quiet ticks)
-# N: the least detection threshold. Where the quiet residual is small (the true state, or a
-# plant that is the model) the threshold is SUSPECT_K x that residual's RMS, between this
-# floor and ``detect_threshold_n``: sway thrusters lost while asked for 0.04-0.13 N, the
-# residual exactly the loss, were not diagnosed within 2 s under the fixed 0.15 N (10 of
-# the 13 thruster-loss episodes of the 50-per-family campaign that missed it:
-# docs/faults.md, "Detection threshold"). The floor is the information criterion's noise
-# floor: below it a residual counts as noise.
-THRESHOLD_FLOOR = NOISE_FLOOR
-NOISE_MIN_TICKS = 10  # quiet ticks before that RMS is trusted (until then the fixed one)
-# N: the thrust a second fault, a pair or a re-fit must leave undelivered on average (a
-# stale reference or a plant mismatch near the berth, where the commands are tenths of a
-# newton, looked like both surge thrusters lost)
-SECOND_MIN_N = 1.0
-RELEASE = 3  # windows a suspicion no fault explains is kept before it is dropped
-ALPHA_MAX = 0.5  # -, the mismatch hypothesis' thrust factor bound (a plant +-50 %)
-BETA_MAX = 1.0  # -, its damping factor bound
-# N (weighted, per axis): its constant's bound (a stuck thruster's push must not pass for a
-# stale reference; the reference was off by 0.2-0.45 N under a 30 % plant mismatch)
-OFFSET_MAX = 0.5
-# N (weighted, RMS per tick): a fault's own signature over the window must differ this much
-# from the best bounded mismatch fitted to it, else the window cannot tell the fault from a
-# healthy plant that is not the model (under a 30 % heavier plant a thruster near the berth,
-# commanded a steady 1.4-1.6 N, looked stuck at 1.67 N: its signature differed by 0.055 N;
-# a thruster halved while commanded 3 N sines differs by 0.11-0.3 N within 0.4-1 s)
-DISTINCT_N = 0.1
 # the mismatch fit's bounds: alpha, beta, the constant per axis
-_MISMATCH_LIM = np.array([ALPHA_MAX, BETA_MAX] + [OFFSET_MAX] * 3)
+_MISMATCH_LIM = np.array([rules.ALPHA_MAX, rules.BETA_MAX] + [rules.OFFSET_MAX] * 3)
 _EYE3 = np.eye(3)
 _EYE_BLOCKS: dict = {}  # ticks n -> the (3 n, 3) identity blocks of the mismatch design
 
@@ -103,8 +67,8 @@ class ThrusterFaultDetector:
         self.vessel = vessel
         self.dt = float(dt)
         self.threshold = float(threshold)
-        self.n = max(MIN_TICKS, int(round(window_s / dt)))
-        self.lag = self.n + MIN_TICKS  # ticks the quiet reference lags the estimate
+        self.n = max(rules.MIN_TICKS, int(round(window_s / dt)))
+        self.lag = self.n + rules.MIN_TICKS  # ticks the quiet reference lags the estimate
         self._p = param_vector(vessel)
         self._B = thrust_matrix(vessel)
         self._m = np.array([vessel.m11, vessel.m22, vessel.m33])
@@ -179,8 +143,8 @@ class ThrusterFaultDetector:
         A = self._mismatch_design(Bf, Dn)
         ss_low, c2, alpha, mis_left = self._window_fits(R, A)
         # alpha B f + beta D nu alone (no constant): what a reduced thruster must beat
-        a2 = min(max(float(c2[0]), -ALPHA_MAX), ALPHA_MAX)
-        b2 = min(max(float(c2[1]), -BETA_MAX), BETA_MAX)
+        a2 = min(max(float(c2[0]), -rules.ALPHA_MAX), rules.ALPHA_MAX)
+        b2 = min(max(float(c2[1]), -rules.BETA_MAX), rules.BETA_MAX)
         # The products through BLAS here (numpy's: R @ b, proj @ proj, f @ f, proj @ f),
         # every other sum compiled in _window_sums with numpy's elementwise operations and
         # summation order: the numbers of the plain numpy formulation (tested).
@@ -205,7 +169,7 @@ class ThrusterFaultDetector:
                                 pi, pj)
         if total <= 1e-12:
             return None
-        floor = NOISE_FLOOR ** 2
+        floor = rules.NOISE_FLOOR ** 2
         log_n = math.log(N)
         log = math.log
 
@@ -222,15 +186,15 @@ class ThrusterFaultDetector:
                 continue
             # lost unless the stuck value is clearly not zero: beyond the zero band and
             # STUCK_T standard errors (of the thrust it delivers, over the window's ticks)
-            var = max(float(dev_[i]) / max(n_t - 1, 1), NOISE_FLOOR ** 2)
-            if abs(v) > ZERO_BAND and n_t * v * v > STUCK_T ** 2 * var:
+            var = max(float(dev_[i]) / max(n_t - 1, 1), rules.NOISE_FLOOR ** 2)
+            if abs(v) > rules.ZERO_BAND and n_t * v * v > rules.STUCK_T ** 2 * var:
                 hyps.append(("stuck", (i,), v, float(ss_s_[i]), 1, float(miss_v[i])))
             else:
                 hyps.append(("lost", (i,), 0.0, float(ss_l_[i]), 0, float(miss_0[i])))
             g = float(g1[i])
             # below LOST_GAIN the lost hypothesis stands for it; above REDUCED_MAX it
             # delivers (about) what it is told
-            if g == g and LOST_GAIN <= 1.0 + g <= REDUCED_MAX:
+            if g == g and rules.LOST_GAIN <= 1.0 + g <= rules.REDUCED_MAX:
                 hyps.append(("reduced", (i,), 1.0 + g, float(ss_r_[i]), 1, float(miss_r[i])))
         for k, (i, j) in enumerate(pl):
             hyps.append(("pair", (i, j), 0.0, float(ss_p[k]), 0, float(miss_p[k])))
@@ -255,11 +219,11 @@ class ThrusterFaultDetector:
         commands, ``A`` the mismatch design, ``n_t`` the window's ticks)."""
         kind, thr, par, ss, _, miss = best
         explained = 1.0 - ss / total
-        if kind == "stuck" and abs(par) < ZERO_BAND:
+        if kind == "stuck" and abs(par) < rules.ZERO_BAND:
             kind, par = "lost", 0.0
-        if kind == "reduced" and par < LOST_GAIN:
+        if kind == "reduced" and par < rules.LOST_GAIN:
             kind, par = "lost", 0.0
-        if kind == "reduced" and explained < 1.0 - ss_mis / total + MARGIN:
+        if kind == "reduced" and explained < 1.0 - ss_mis / total + rules.MARGIN:
             kind = "mismatch"  # a single thruster's share, or the whole plant's thrust
         if kind not in ("none", "mismatch") and ss >= ss_nuis:
             # the fault wins only by its fewer parameters, and its own signature over the
@@ -268,7 +232,7 @@ class ThrusterFaultDetector:
             # too steady on the suspected thruster); wait for more excitation
             sig = self._signature(kind, thr, par, F)
             _, sig_left = self._mismatch_left(sig, A)
-            if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= DISTINCT_N:
+            if math.sqrt(float(np.sum(sig_left ** 2)) / n_t) <= rules.DISTINCT_N:
                 kind = "unresolved"
         return kind, thr, par, explained, miss
 
@@ -369,16 +333,16 @@ class ThrusterFaultDetector:
         ``[THRESHOLD_FLOOR, threshold]``; ``threshold`` until ``NOISE_MIN_TICKS`` quiet
         ticks have been seen. With navigation from sensors the RMS is 0.2-1 N and this is
         ``threshold``."""
-        if self._quiet_n < NOISE_MIN_TICKS:
+        if self._quiet_n < rules.NOISE_MIN_TICKS:
             return self.threshold
-        ms = self._ms / (1.0 - (1.0 - 1.0 / NOISE_TAU) ** self._quiet_n)
-        return min(self.threshold, max(THRESHOLD_FLOOR, SUSPECT_K * math.sqrt(ms)))
+        ms = self._ms / (1.0 - (1.0 - 1.0 / rules.NOISE_TAU) ** self._quiet_n)
+        return min(self.threshold, max(rules.THRESHOLD_FLOOR, rules.SUSPECT_K * math.sqrt(ms)))
 
     def _qualifies(self, h: tuple | None, threshold: float | None = None) -> bool:
         threshold = self.noise_threshold() if threshold is None else threshold
         if h is None or h[0] in ("none", "mismatch", "unresolved"):
             return False
-        return h[3] >= EXPLAINED and h[4] > threshold
+        return h[3] >= rules.EXPLAINED and h[4] > threshold
 
     # ------------------------------------------------------------------ per tick
     def update(self, t: float, prev_state: np.ndarray, prev_cmd: np.ndarray,
@@ -401,8 +365,8 @@ class ThrusterFaultDetector:
         if self._ref is None:
             # np.linalg.norm of a vector: the square root of its dot with itself
             norm = math.sqrt(float(wtau.dot(wtau)))
-            if norm <= max(thr, SUSPECT_K * math.sqrt(self._ms)):
-                self._ms += (norm * norm - self._ms) / NOISE_TAU
+            if norm <= max(thr, rules.SUSPECT_K * math.sqrt(self._ms)):
+                self._ms += (norm * norm - self._ms) / rules.NOISE_TAU
                 self._quiet_n += 1
                 return None  # quiet
             self._ref = ref.copy()  # a suspicion: freeze the reference from before it
@@ -411,14 +375,14 @@ class ThrusterFaultDetector:
             self._streak = None
         self._res.append(entry)
         self._suspect_ticks += 1
-        if len(self._res) < MIN_TICKS:
+        if len(self._res) < rules.MIN_TICKS:
             return None
         R = np.array([r for r, _, _ in self._res])
         F = np.array([c for _, c, _ in self._res])
         Dn = np.array([d for _, _, d in self._res])
         skip = np.array([i in self.gains for i in range(4)])
         _, pi, pj = self._live_pairs()
-        if unexplainable(R, F, self._Bw, self._bb, skip, pi, pj, EXPLAINED):
+        if unexplainable(R, F, self._Bw, self._bb, skip, pi, pj, rules.EXPLAINED):
             # no fault hypothesis can explain EXPLAINED of it: whichever diagnosis wins,
             # it does not qualify (the diagnosis itself only if last_hypothesis is read)
             h = None
@@ -429,7 +393,7 @@ class ThrusterFaultDetector:
         if not self._qualifies(h, thr):
             self._streak = None
             quiet = max_norm(R) <= thr
-            if quiet and len(self._res) >= self.n or self._suspect_ticks >= RELEASE * self.n:
+            if quiet and len(self._res) >= self.n or self._suspect_ticks >= rules.RELEASE * self.n:
                 self._ref = None  # nothing there, or nothing a fault explains: drop it
                 self._res.clear()
             return None
@@ -437,22 +401,24 @@ class ThrusterFaultDetector:
         count = self._streak[1] + 1 if self._streak and self._streak[0] == key else 1
         self._streak = (key, count)
         more = bool(self.faulty) or h[0] in ("refit", "pair")
-        if more and h[4] <= max(self.threshold, SECOND_MIN_N):
+        if more and h[4] <= max(self.threshold, rules.SECOND_MIN_N):
             if h[0] == "pair" and not self.faulty:
                 # a first pair asked for little thrust: declared once it has been the best
                 # for RELEASE whole windows in a row (the streak is kept)
-                if count < RELEASE * self.n:
+                if count < rules.RELEASE * self.n:
                     return None
             else:
                 self._streak = None  # too little thrust missing to end the docking on
                 return None
-        if count < (CONFIRM_MORE if more else CONFIRM) or (more and len(self._res) < self.n):
+        need = rules.CONFIRM_MORE if more else rules.CONFIRM
+        if count < need or (more and len(self._res) < self.n):
             return None
         kind, thr, par = h[0], h[1], h[2]
         vmin, vmax = self.vessel.thrust_min, self.vessel.thrust_max
         new = None
         if kind == "refit":
-            self.failed[thr[0]] = 0.0 if abs(par) < ZERO_BAND else float(np.clip(par, vmin, vmax))
+            stuck_at = float(np.clip(par, vmin, vmax))
+            self.failed[thr[0]] = 0.0 if abs(par) < rules.ZERO_BAND else stuck_at
             self.refits += 1
         else:
             for i in thr:

@@ -19,6 +19,7 @@ from mppidock.perception.estimate import DockEstimate, entry_point, same_reading
 from mppidock.perception.linejoin import refit_near_parallel, step_parts
 from mppidock.perception.lines import Line, extract_lines, seeded_rng
 from mppidock.perception.noisefit import debiased_lines, refit_reading
+from mppidock.perception.prior import Prior
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
@@ -101,37 +102,6 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
         est = dataclasses.replace(est, noise_sigma=float(prepared.noise_sigma),
                                   noise_stamp=float(scan.stamp))
     return est
-
-
-@dataclass(frozen=True)
-class Prior:
-    """A rough expected berth pose (e.g. from a chart): ``pose (3,)`` world ``(x, y, theta)``
-    [m, m, rad], ``sigma_pos`` [m] and ``sigma_theta`` [rad] its uncertainty. A reading is
-    this berth when its Mahalanobis distance squared is within ``gate`` (chi2, 3 dof)."""
-
-    pose: np.ndarray
-    sigma_pos: float
-    sigma_theta: float
-    gate: float = 16.27  # chi2(3 dof) at 0.999, as track_gate_chi2
-
-    def __post_init__(self) -> None:
-        p = np.asarray(self.pose, dtype=float).reshape(-1)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"prior must be a finite (x, y, theta), got {self.pose!r}")
-        object.__setattr__(self, "pose", p)
-        for name in ("sigma_pos", "sigma_theta", "gate"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or v <= 0:
-                raise ValueError(f"prior_sigma: {name} must be a finite number > 0, got {v!r}")
-
-    def d2(self, center, theta: float) -> float:
-        dx, dy = float(center[0]) - self.pose[0], float(center[1]) - self.pose[1]
-        dt = float(wrap_angle(theta - self.pose[2]))
-        return (dx * dx + dy * dy) / self.sigma_pos ** 2 + dt * dt / self.sigma_theta ** 2
-
-    def admits(self, center, theta: float) -> bool:
-        return self.d2(center, theta) <= self.gate
 
 
 def _spread(points: np.ndarray) -> float:

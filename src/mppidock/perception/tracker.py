@@ -50,9 +50,10 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.approach import approach_length
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.detector import Prior, detect_dock, pose_contradicted, prepare_scan
+from mppidock.perception.detector import detect_dock, pose_contradicted, prepare_scan
 from mppidock.perception.estimate import DockEstimate, entry_point
 from mppidock.perception.modes import Mode, sanitize, wrap_scalar
+from mppidock.perception.prior import Prior
 
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
