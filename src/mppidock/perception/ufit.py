@@ -234,12 +234,14 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     n = len(lines)
     grp = list(alone) if alone is not None else [-1] * n
 
-    def one_group(*ks: int) -> bool:
-        """Whether lines ``ks`` all belong to one group (their readings are left out)."""
-        return grp[ks[0]] >= 0 and all(grp[k] == grp[ks[0]] for k in ks)
-
+    # a reading all of whose lines k have one group number grp[k] >= 0 is left out
     tab = _LineTable(lines, config)
     inv_w = [1.0 / w for w in tab.weight]  # [rad^2] per line
+    ang = tab.angle
+    ptol, ptol_max = config.parallel_tol, 2.5 * config.parallel_tol
+    half_pi = math.pi / 2
+    # par(k, k) of every line (the back wall's tolerance against itself, as par gives it)
+    par_self = [min(max(ptol, 3.0 * math.sqrt(w + w)), ptol_max) for w in inv_w]
 
     def _make(lines, roles, hint, dock, config, kind, priors=()):  # noqa: F811 - the table's
         return tab.make(roles, hint, dock, config, kind, priors)
@@ -247,11 +249,10 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     def axis_angle(lines, roles, config):  # noqa: F811 - the table's
         return tab.axis_angle(roles, config)
 
-    def par(a: int, b: int) -> float:
-        """Angle tolerance [rad] of lines ``a`` and ``b``: parallel_tol, widened to 3 sigma of
-        the two directions for short or sparse walls (at most 2.5 x parallel_tol)."""
-        sig = math.sqrt(inv_w[a] + inv_w[b])
-        return min(max(config.parallel_tol, 3.0 * sig), 2.5 * config.parallel_tol)
+    # par(a, b), the angle tolerance [rad] of lines a and b, is parallel_tol widened to 3
+    # sigma of the two directions for short or sparse walls (at most 2.5 x parallel_tol):
+    # min(max(ptol, 3 sqrt(inv_w[a] + inv_w[b])), 2.5 ptol), written out in the loops below
+    # (as are one_group's tests and _wrap_pi_half: the same operations)
 
     def side_labels(i, j, v):
         """(label_i, label_j): the one further along +v is port."""
@@ -259,16 +260,21 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             return "side_port", "side_starboard"
         return "side_starboard", "side_port"
 
-    # --- parallel pairs (+ back wall)
-    for i in range(n):
+    # --- parallel pairs (+ back wall); nothing to read of them without "full" or "pair"
+    full = "full" in kinds
+    for i in range(n if full or "pair" in kinds else 0):
+        if not ok[i]:
+            continue
+        gi = grp[i]
         for j in range(i + 1, n):
-            if not (ok[i] and ok[j]):
+            if not ok[j]:
                 continue
-            if "full" not in kinds and one_group(i, j):
+            if not full and gi >= 0 and grp[j] == gi:
                 continue  # every reading of this pair alone is left out
-            li, lj = lines[i], lines[j]
-            if abs(_wrap_pi_half(li.angle - lj.angle)) > par(i, j):
+            tol = min(max(ptol, 3.0 * math.sqrt(inv_w[i] + inv_w[j])), ptol_max)
+            if abs((ang[i] - ang[j] + half_pi) % math.pi - half_pi) > tol:
                 continue
+            li, lj = lines[i], lines[j]
             sep = 0.5 * (abs(li.normal @ lj.midpoint - li.offset)
                          + abs(lj.normal @ li.midpoint - lj.offset))
             if abs(sep - dock.width) > config.width_tol:
@@ -282,12 +288,13 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                 continue
             lab_i, lab_j = side_labels(i, j, perp)
             mid_lat = 0.5 * (li.midpoint @ perp + lj.midpoint @ perp)
-            for k in range(n if "full" in kinds else 0):
-                if k in (i, j) or not ok[k] or one_group(i, j, k):
+            pair_group = gi >= 0 and grp[j] == gi
+            for k in range(n if full else 0):
+                if k == i or k == j or not ok[k] or (pair_group and grp[k] == gi):
+                    continue
+                if abs((ang[k] - ax - half_pi + half_pi) % math.pi - half_pi) > par_self[k]:
                     continue
                 lk = lines[k]
-                if abs(_wrap_pi_half(lk.angle - ax - math.pi / 2)) > par(k, k):
-                    continue
                 if abs(float(lk.midpoint @ perp) - mid_lat) > hw + config.corner_tol:
                     continue
                 if _crosses(float(np.max(np.abs(lk.ends @ perp - mid_lat))) - hw, lk.length,
@@ -307,7 +314,7 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                     roles = ((i, lab_j), (j, lab_i), (k, "back"))
                 out.append(_make(lines, roles, sgn * dirp, dock, config, "full"))
             # pair alone: both directions, along-axis position from the extents
-            for sgn in ((1.0, -1.0) if "pair" in kinds and not one_group(i, j) else ()):
+            for sgn in ((1.0, -1.0) if "pair" in kinds and not pair_group else ()):
                 roles = ((i, lab_i), (j, lab_j)) if sgn > 0 else ((i, lab_j), (j, lab_i))
                 for a0 in _anchors(lo, hi, dock.depth, pair_run_on):
                     out.append(_make(lines, roles, sgn * dirp, dock, config, "pair",
@@ -315,12 +322,16 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
 
     # --- L: one side wall + the back wall meeting it at a corner
     for i in range(n if "L" in kinds else 0):
+        if not ok[i]:
+            continue
+        gi = grp[i]
         for k in range(n):
-            if i == k or not (ok[i] and ok[k]) or one_group(i, k):
+            if i == k or not ok[k] or (gi >= 0 and grp[k] == gi):
+                continue
+            tol = min(max(ptol, 3.0 * math.sqrt(inv_w[i] + inv_w[k])), ptol_max)
+            if abs((ang[i] - ang[k] - half_pi + half_pi) % math.pi - half_pi) > tol:
                 continue
             li, lk = lines[i], lines[k]
-            if abs(_wrap_pi_half(li.angle - lk.angle - math.pi / 2)) > par(i, k):
-                continue
             # the back's end nearest the side line, and the side's end nearest the back line
             db_end = np.abs(lk.ends @ li.normal - li.offset)
             ds_end = np.abs(li.ends @ lk.normal - lk.offset)
@@ -347,13 +358,13 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     if "back" in kinds or "side" in kinds:
         for k in range(n):
             lk = lines[k]
-            if not ok[k] or lk.length < config.single_wall_min_length or one_group(k):
+            if not ok[k] or lk.length < config.single_wall_min_length or grp[k] >= 0:
                 continue
             nk, dk = lk.normal, lk.direction
+            lo, hi = _extent(lk, dk)
             # as the back wall, berth toward the sensor (u = -n) or away (u = +n)
             for sgn in ((-1.0, 1.0) if "back" in kinds else ()):
                 hint = sgn * nk
-                lo, hi = _extent(lk, dk)
                 for a0 in _anchors(lo, hi, dock.width + t):
                     out.append(_make(lines, ((k, "back"),), hint, dock, config, "back",
                                      priors=((dk, a0),)))
@@ -363,7 +374,6 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                     hint = sgn * dk
                     v = np.array([-hint[1], hint[0]])
                     label = "side_port" if float(v @ (-e * nk)) > 0 else "side_starboard"
-                    lo, hi = _extent(lk, dk)
                     for a0 in _anchors(lo, hi, dock.depth):
                         out.append(_make(lines, ((k, label),), hint, dock, config, "side",
                                          priors=((dk, a0),)))
