@@ -23,11 +23,12 @@ from mppidock.config import DockConfig
 from mppidock.control.field import wall_boxes
 from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
+from mppidock.perception import uscore_kernels as _k
 from mppidock.perception.uscore_kernels import (
     _chord_returns,
     _intruders,
+    _score_counts,
     _score_kernel,
-    _score_placed,
 )
 from mppidock.world.frames import transform_segments
 from mppidock.world.geometry import dock_walls
@@ -88,6 +89,32 @@ def _wall_box_tuple(dock: DockConfig) -> tuple:
     if boxes is None:
         boxes = _BOX_CACHE[key] = tuple(float(v) for v in wall_boxes(dock).ravel())
     return boxes
+
+
+_PARAMS: dict[tuple[int, int], tuple] = {}
+
+
+def _score_params(dock: DockConfig, config: PerceptionConfig) -> np.ndarray:
+    """``_score_counts``' parameter array of ``dock`` and ``config`` (kept for the pair of
+    objects: both are frozen, and a scan's readings are scored with the same two)."""
+    got = _PARAMS.get((id(dock), id(config)))
+    if got is not None and got[0] is dock and got[1] is config:
+        return got[2]
+    prm = np.empty(_k.N_PARAMS)
+    t = dock.wall_thickness
+    prm[_k.P_RADIUS] = 0.5 * math.hypot(dock.depth + t, dock.width + t) + 0.05
+    prm[_k.P_RANGE_TOL], prm[_k.P_POSE_TOL] = config.score_range_tol, config.score_pose_tol
+    prm[_k.P_COS_FLOOR], prm[_k.P_END_MARGIN] = config.score_cos_floor, config.score_end_margin
+    prm[_k.P_HD], prm[_k.P_HW], prm[_k.P_HT] = dock.depth / 2, dock.width / 2, t / 2
+    prm[_k.P_BOXES:_k.P_BOXES + 12] = _wall_box_tuple(dock)
+    prm[_k.P_MARGIN], prm[_k.P_TOL] = config.intrude_margin, config.intrude_tol
+    prm[_k.P_FACE_BAND], prm[_k.P_BLOCK_W] = config.open_face_band, config.score_block_weight
+    prm[_k.P_EXCUSE], prm[_k.P_RATIO] = config.dropout_excuse, config.wall_through_ratio
+    prm[_k.P_LEAST], prm[_k.P_CONTRA_W] = config.wall_through_min, config.score_contra_weight
+    if len(_PARAMS) >= 16:  # a noisy scan's scaled configuration is new on every scan
+        _PARAMS.clear()
+    _PARAMS[(id(dock), id(config))] = (dock, config, prm)
+    return prm
 
 
 @dataclass
@@ -152,32 +179,33 @@ def score_hypothesis(h: Hypothesis, origin: np.ndarray, psi: float, angles: np.n
     :class:`~mppidock.perception.detector.ScanContext` holds one).
     """
     segs_local, wall = model_segments_local(dock)
+    ws = np.zeros(3, dtype=np.int64)
+    if npblas.AVAILABLE:  # the whole of it in one compiled call (the same numbers)
+        wth = np.zeros(3, dtype=np.int64)
+        (h.n_pred, h.support, h.contra, h.intruders, h.blocked, h.seen_through,
+         h.score) = _score_counts(npblas.FNS, segs_local, wall, _score_params(dock, config),
+                                  float(origin[0]), float(origin[1]), float(psi), angles,
+                                  ranges, points, float(h.center[0]), float(h.center[1]),
+                                  float(h.theta), float(max_range), int(stride),
+                                  float(dropout), ws, wth, *_trig(trig, angles))
+        h.wall_support, h.wall_through = ws, wth
+        return
+    # numpy's products (the reference of the compiled call above)
     radius = _RADIUS.get((dock.depth, dock.width, dock.wall_thickness))
     if radius is None:
         radius = _RADIUS[(dock.depth, dock.width, dock.wall_thickness)] = 0.5 * math.hypot(
             dock.depth + dock.wall_thickness, dock.width + dock.wall_thickness) + 0.05
-    ws = np.zeros(3, dtype=np.int64)
     wt = np.zeros((2, 3), dtype=np.int64)
     t = dock.wall_thickness
-    if npblas.AVAILABLE:
-        n_pred, sup, con, miss, intr, blk = _score_placed(
-            npblas.FNS, segs_local, wall, float(origin[0]), float(origin[1]), float(psi),
-            angles, ranges, points, float(h.center[0]), float(h.center[1]), float(h.theta),
-            radius, float(max_range), config.score_range_tol, config.score_pose_tol,
-            config.score_cos_floor, config.score_end_margin, dock.depth / 2, dock.width / 2,
-            t / 2, _wall_box_tuple(dock), config.intrude_margin, config.intrude_tol,
-            config.open_face_band, ws, wt, *_trig(trig, angles))
-    else:
-        segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
-        n_pred, sup, con, miss = _score_kernel(
-            float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
-            float(h.center[0]), float(h.center[1]), radius, float(max_range),
-            config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
-            config.score_end_margin, ws, wt, *_trig(trig, angles))
-        intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]),
-                               float(h.theta), dock.depth / 2, dock.width / 2, t / 2,
-                               _wall_box_tuple(dock), config.intrude_margin,
-                               config.intrude_tol, config.open_face_band)
+    segs = np.ascontiguousarray(place_segments(segs_local, h.center, h.theta))
+    n_pred, sup, con, miss = _score_kernel(
+        float(origin[0]), float(origin[1]), float(psi), angles, ranges, segs, wall,
+        float(h.center[0]), float(h.center[1]), radius, float(max_range),
+        config.score_range_tol, config.score_pose_tol, config.score_cos_floor,
+        config.score_end_margin, ws, wt, *_trig(trig, angles))
+    intr, blk = _intruders(points, float(h.center[0]), float(h.center[1]), float(h.theta),
+                           dock.depth / 2, dock.width / 2, t / 2, _wall_box_tuple(dock),
+                           config.intrude_margin, config.intrude_tol, config.open_face_band)
     h.n_pred, h.support = int(n_pred) * stride, int(sup) * stride
     h.intruders = int(intr) * stride
     h.blocked = int(blk) * stride

@@ -11,7 +11,7 @@ import numpy as np
 
 from mppidock.control.kernel import walls_clearance
 from mppidock.perception import npblas
-from mppidock.world.rays import ray_segment
+from mppidock.world.rays import ray_segment_from, segment_terms
 
 
 @numba.njit(cache=True)
@@ -77,6 +77,12 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
         bearing = math.atan2(dcy, dcx)
         n_windows = _sector(angles, psi, bearing, half, windows, ordered)
     cached = trig.shape[1] == angles.shape[0]
+    # the segments' direction-free terms and lengths, once for all beams (the same numbers)
+    terms = segment_terms(segs, ox, oy)
+    n_segs = segs.shape[0]
+    lengths = np.empty(n_segs)
+    for j in range(n_segs):
+        lengths[j] = math.sqrt(terms[j, 2] * terms[j, 2] + terms[j, 3] * terms[j, 3])
     for w in range(n_windows):
         for i in range(windows[w, 0], windows[w, 1]):
             r = ranges[i]
@@ -97,16 +103,16 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
             best = np.inf
             bj = -1
             bs = 0.0
-            for j in range(segs.shape[0]):
-                t, s = ray_segment(segs, j, ox, oy, dx, dy)
+            for j in range(n_segs):
+                t, s = ray_segment_from(terms, j, dx, dy)
                 if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
                     best = t
                     bj = j
                     bs = s
             if bj < 0 or best > max_range:
                 continue
-            ex, ey = segs[bj, 2] - segs[bj, 0], segs[bj, 3] - segs[bj, 1]
-            length = math.sqrt(ex * ex + ey * ey)
+            ex, ey = terms[bj, 2], terms[bj, 3]
+            length = lengths[bj]
             cosinc = abs(dx * ey - dy * ex) / length
             tol = range_tol + pose_tol / max(cosinc, cos_floor)
             n_pred += 1
@@ -207,3 +213,51 @@ def _chord_returns(fns, pts, mid, d, t_lo, t_hi, cx, cy, c, s, hd, hw, ht, tol,
         if dw > tol:
             clear += 1
     return clear >= min_returns
+
+
+# the entries of _score_counts' parameter array (uscore._score_params)
+P_RADIUS, P_RANGE_TOL, P_POSE_TOL, P_COS_FLOOR, P_END_MARGIN, P_HD, P_HW, P_HT = range(8)
+P_BOXES = 8  # 12 numbers: the wall boxes (mppidock.control.field.wall_boxes)
+P_MARGIN, P_TOL, P_FACE_BAND, P_BLOCK_W, P_EXCUSE, P_RATIO, P_LEAST, P_CONTRA_W = range(20,
+                                                                                         28)
+N_PARAMS = 28
+
+
+@numba.njit(cache=True)
+def _score_counts(fns, segs_local, seg_wall, prm, ox, oy, psi, angles, ranges, points, cx,
+                  cy, theta, max_range, stride, dropout, wall_support, wall_through, trig,
+                  ordered):  # pragma: no cover - compiled
+    """:func:`mppidock.perception.uscore.score_hypothesis` of the reading at ``(cx, cy,
+    theta)`` in one call: :func:`_score_placed`'s counts, then the same integer and float
+    operations the Python code makes of them. ``prm``: the berth's and configuration's
+    numbers (``P_*``). Fills ``wall_support (3,)`` (scaled by ``stride``) and
+    ``wall_through (3,)``; returns ``(n_pred, support, contra, intruders, blocked,
+    seen_through, score)``."""
+    b = prm[P_BOXES:P_BOXES + 12]
+    boxes = (b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11])
+    wt = np.zeros((2, 3), dtype=np.int64)
+    n_pred, sup, con, miss, intr, blk = _score_placed(
+        fns, segs_local, seg_wall, ox, oy, psi, angles, ranges, points, cx, cy, theta,
+        prm[P_RADIUS], max_range, prm[P_RANGE_TOL], prm[P_POSE_TOL], prm[P_COS_FLOOR],
+        prm[P_END_MARGIN], prm[P_HD], prm[P_HW], prm[P_HT], boxes, prm[P_MARGIN], prm[P_TOL],
+        prm[P_FACE_BAND], wall_support, wt, trig, ordered)
+    n_pred *= stride
+    support = sup * stride
+    intruders = intr * stride
+    blocked = blk * stride
+    # Python's round of a float: to the nearest integer, halves to even (np.rint's)
+    extra = np.int64(np.rint((prm[P_BLOCK_W] - 1.0) * blocked))
+    if dropout > 0.0:
+        p = min(dropout, 0.95)
+        miss = max(0, np.int64(miss - math.floor(prm[P_EXCUSE] * p / (1.0 - p) * sup)))
+    contra = (con + miss) * stride + intruders + extra
+    seen = False
+    for w in range(3):
+        through = wt[0, w] + wt[1, w]
+        if not dropout > 0.0 and through * stride >= prm[P_LEAST] and \
+                through > prm[P_RATIO] * float(wall_support[w] + through):
+            seen = True
+        wall_through[w] = 0 if dropout > 0.0 else through * stride
+        wall_support[w] *= stride
+    score = float(support) - prm[P_CONTRA_W] * float(contra)
+    return n_pred, support, contra, intruders, blocked, seen, score

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
@@ -22,6 +23,32 @@ def ray_segment(segs, j: int, ox: float, oy: float, dx: float, dy: float):
     if den == 0.0:
         return -1.0, -1.0
     return (px * ey - py * ex) / den, (px * dy - py * dx) / den
+
+
+@numba.njit(cache=True)
+def segment_terms(segs, ox: float, oy: float):
+    """The parts of :func:`ray_segment` that do not depend on the ray's direction, for
+    casting many rays from one origin ``(ox, oy)`` against few segments: per segment
+    ``[px, py, ex, ey, px ey - py ex]`` (start relative to the origin, the edge vector, the
+    distance's numerator), ``(S, 5)``, computed as :func:`ray_segment` computes them."""
+    out = np.empty((segs.shape[0], 5))
+    for j in range(segs.shape[0]):
+        px, py = segs[j, 0] - ox, segs[j, 1] - oy
+        ex, ey = segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = px, py, ex, ey
+        out[j, 4] = px * ey - py * ex
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def ray_segment_from(terms, j: int, dx: float, dy: float):
+    """:func:`ray_segment` of segment ``j`` from :func:`segment_terms`' ``terms`` (the
+    same numbers: the same operations, the direction-free ones made once)."""
+    px, py, ex, ey = terms[j, 0], terms[j, 1], terms[j, 2], terms[j, 3]
+    den = dx * ey - dy * ex
+    if den == 0.0:
+        return -1.0, -1.0
+    return terms[j, 4] / den, (px * dy - py * dx) / den
 
 
 @numba.njit(cache=True, inline="always")
