@@ -99,8 +99,7 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
         prepared = prepare_scan(scan, config)
     est = _detect_robust(scan, dock, config, prefer, prepared, prior)
     if prepared is not None:
-        est = dataclasses.replace(est, noise_sigma=float(prepared.noise_sigma),
-                                  noise_stamp=float(scan.stamp))
+        est = est.with_noise(float(prepared.noise_sigma), float(scan.stamp))
     return est
 
 

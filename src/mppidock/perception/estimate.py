@@ -33,6 +33,12 @@ def entry_point(center: np.ndarray, theta: float, entry_offset: float) -> np.nda
         [math.cos(theta + math.pi), math.sin(theta + math.pi)])
 
 
+def _shape(a) -> tuple:
+    """``np.shape(a)``, an array's own ``shape`` read directly (the validation below runs on
+    every estimate: np.shape's dispatch was a large part of it)."""
+    return a.shape if type(a) is np.ndarray else np.shape(a)
+
+
 def _nan2() -> np.ndarray:
     return np.full(2, np.nan)
 
@@ -121,16 +127,16 @@ class DockEstimate:
             raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         shapes = {"center": (2,), "entry": (2,), "covariance": (3, 3)}
         for name, shape in shapes.items():
-            if np.shape(getattr(self, name)) != shape:
+            if _shape(getattr(self, name)) != shape:
                 raise ValueError(f"{name} must have shape {shape}, "
                                  f"got {np.shape(getattr(self, name))}")
-        w = np.shape(self.walls)
+        w = _shape(self.walls)
         if len(w) != 2 or w[1] != 4:
             raise ValueError(f"walls must have shape (W, 4), got {w}")
-        if np.shape(self.wall_normals) != (w[0], 3):
+        if _shape(self.wall_normals) != (w[0], 3):
             raise ValueError(f"wall_normals must have shape ({w[0]}, 3), "
                              f"got {np.shape(self.wall_normals)}")
-        if np.shape(self.inliers) != (w[0],):
+        if _shape(self.inliers) != (w[0],):
             raise ValueError(f"inliers must have shape ({w[0]},), got {np.shape(self.inliers)}")
         if len(self.wall_labels) != w[0]:
             raise ValueError(f"wall_labels must have {w[0]} entries, got {len(self.wall_labels)}")
@@ -144,6 +150,15 @@ class DockEstimate:
         """An estimate saying "no dock" (``nan`` center and heading)."""
         return DockEstimate(status="none", center=_nan2(), theta=float("nan"), entry=_nan2(),
                             stamp=float(stamp))
+
+    def with_noise(self, sigma: float, stamp: float) -> DockEstimate:
+        """This estimate with ``noise_sigma`` / ``noise_stamp`` set (``dataclasses.replace``
+        of those two floats; the other fields, validated already, are taken as they are)."""
+        out = object.__new__(DockEstimate)
+        out.__dict__.update(self.__dict__)
+        out.__dict__["noise_sigma"] = float(sigma)
+        out.__dict__["noise_stamp"] = float(stamp)
+        return out
 
     # ------------------------------------------------------------------ views
     @property

@@ -117,6 +117,13 @@ def _best_pair_line(q, u, base, span, min_pair, sub, thr):  # pragma: no cover -
     best = -1
     top = -1
     bx = by = bd = 0.0
+    # the scored points' coordinates as two contiguous columns: the count's loop below
+    # runs on SIMD lanes (the same products and sums, point by point)
+    n_sub = sub.shape[0]
+    sx = np.empty(n_sub)
+    sy = np.empty(n_sub)
+    for p in range(n_sub):
+        sx[p], sy[p] = sub[p, 0], sub[p, 1]
     for k in range(u.shape[1]):
         i = np.int64(u[0, k] * m)
         step = np.int64(u[1, k] * span[k]) + base[k]
@@ -132,8 +139,8 @@ def _best_pair_line(q, u, base, span, min_pair, sub, thr):  # pragma: no cover -
         ny = ex / length
         d = nx * q[i, 0] + ny * q[i, 1]
         c = 0
-        for p in range(sub.shape[0]):
-            if abs(sub[p, 0] * nx + sub[p, 1] * ny - d) < thr:
+        for p in range(n_sub):
+            if abs(sx[p] * nx + sy[p] * ny - d) < thr:
                 c += 1
         if c > top:
             best, top, bx, by, bd = k, c, nx, ny, d

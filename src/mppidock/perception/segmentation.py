@@ -24,6 +24,7 @@ from mppidock.perception.segment_kernels import _cluster_extents, _dbscan, _grow
 
 # Directions the cluster extents are measured along (0, 45, 90, 135 deg); the largest spread
 # is within cos(22.5 deg) = 0.92 of the true diameter.
+_MAX = np.maximum.reduce
 _AXES = np.array([[1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5)], [0.0, 1.0],
                   [-math.sqrt(0.5), math.sqrt(0.5)]])
 
@@ -141,7 +142,9 @@ def dbscan(points: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
     per-call argument checks alone took ~45 % of its DBSCAN time on the few hundred voxels
     of a scan (``tests/perception/test_dbscan.py`` checks the labels against it)."""
     p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-    grid = p.shape[0] > 0 and float(np.max(np.ptp(p, axis=0))) / eps < 1.0e6
+    # np.max(np.ptp(p, axis=0)) as its ufunc reductions (the same numbers, less dispatch)
+    grid = p.shape[0] > 0 and float(
+        _MAX(_MAX(p, axis=0) - np.minimum.reduce(p, axis=0))) / eps < 1.0e6
     return _dbscan(p, float(eps), int(min_samples), bool(grid))
 
 
