@@ -11,6 +11,46 @@ import numpy as np
 
 
 @numba.njit(cache=True)
+def _usable(r, a, d_max, min_range):  # pragma: no cover - compiled
+    """:func:`scan_points`' range filter: ``ranges`` (a usable return's range, ``inf``
+    where none, NaN where the range or the angle is unknown) and the usable beams'
+    indices, as its numpy masks give them."""
+    n = r.shape[0]
+    ranges = np.empty(n)
+    beam = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        ri = r[i]
+        unknown = math.isnan(ri) or not math.isfinite(a[i])
+        if unknown:
+            ranges[i] = np.nan
+        elif math.isfinite(ri) and ri <= d_max and ri >= min_range:
+            ranges[i] = ri
+            beam[m] = i
+            m += 1
+        else:
+            ranges[i] = np.inf
+    return ranges, beam[:m].copy()
+
+
+@numba.njit(cache=True)
+def _placed(rr, cos_a, sin_a, x, y, c, s):  # pragma: no cover - compiled
+    """:func:`scan_points`' returns in the vessel frame (``rr cos``, ``rr sin``) and the world
+    frame (``x + c v0 - s v1``, ``y + s v0 + c v1``), numpy's element-wise operations in its
+    order."""
+    m = rr.shape[0]
+    vessel = np.empty((m, 2))
+    world = np.empty((m, 2))
+    for i in range(m):
+        v0 = rr[i] * cos_a[i]
+        v1 = rr[i] * sin_a[i]
+        vessel[i, 0], vessel[i, 1] = v0, v1
+        world[i, 0] = x + c * v0 - s * v1
+        world[i, 1] = y + s * v0 + c * v1
+    return vessel, world
+
+
+@numba.njit(cache=True)
 def _voxel_grid(points, size):  # pragma: no cover - compiled
     """:func:`voxel_grid` of ``M >= 1`` finite points."""
     m = points.shape[0]

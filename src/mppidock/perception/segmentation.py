@@ -20,7 +20,17 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.segment_kernels import _cluster_extents, _dbscan, _grow, _voxel_grid
+from mppidock.perception.segment_kernels import (
+    _cluster_extents,
+    _dbscan,
+    _grow,
+    _placed,
+    _usable,
+    _voxel_grid,
+)
+
+# scan_points' filter and frames compiled (False: its numpy code, the reference)
+_COMPILED = True
 
 # Directions the cluster extents are measured along (0, 45, 90, 135 deg); the largest spread
 # is within cos(22.5 deg) = 0.92 of the true diameter.
@@ -89,6 +99,15 @@ def scan_points(scan, config: PerceptionConfig) -> ScanPoints | None:
     sensor_max = float(getattr(scan, "max_range", np.inf))
     if math.isfinite(sensor_max) and sensor_max > 0:
         d_max = min(d_max, sensor_max)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    if _COMPILED:  # the same masks and element-wise numbers in two compiled calls
+        r, a = np.ascontiguousarray(r), np.ascontiguousarray(a)
+        ranges, beam = _usable(r, a, float(d_max), float(config.min_range))
+        aa = a[beam]
+        vessel, world = _placed(r[beam], np.cos(aa), np.sin(aa), float(pose[0]),
+                                float(pose[1]), c, s)
+        return ScanPoints(world=world, vessel=vessel, beam=beam, ranges=ranges,
+                          origin=pose[:2].copy(), psi=float(pose[2]))
     nan = np.isnan(r) | ~np.isfinite(a)
     ok = np.isfinite(r) & (r <= d_max) & (r >= config.min_range) & ~nan
     ranges = np.where(ok, r, np.inf)
@@ -96,7 +115,6 @@ def scan_points(scan, config: PerceptionConfig) -> ScanPoints | None:
     beam = np.flatnonzero(ok)
     rr, aa = r[beam], a[beam]
     vessel = np.column_stack([rr * np.cos(aa), rr * np.sin(aa)])
-    c, s = math.cos(pose[2]), math.sin(pose[2])
     world = np.column_stack([pose[0] + c * vessel[:, 0] - s * vessel[:, 1],
                              pose[1] + s * vessel[:, 0] + c * vessel[:, 1]])
     return ScanPoints(world=world, vessel=vessel, beam=beam, ranges=ranges,

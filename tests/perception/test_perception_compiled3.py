@@ -1,5 +1,8 @@
-"""A reading's score in one compiled call (``uscore._score_counts``, with the beams cast by
-``world.rays.ray_segment_from``) gives every field the numpy path gives."""
+"""The compiled paths of the third speed round give the numpy paths' results exactly: a
+reading's score in one call (``uscore._score_counts``, the beams cast by
+``world.rays.ray_segment_from``) and the scan's returns (``segmentation.scan_points``)."""
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -53,3 +56,29 @@ def test_compiled_score_matches_numpy(monkeypatch):
             if trig_a is not None:
                 assert np.array_equal(trig_a, trig_b, equal_nan=True)
             n += 1
+
+
+def test_compiled_scan_points_match_numpy(monkeypatch):
+    from mppidock.perception import segmentation
+
+    rng = np.random.default_rng(5)
+    cfg = PerceptionConfig()
+    for n in (0, 1, 7, 360, 3600):
+        r = rng.uniform(-1.0, 70.0, n)
+        for bad, p in ((np.inf, 0.2), (np.nan, 0.1), (-np.inf, 0.02), (0.0, 0.02)):
+            r[rng.random(n) < p] = bad
+        a = np.sort(rng.uniform(-np.pi, np.pi, n))
+        a[rng.random(n) < 0.02] = np.nan
+        a[rng.random(n) < 0.01] = np.inf
+        for max_range in (np.inf, 30.0):
+            scan = SimpleNamespace(ranges=r, angles=a, pose=np.array([3.0, -2.0, 0.7]),
+                                   stamp=0.0, max_range=max_range)
+            got = segmentation.scan_points(scan, cfg)
+            monkeypatch.setattr(segmentation, "_COMPILED", False)
+            want = segmentation.scan_points(scan, cfg)
+            monkeypatch.setattr(segmentation, "_COMPILED", True)
+            for f in ("world", "vessel", "beam", "ranges", "origin"):
+                x, y = getattr(got, f), getattr(want, f)
+                assert x.dtype == y.dtype and x.shape == y.shape, f
+                assert np.array_equal(x, y, equal_nan=True), f
+            assert got.psi == want.psi
