@@ -92,9 +92,11 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
                 [(ta, tb)[g] for g in own]
             # the readings within one group (read there already) are not made
             alone = [g if g < 2 else -1 for g in src]
+            memo: dict = {}  # the lines' table and pairs, made once for the stages
             for kinds in STAGES[:-1]:
                 found = False
-                for h in enumerate_hypotheses(lines, dock, config, kinds, run_on, alone):
+                for h in enumerate_hypotheses(lines, dock, config, kinds, run_on, alone,
+                                              memo):
                     score(h)
                     if accepted(h, config) and walls_supported(h, lines, thins):
                         if h.kind == "pair":

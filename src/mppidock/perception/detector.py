@@ -338,12 +338,13 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         examined.append((lines, q, thin))
         center_lines = [ln.shifted(half_t) for ln in lines]
         # richest readings first; a stage with an accepted reading ends the group
+        memo: dict = {}  # the lines' table and pairs, made once for the stages
         for kinds in STAGES:
             if kinds == STAGES[-1] and most >= 2:
                 break  # one-wall readings rank below the 2-wall reading already found
             found = False
             for h in enumerate_hypotheses(center_lines, dock, config, kinds,
-                                          run_on=bool(ctx.structures)):
+                                          run_on=bool(ctx.structures), memo=memo):
                 _score(h)
                 if accepted(h, config):
                     scored.append((h, center_lines, [thin] * len(center_lines)))

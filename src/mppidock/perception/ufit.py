@@ -206,7 +206,8 @@ STAGES = (("full",), ("pair", "L"), ("back", "side"))
 
 def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: PerceptionConfig,
                          kinds: tuple[str, ...] = ("full", "pair", "L", "back", "side"),
-                         run_on: bool = False, alone=None) -> list[Hypothesis]:
+                         run_on: bool = False, alone=None, memo: dict | None = None
+                         ) -> list[Hypothesis]:
     """U readings of the (center-line) ``lines`` of the given ``kinds``.
 
     ``run_on``: the scan shows a straight structure longer than any wall (a quay), into
@@ -221,6 +222,10 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     ``alone``: optional per line a group number (``-1``: none); the readings all of whose
     walls are lines of one group are left out (the caller has read that group on its own),
     the others listed as without it, in the same order.
+
+    ``memo``: optional dict the caller keeps across its calls on one list of lines with one
+    berth and configuration (the stages of a group): the lines' table and the parallel
+    pairs' geometry are made once and read again (the same numbers).
     """
     hw, hd = dock.width / 2, dock.depth / 2
     t = dock.wall_thickness
@@ -235,13 +240,22 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
     grp = list(alone) if alone is not None else [-1] * n
 
     # a reading all of whose lines k have one group number grp[k] >= 0 is left out
-    tab = _LineTable(lines, config)
-    inv_w = [1.0 / w for w in tab.weight]  # [rad^2] per line
-    ang = tab.angle
     ptol, ptol_max = config.parallel_tol, 2.5 * config.parallel_tol
     half_pi = math.pi / 2
-    # par(k, k) of every line (the back wall's tolerance against itself, as par gives it)
-    par_self = [min(max(ptol, 3.0 * math.sqrt(w + w)), ptol_max) for w in inv_w]
+    if memo is not None and memo.get("of") == (id(lines), id(dock), id(config)):
+        tab, inv_w, par_self, pairs = memo["tab"]
+    else:
+        tab = _LineTable(lines, config)
+        inv_w = [1.0 / w for w in tab.weight]  # [rad^2] per line
+        # par(k, k) of every line (the back wall's tolerance against itself, as par gives it)
+        par_self = [min(max(ptol, 3.0 * math.sqrt(w + w)), ptol_max) for w in inv_w]
+        pairs: dict = {}  # (i, j) -> the pair's geometry, or None where it is no pair
+        if memo is not None:
+            memo.clear()
+            # (the objects are the caller's, alive while it keeps the memo)
+            memo["of"] = (id(lines), id(dock), id(config))
+            memo["tab"] = (tab, inv_w, par_self, pairs)
+    ang = tab.angle
 
     def _make(lines, roles, hint, dock, config, kind, priors=()):  # noqa: F811 - the table's
         return tab.make(roles, hint, dock, config, kind, priors)
@@ -271,23 +285,14 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                 continue
             if not full and gi >= 0 and grp[j] == gi:
                 continue  # every reading of this pair alone is left out
-            tol = min(max(ptol, 3.0 * math.sqrt(inv_w[i] + inv_w[j])), ptol_max)
-            if abs((ang[i] - ang[j] + half_pi) % math.pi - half_pi) > tol:
+            geo = pairs.get((i, j), pairs)  # (the dict itself: not made yet)
+            if geo is pairs:
+                geo = pairs[(i, j)] = _pair_geometry(lines, i, j, inv_w, ang, ptol, ptol_max,
+                                                     axis_angle, side_labels, dock, config)
+            if geo is None:
                 continue
+            ax, dirp, perp, lo, hi, lab_i, lab_j, mid_lat = geo
             li, lj = lines[i], lines[j]
-            sep = 0.5 * (abs(li.normal @ lj.midpoint - li.offset)
-                         + abs(lj.normal @ li.midpoint - lj.offset))
-            if abs(sep - dock.width) > config.width_tol:
-                continue
-            ax, _ = axis_angle(lines, ((i, "side"), (j, "side")), config)
-            dirp = np.array([math.cos(ax), math.sin(ax)])
-            perp = np.array([-dirp[1], dirp[0]])
-            ei, ej = _extent(li, dirp), _extent(lj, dirp)
-            lo, hi = min(ei[0], ej[0]), max(ei[1], ej[1])
-            if hi - lo > dock.depth + t + config.length_tol:
-                continue
-            lab_i, lab_j = side_labels(i, j, perp)
-            mid_lat = 0.5 * (li.midpoint @ perp + lj.midpoint @ perp)
             pair_group = gi >= 0 and grp[j] == gi
             for k in range(n if full else 0):
                 if k == i or k == j or not ok[k] or (pair_group and grp[k] == gi):
@@ -378,6 +383,33 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
                         out.append(_make(lines, ((k, label),), hint, dock, config, "side",
                                          priors=((dk, a0),)))
     return out
+
+
+def _pair_geometry(lines, i, j, inv_w, ang, ptol, ptol_max, axis_angle, side_labels,
+                   dock: DockConfig, config: PerceptionConfig):
+    """:func:`enumerate_hypotheses`' tests of lines ``i`` and ``j`` as a side pair (parallel
+    within ``par(i, j)``, ``width`` apart, no longer together than the berth), and where
+    they pass, ``(axis angle, axis (2,), its normal (2,), the pair's extent lo, hi along the
+    axis, the labels of i and j, the pair's mid lateral position)``; ``None`` where not."""
+    half_pi = math.pi / 2
+    tol = min(max(ptol, 3.0 * math.sqrt(inv_w[i] + inv_w[j])), ptol_max)
+    if abs((ang[i] - ang[j] + half_pi) % math.pi - half_pi) > tol:
+        return None
+    li, lj = lines[i], lines[j]
+    sep = 0.5 * (abs(li.normal @ lj.midpoint - li.offset)
+                 + abs(lj.normal @ li.midpoint - lj.offset))
+    if abs(sep - dock.width) > config.width_tol:
+        return None
+    ax, _ = axis_angle(lines, ((i, "side"), (j, "side")), config)
+    dirp = np.array([math.cos(ax), math.sin(ax)])
+    perp = np.array([-dirp[1], dirp[0]])
+    ei, ej = _extent(li, dirp), _extent(lj, dirp)
+    lo, hi = min(ei[0], ej[0]), max(ei[1], ej[1])
+    if hi - lo > dock.depth + dock.wall_thickness + config.length_tol:
+        return None
+    lab_i, lab_j = side_labels(i, j, perp)
+    mid_lat = 0.5 * (li.midpoint @ perp + lj.midpoint @ perp)
+    return ax, dirp, perp, lo, hi, lab_i, lab_j, mid_lat
 
 
 def _crosses(past: float, length: float, reach: float) -> bool:
