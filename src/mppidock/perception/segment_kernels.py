@@ -233,3 +233,21 @@ def _grow(ks, used, lo, hi, glo, ghi, limit, chosen):  # pragma: no cover - comp
             n += 1
             used[k] = True
     return n
+
+
+@numba.njit(cache=True)
+def _noise_fits(pn, glo, ghi, limit):  # pragma: no cover - compiled
+    """Which of the noise points ``pn (K, D)`` (projections) fit in a group's spread:
+    ``np.all((np.maximum(ghi, pn) - np.minimum(glo, pn)) <= limit, axis=1)`` of finite
+    numbers."""
+    k_n, d_n = pn.shape
+    out = np.empty(k_n, dtype=np.bool_)
+    for p in range(k_n):
+        fit = True
+        for d in range(d_n):
+            v = pn[p, d]
+            if not (max(ghi[d], v) - min(glo[d], v) <= limit):
+                fit = False
+                break
+        out[p] = fit
+    return out

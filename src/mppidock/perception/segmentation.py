@@ -24,6 +24,7 @@ from mppidock.perception.segment_kernels import (
     _cluster_extents,
     _dbscan,
     _grow,
+    _noise_fits,
     _placed,
     _usable,
     _voxel_grid,
@@ -218,7 +219,8 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
     # each cluster's members (ascending) and extents along the four directions
     lo, hi, start, flat = _cluster_extents(proj, np.ascontiguousarray(labels, dtype=np.int64),
                                            ids.astype(np.int64))
-    members = [flat[start[c]:start[c + 1]] for c in range(ids.size)]
+    bounds = start.tolist()
+    members = [flat[bounds[c]:bounds[c + 1]] for c in range(ids.size)]
     size = np.diff(start)
     center = 0.5 * (lo[:, [0, 2]] + hi[:, [0, 2]])
     order = np.argsort(-size, kind="stable")
@@ -228,6 +230,7 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
     if oversized is not None:
         oversized.extend(members[k].copy() for k in np.flatnonzero(big))
     noise = np.flatnonzero(labels < 0)
+    pn = np.ascontiguousarray(proj[noise])  # the noise points' projections, for every seed
     groups: list[np.ndarray] = []
     chosen_buf = np.empty(ids.size, dtype=np.int64)
     for seed in order:
@@ -240,9 +243,8 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
                   chosen_buf)
         idx = np.concatenate([members[seed]] + [members[k] for k in chosen_buf[:n]])
         if noise.size:
-            pn = proj[noise]
-            fits = np.all((np.maximum(ghi, pn) - np.minimum(glo, pn)) <= limit, axis=1)
-            idx = np.concatenate([idx, noise[fits]])
+            # np.all((np.maximum(ghi, pn) - np.minimum(glo, pn)) <= limit, axis=1), compiled
+            idx = np.concatenate([idx, noise[_noise_fits(pn, glo, ghi, float(limit))]])
         groups.append(np.sort(idx))
         if len(groups) >= config.max_candidates:
             break
