@@ -123,11 +123,15 @@ class Line:
     @cached_property
     def length(self) -> float:
         """Segment length [m]."""
-        return float(np.hypot(*(self.ends[1] - self.ends[0])))
+        # (ends[1] - ends[0]) on Python floats: the same differences, less dispatch
+        x0, y0, x1, y1 = self.ends.ravel().tolist()
+        return float(np.hypot(x1 - x0, y1 - y0))
 
     @cached_property
     def midpoint(self) -> np.ndarray:
-        return 0.5 * (self.ends[0] + self.ends[1])
+        """``(2,)`` ``0.5 (ends[0] + ends[1])`` (computed on Python floats: the same sums)."""
+        x0, y0, x1, y1 = self.ends.ravel().tolist()
+        return np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
 
     @cached_property
     def angle(self) -> float:
