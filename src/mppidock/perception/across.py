@@ -6,7 +6,6 @@ and the check that each wall of such a reading is supported where its returns ar
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -77,7 +76,7 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
             (la, qa, ta), (lb, qb, tb) = sets[a], sets[b]
             na = qa.shape[0]
             qab = np.vstack([qa, qb])
-            lab = la + [dataclasses.replace(ln, index=ln.index + na) for ln in lb]
+            lab = la + [ln.reindexed(na) for ln in lb]
             joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config)[
                 len(lab):] if ln.index.min() < na <= ln.index.max()]
             # a side pair split between the groups that misses the parallel test narrowly

@@ -138,6 +138,12 @@ class Line:
         """Direction angle [rad] in ``[0, pi)``."""
         return math.atan2(self.normal[0], -self.normal[1]) % math.pi
 
+    def reindexed(self, by: int) -> Line:
+        """The same line with ``by`` added to its inlier indices (its points placed after
+        ``by`` others: ``dataclasses.replace(line, index=line.index + by)``)."""
+        return Line(self.normal, self.offset, self.ends, self.count, self.sigma,
+                    self.index + by, self.spread)
+
     def shifted(self, delta: float) -> Line:
         """The parallel line ``delta`` [m] along ``-normal`` (away from the sensor)."""
         return Line(self.normal, self.offset - delta, self.ends - delta * self.normal,

@@ -292,7 +292,6 @@ def enumerate_hypotheses(lines: list[Line], dock: DockConfig, config: Perception
             if geo is None:
                 continue
             ax, dirp, perp, lo, hi, lab_i, lab_j, mid_lat = geo
-            li, lj = lines[i], lines[j]
             pair_group = gi >= 0 and grp[j] == gi
             for k in range(n if full else 0):
                 if k == i or k == j or not ok[k] or (pair_group and grp[k] == gi):

@@ -22,8 +22,8 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.control.field import wall_boxes
 from mppidock.perception import npblas
-from mppidock.perception.config import PerceptionConfig
 from mppidock.perception import uscore_kernels as _k
+from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.uscore_kernels import (
     _chord_returns,
     _intruders,
