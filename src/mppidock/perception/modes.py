@@ -21,6 +21,7 @@ from mppidock.world.frames import wrap_angle_scalar as wrap_scalar
 _VAR_FLOOR = np.array([0.01 ** 2, 0.01 ** 2, math.radians(0.1) ** 2])  # m^2, m^2, rad^2
 _VAR_CAP = 1.0e4  # variance given to undetermined / non-finite entries
 _EYE = np.eye(3)
+_FLOOR = _VAR_FLOOR.tolist()
 
 
 def sanitize(cov: np.ndarray) -> np.ndarray:
@@ -30,11 +31,16 @@ def sanitize(cov: np.ndarray) -> np.ndarray:
         c = np.where(np.isfinite(c), c, 0.0)
         bad = ~np.isfinite(np.diag(np.asarray(cov, float)))
         c[np.diag_indices(3)] = np.where(bad, _VAR_CAP, np.diag(c))
-    c = 0.5 * (c + c.T)
-    d = np.clip(np.diag(c), _VAR_FLOOR, _VAR_CAP)
-    c[np.diag_indices(3)] = d
+    # 0.5 (c + c.T) with the diagonal clipped to [_VAR_FLOOR, _VAR_CAP], on Python floats
+    # (the same sums and products; the clip as np.clip's maximum then minimum of finite
+    # numbers)
+    a = c.tolist()
+    rows = [[0.5 * (a[i][j] + a[j][i]) for j in range(3)] for i in range(3)]
+    for i in range(3):
+        rows[i][i] = min(max(rows[i][i], _FLOOR[i]), _VAR_CAP)
+    c = np.array(rows)
     # keep it positive definite (the detector's c-theta cross terms are zero, so rarely needed)
-    if _clearly_positive(c):  # then the eigenvalues below are all > 0: nothing to repair
+    if _clearly_positive(c, rows):  # then the eigenvalues below are all > 0: nothing to repair
         return c
     w, v = np.linalg.eigh(c)
     if w.min() <= 0:
@@ -42,12 +48,12 @@ def sanitize(cov: np.ndarray) -> np.ndarray:
     return c
 
 
-def _clearly_positive(c: np.ndarray) -> bool:
+def _clearly_positive(c: np.ndarray, rows=None) -> bool:
     """Whether the symmetric 3x3 ``c`` is positive definite by a margin no rounding of an
     eigenvalue solver can cross: every Gershgorin disc (diagonal minus the row's absolute
     off-diagonal sum) lies above ``1e-10`` times the largest absolute row sum, a bound on
     the spectral norm (solver errors are ~1e-15 of it)."""
-    rows = c.tolist()
+    rows = c.tolist() if rows is None else rows  # (c's entries as Python floats)
     sums = [abs(a) + abs(b) + abs(e) for a, b, e in rows]
     bound = 1e-10 * max(sums)
     return all(2.0 * rows[i][i] - sums[i] > bound for i in range(3))
