@@ -15,7 +15,7 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.perception.across import across_groups, wall_candidates
 from mppidock.perception.config import PerceptionConfig
-from mppidock.perception.estimate import DockEstimate, entry_point, same_reading, wrap_angle
+from mppidock.perception.estimate import DockEstimate, entry_point, same_reading
 from mppidock.perception.linejoin import refit_near_parallel, step_parts
 from mppidock.perception.lines import Line, extract_lines, seeded_rng
 from mppidock.perception.noisefit import debiased_lines, refit_reading
@@ -48,6 +48,7 @@ from mppidock.perception.ufit import (
     score_hypothesis,
 )
 from mppidock.perception.uscore import accepted
+from mppidock.world.frames import wrap_angle_scalar
 
 _DEFAULT = PerceptionConfig()
 
@@ -416,7 +417,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
 
 
 def _berth_list(berths: list[Hypothesis]) -> tuple:
-    return tuple((h.center.copy(), float(wrap_angle(h.theta))) for h in berths)
+    return tuple((h.center.copy(), wrap_angle_scalar(float(h.theta))) for h in berths)
 
 
 def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
@@ -429,10 +430,10 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         labels.append(label)
         counts.append(ln.count * thin[k])  # points the fit stands for
     agree = h.support / max(h.n_pred, 1)
-    seen = int(np.sum(h.wall_support >= 10))
+    seen = int(np.count_nonzero(h.wall_support >= 10))
     # np.clip of one number (not NaN: a ratio of counts) as min / max
     quality = float(min(max(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0), 1.0))
-    theta = float(wrap_angle(h.theta))
+    theta = wrap_angle_scalar(float(h.theta))  # (wrap_angle's numbers on one float)
     status = "full" if h.kind == "full" else "partial"
     return DockEstimate(
         status=status, center=h.center.copy(), theta=theta,
@@ -441,7 +442,8 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         wall_normals=np.array(normals, dtype=float).reshape(-1, 3),
         wall_labels=tuple(labels), inliers=np.array(counts, dtype=int),
         covariance=h.covariance.copy(), quality=quality, stamp=stamp, stale=False, age_s=0.0,
-        hypotheses=tuple((a.center.copy(), float(wrap_angle(a.theta))) for a in alts))
+        hypotheses=tuple((a.center.copy(), wrap_angle_scalar(float(a.theta)))
+                         for a in alts))
 
 
 __all__ = ["detect_dock", "prepare_scan", "score_pose", "pose_contradicted", "ScanContext", "Prior"]

@@ -18,6 +18,7 @@ from mppidock.world.frames import (
     rotation,
     transform_segments,
     wrap_angle,  # noqa: F401  (perception imports it from here)
+    wrap_angle_scalar,  # the same numbers on one float
 )
 from mppidock.world.geometry import dock_wall_segments_local
 
@@ -344,7 +345,7 @@ def same_reading(center_a, theta_a: float, center_b, theta_b: float) -> bool:
     """Whether two dock poses (world frame) are the same reading: centers within
     ``SAME_CENTER`` and headings within ``SAME_THETA``."""
     return (float(math.hypot(center_a[0] - center_b[0], center_a[1] - center_b[1]))
-            <= SAME_CENTER and abs(float(wrap_angle(theta_a - theta_b))) <= SAME_THETA)
+            <= SAME_CENTER and abs(wrap_angle_scalar(float(theta_a - theta_b))) <= SAME_THETA)
 
 
 __all__ = ["DockEstimate", "clearance_to_segments", "entry_point", "normal_form",
