@@ -251,3 +251,25 @@ def _noise_fits(pn, glo, ghi, limit):  # pragma: no cover - compiled
                 break
         out[p] = fit
     return out
+
+
+@numba.njit(cache=True)
+def _cluster_order(start, lo, hi, limit):  # pragma: no cover - compiled
+    """:func:`candidate_groups`' seed order and oversized clusters from the members' bounds
+    ``start`` and extents ``lo`` / ``hi`` ``(C, D)``: ``np.argsort(-np.diff(start),
+    kind="stable")`` and ``np.max(hi - lo, axis=1) > limit`` (a NaN extent is no maximum
+    above the limit, as numpy's)."""
+    c_n, d_n = lo.shape
+    neg = np.empty(c_n, dtype=np.int64)
+    big = np.empty(c_n, dtype=np.bool_)
+    for c in range(c_n):
+        neg[c] = -(start[c + 1] - start[c])
+        m = -np.inf
+        for d in range(d_n):
+            v = hi[c, d] - lo[c, d]
+            if v > m or v != v:
+                m = v
+                if v != v:
+                    break
+        big[c] = m > limit
+    return np.argsort(neg, kind="mergesort"), big

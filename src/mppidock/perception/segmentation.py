@@ -22,6 +22,7 @@ from mppidock.config import DockConfig
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.segment_kernels import (
     _cluster_extents,
+    _cluster_order,
     _dbscan,
     _grow,
     _noise_fits,
@@ -221,12 +222,11 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
                                            ids.astype(np.int64))
     bounds = start.tolist()
     members = [flat[bounds[c]:bounds[c + 1]] for c in range(ids.size)]
-    size = np.diff(start)
     center = 0.5 * (lo[:, [0, 2]] + hi[:, [0, 2]])
-    order = np.argsort(-size, kind="stable")
-    used = np.zeros(ids.size, dtype=bool)
-    big = np.max(hi - lo, axis=1) > limit
-    used[big] = True
+    # np.argsort(-np.diff(start), kind="stable") and np.max(hi - lo, axis=1) > limit,
+    # compiled (the same order and tests)
+    order, big = _cluster_order(start, lo, hi, float(limit))
+    used = big.copy()
     if oversized is not None:
         oversized.extend(members[k].copy() for k in np.flatnonzero(big))
     noise = np.flatnonzero(labels < 0)
