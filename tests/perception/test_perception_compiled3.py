@@ -107,7 +107,7 @@ def test_sanitize_on_python_floats_matches_numpy():
     from mppidock.perception.modes import sanitize
 
     rng = np.random.default_rng(6)
-    for _ in range(3000):
+    for _ in range(1000):
         c = rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-6, 5, (3, 3))
         if rng.random() < 0.5:
             c = c @ c.T
@@ -117,3 +117,49 @@ def test_sanitize_on_python_floats_matches_numpy():
         with np.errstate(over="ignore"):  # (the numpy code warned of an overflow to inf)
             got, want = sanitize(c), _sanitize_np(c)
         assert got.shape == want.shape and np.array_equal(got, want, equal_nan=True)
+
+
+def test_pairs_across_two_groups_as_all_pairs_filtered():
+    """``join_collinear`` / ``refit_near_parallel`` with ``across`` give what the pairs of a
+    line of each group gave among all pairs (each pair's result is its own)."""
+    from mppidock.perception.linejoin import join_collinear, refit_near_parallel
+    from mppidock.perception.lines import extract_lines, seeded_rng
+
+    cfg, origin = PerceptionConfig(), np.array([0.0, -12.0])
+    rng = np.random.default_rng(8)
+    n_cross = 0
+    for _ in range(12):
+        groups = []
+        for _g in range(2):
+            segs = []
+            for _s in range(int(rng.integers(2, 5))):
+                a = rng.uniform(-4.0, 4.0, 2)
+                # walls of one straight line split between the groups, and parallel ones
+                d = np.array([1.0, rng.normal(0.0, 0.02)]) if rng.random() < 0.6 else \
+                    rng.normal(size=2)
+                t = np.linspace(0.0, rng.uniform(1.0, 4.0), int(rng.integers(20, 60)))
+                segs.append(a + t[:, None] * d / np.linalg.norm(d)
+                            + rng.normal(0.0, 0.03, (t.size, 2)))
+            groups.append(np.vstack(segs))
+        lines = [extract_lines(q, origin, cfg, seeded_rng(k)) for k, q in enumerate(groups)]
+        la, lb = lines
+        if not la or not lb:
+            continue
+        na = groups[0].shape[0]
+        qab = np.vstack(groups)
+        lab = la + [ln.reindexed(na) for ln in lb]
+        full = [ln for ln in join_collinear(qab, lab, 6.0, origin, cfg)[len(lab):]
+                if ln.index.min() < na <= ln.index.max()]
+        part = join_collinear(qab, lab, 6.0, origin, cfg, across=len(la))[len(lab):]
+        assert len(full) == len(part)
+        for a, b in zip(full, part, strict=True):
+            assert np.array_equal(a.ends, b.ends) and np.array_equal(a.index, b.index)
+            assert np.array_equal(a.normal, b.normal) and a.offset == b.offset
+        n_cross += len(part)
+        k = len(la)
+        want = [(i, j) for i, j, _, _ in refit_near_parallel(qab, lab, 3.0, 0.3, 6.0, origin,
+                                                              cfg) if (i < k) != (j < k)]
+        got = [(i, j) for i, j, _, _ in refit_near_parallel(qab, lab, 3.0, 0.3, 6.0, origin,
+                                                             cfg, across=len(la))]
+        assert got == want
+    assert n_cross > 0

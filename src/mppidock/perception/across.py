@@ -77,12 +77,15 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
             na = qa.shape[0]
             qab = np.vstack([qa, qb])
             lab = la + [ln.reindexed(na) for ln in lb]
-            joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config)[
-                len(lab):] if ln.index.min() < na <= ln.index.max()]
+            # (only the pairs of a line of each group are tried: the joins and refits within
+            # one group were made there, and each pair's is made on its own)
+            joined = [ln for ln in join_collinear(qab, lab, max_len, pts.origin, config,
+                                                  across=len(la))[len(lab):]
+                      if ln.index.min() < na <= ln.index.max()]
             # a side pair split between the groups that misses the parallel test narrowly
             refits = [ln for i, j, ri, rj in refit_near_parallel(
-                qab, lab, dock.width, dock.wall_thickness, max_len, pts.origin, config)
-                if (i < len(la)) != (j < len(la)) for ln in (ri, rj)]
+                qab, lab, dock.width, dock.wall_thickness, max_len, pts.origin, config,
+                across=len(la)) if (i < len(la)) != (j < len(la)) for ln in (ri, rj)]
             raw = lab + joined + refits
             own = [0 if ln.index.max() < na else 1 for ln in refits]
             src = [0] * len(la) + [1] * len(lb) + [2] * len(joined) + own

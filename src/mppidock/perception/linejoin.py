@@ -152,16 +152,16 @@ def _step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: Percep
     return a, b
 
 
-def _short_pairs(lines: list[Line], max_len: float):
+def _short_pairs(lines: list[Line], max_len: float, across: int | None = None):
     """Every pair ``(i, j, line_i, line_j, da)``, ``i < j``, of lines no longer than
     ``max_len`` [m], with ``da`` their direction difference wrapped to ``[-pi/2, pi/2)``
-    [rad] (a line has no sense)."""
+    [rad] (a line has no sense). ``across``: only the pairs with ``i < across <= j``."""
     n = len(lines)
-    for i in range(n):
+    for i in range(n if across is None else min(across, n)):
         li = lines[i]
         if li.length > max_len:
             continue
-        for j in range(i + 1, n):
+        for j in range(i + 1 if across is None else max(i + 1, across), n):
             lj = lines[j]
             if lj.length > max_len:
                 continue
@@ -169,7 +169,7 @@ def _short_pairs(lines: list[Line], max_len: float):
 
 
 def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
-                   config: PerceptionConfig) -> list[Line]:
+                   config: PerceptionConfig, across: int | None = None) -> list[Line]:
     """``lines`` and one line through each pair of them that are pieces of one straight
     wall (docs/perception.md, "Walls seen in pieces").
 
@@ -178,10 +178,12 @@ def join_collinear(points: np.ndarray, lines: list[Line], max_len: float, origin
     split at the shadow, each shorter than the wall. Two lines are joined when they are
     parallel within ``parallel_tol``, each one's midpoint within ``ransac_threshold`` of the
     other's line, and together no longer than ``max_len`` [m] (a wall of the U); the joined
-    line is the TLS fit of both runs' returns. The pieces stay in the list.
+    line is the TLS fit of both runs' returns. The pieces stay in the list. ``across``: only
+    pairs of a line before that index and one from it on are tried (each pair's join is
+    made on its own: the others' are those of all pairs, less the rest).
     """
     out = list(lines)
-    for _, _, li, lj, da in _short_pairs(lines, max_len):
+    for _, _, li, lj, da in _short_pairs(lines, max_len, across):
         if abs(da) > config.parallel_tol:
             continue
         if abs(float(li.normal @ lj.midpoint) - li.offset) > config.ransac_threshold or \
@@ -239,8 +241,8 @@ def _trimmed_refits(points: np.ndarray, line: Line, ref: Line, origin: np.ndarra
 
 
 def refit_near_parallel(points: np.ndarray, lines: list[Line], width: float, thickness: float,
-                        max_len: float, origin: np.ndarray, config: PerceptionConfig
-                        ) -> list[tuple[int, int, Line, Line]]:
+                        max_len: float, origin: np.ndarray, config: PerceptionConfig,
+                        across: int | None = None) -> list[tuple[int, int, Line, Line]]:
     """Side-wall pairs that miss the parallel test narrowly, refit on their overlap
     (docs/perception.md, "Side walls tilted by a moored boat").
 
@@ -254,11 +256,12 @@ def refit_near_parallel(points: np.ndarray, lines: list[Line], width: float, thi
     direction; a boat past the open face lies beyond the other wall's end). The pair is
     returned, as ``(i, j, line_i, line_j)``, when both refits keep ``line_min_inliers``
     returns and are then parallel within ``parallel_tol``. The original lines stay.
+    ``across``: as :func:`join_collinear`'s.
     """
     out: list[tuple[int, int, Line, Line]] = []
     tol = config.parallel_tol
     ht = thickness / 2
-    for i, j, li, lj, da in _short_pairs(lines, max_len):
+    for i, j, li, lj, da in _short_pairs(lines, max_len, across):
         if abs(da) > 2.0 * tol or abs(da) <= 3.0 * math.sqrt(
                 _direction_var(li, config) + _direction_var(lj, config)):
             continue
