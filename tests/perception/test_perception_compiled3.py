@@ -1,6 +1,8 @@
 """The compiled paths of the third speed round give the numpy paths' results exactly: a
 reading's score in one call (``uscore._score_counts``, the beams cast by
-``world.rays.ray_segment_from``) and the scan's returns (``segmentation.scan_points``)."""
+``world.rays.ray_segment_from``), the scan's returns (``segmentation.scan_points``) and the
+joins / refits of two groups' lines tried only across them (the tracker's covariance
+clean-up on Python floats is checked in ``test_tracker_parts.py``)."""
 
 from types import SimpleNamespace
 
@@ -82,41 +84,6 @@ def test_compiled_scan_points_match_numpy(monkeypatch):
                 assert x.dtype == y.dtype and x.shape == y.shape, f
                 assert np.array_equal(x, y, equal_nan=True), f
             assert got.psi == want.psi
-
-
-def _sanitize_np(cov):
-    """The tracker's covariance clean-up as numpy arrays (its former code)."""
-    from mppidock.perception import modes
-
-    c = np.array(cov, dtype=float)
-    if not np.all(np.isfinite(c)):
-        c = np.where(np.isfinite(c), c, 0.0)
-        bad = ~np.isfinite(np.diag(np.asarray(cov, float)))
-        c[np.diag_indices(3)] = np.where(bad, modes._VAR_CAP, np.diag(c))
-    c = 0.5 * (c + c.T)
-    c[np.diag_indices(3)] = np.clip(np.diag(c), modes._VAR_FLOOR, modes._VAR_CAP)
-    if modes._clearly_positive(c):
-        return c
-    w, v = np.linalg.eigh(c)
-    if w.min() <= 0:
-        c = (v * np.maximum(w, 1e-12)) @ v.T
-    return c
-
-
-def test_sanitize_on_python_floats_matches_numpy():
-    from mppidock.perception.modes import sanitize
-
-    rng = np.random.default_rng(6)
-    for _ in range(1000):
-        c = rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-6, 5, (3, 3))
-        if rng.random() < 0.5:
-            c = c @ c.T
-        for bad in (np.inf, -np.inf, np.nan, 1e308):
-            if rng.random() < 0.05:
-                c[rng.integers(3), rng.integers(3)] = bad
-        with np.errstate(over="ignore"):  # (the numpy code warned of an overflow to inf)
-            got, want = sanitize(c), _sanitize_np(c)
-        assert got.shape == want.shape and np.array_equal(got, want, equal_nan=True)
 
 
 def test_pairs_across_two_groups_as_all_pairs_filtered():
