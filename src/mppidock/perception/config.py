@@ -182,6 +182,14 @@ class PerceptionConfig:
     # behind starts (eval seed 0): 1.0 m and 2.0 m gave the same side times, 2.0 m docked
     # behind starts 4 s sooner on average (less switching between the two side readings)
     track_nearest_hysteresis: float = 2.0
+    # ... unless the scans tell them apart: an alternative that outscored the primary on at
+    # least track_evidence_min scans, and on track_evidence_share of the scans that showed
+    # both, becomes the primary (and one the primary outscored so is no candidate of the
+    # shortest path). A single scan leaves a square berth's readings 90 deg apart within a
+    # few beams of each other, but the true one is ahead on most scans of a drive (its open
+    # face and wall ends): docs/perception.md, "Ambiguous views and the tracker"
+    track_evidence_min: int = 5
+    track_evidence_share: float = 0.8
     # The tracker remembers scans taken this far apart (m, sensor travel) ...
     track_keyframe_spacing: float = 1.0
     # ... up to this many (the last ~15 m of the path; chosen): a reading that first appears
@@ -228,7 +236,8 @@ _ALLOW_ZERO = frozenset({"min_range", "corner_exclusion", "score_pose_tol",
                          "score_contra_weight", "intrude_margin", "dropout_excuse",
                          "structure_margin", "structure_extend"})
 _FRACTIONS = frozenset({"score_cos_floor", "max_contra_ratio", "hypothesis_keep_ratio",
-                        "dropout_floor", "spray_floor", "wall_through_ratio"})
+                        "dropout_floor", "spray_floor", "wall_through_ratio",
+                        "track_evidence_share"})
 # integer fields are >= 1 unless listed here
 _INT_MIN = {"ransac_score_points": 2, "line_min_inliers": 2, "paper_gmm_components": 2,
             "max_fit_points": 10, "max_score_beams": 10, "ransac_seed": 0, "paper_seed": 0}

@@ -227,6 +227,7 @@ class DockPerception:
         """Score every mode's pose on this scan: strikes for contradicted ones, a consistent
         scan for those it shows (enough predicted returns) without contradicting."""
         cfg = self.config
+        shown = []  # (mode, score) of the modes shown without contradiction
         for m in self._modes:
             no, h = pose_contradicted(ctx, m.x[:2], float(m.x[2]), self.dock, cfg)
             if no:
@@ -237,6 +238,15 @@ class DockPerception:
                 if h.support >= cfg.min_support:
                     m.strikes = 0
                     m.consistent += 1
+                    shown.append((m, float(h.score)))
+        if len(shown) > 1 and shown[0][0] is self._modes[0]:
+            # the alternatives' evidence against the primary (see _prefer_nearest)
+            top = shown[0][1]
+            for m, score in shown[1:]:
+                if score > top:
+                    m.beats += 1
+                elif score < top:
+                    m.trails += 1
 
     def _fuse(self, meas: DockEstimate, t: float) -> None:
         """Associate the readings with the modes and update them (or re-start the track
@@ -314,7 +324,8 @@ class DockPerception:
                 self._modes.pop(0)
                 if not self._modes:
                     return
-                self._promote(min(self._modes, key=lambda m: (m.strikes, -m.consistent)))
+                self._promote(min(self._modes, key=lambda m: (m.strikes, -m.consistent)),
+                              swap=False)
         # drop alternatives contradicted as long, and duplicates of better modes
         keep = [self._modes[0]]
         for m in self._modes[1:]:
@@ -349,8 +360,16 @@ class DockPerception:
             self._refuted.append(m.x.copy())
             del self._refuted[:-_MAX_REFUTED]
 
-    def _promote(self, m: Mode) -> None:
-        """Make the live mode ``m`` the primary."""
+    def _promote(self, m: Mode, swap: bool = True) -> None:
+        """Make the live mode ``m`` the primary. The evidence counts are against the
+        primary: the one ``m`` held against it are turned round for the former primary
+        (``swap``; not when it has just been dropped), the others start again."""
+        prev = self._modes[0]
+        beats, trails = m.beats, m.trails
+        for a in self._modes:
+            a.beats = a.trails = 0
+        if swap and prev is not m:
+            prev.beats, prev.trails = trails, beats
         self._modes.remove(m)
         self._modes.insert(0, m)
         self._missed = m.t_update < self._t_p
@@ -368,15 +387,28 @@ class DockPerception:
         """Of the uncontradicted readings of an ambiguous track, make the one with the
         shortest approach from ``origin`` the primary (by a margin: hysteresis)."""
         prim = self._modes[0]
-        if prim.confirmed or prim.strikes or len(self._modes) < 2 \
-                or not np.all(np.isfinite(origin)):
+        if prim.strikes or len(self._modes) < 2 or not np.all(np.isfinite(origin)):
             return
         cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
+        better = [m for m in cands if self._outscores(m.beats, m.trails)]
+        if better:  # the scans tell the readings apart: the one they favour
+            self._promote(max(better, key=lambda m: (m.beats - m.trails, m.consistent)))
+            return
+        if prim.confirmed:  # an unambiguous reading was fused into it
+            return
+        cands = [m for m in cands if not self._outscores(m.trails, m.beats)]
         if not cands:
             return
         length, best = min((self._approach(m, origin), i) for i, m in enumerate(cands))
         if length < self._approach(prim, origin) - self.config.track_nearest_hysteresis:
             self._promote(cands[best])
+
+    def _outscores(self, wins: int, losses: int) -> bool:
+        """Whether ``wins`` scans against ``losses`` favour a reading: at least
+        ``track_evidence_min``, and ``track_evidence_share`` of the scans compared."""
+        cfg = self.config
+        return wins >= cfg.track_evidence_min and wins >= cfg.track_evidence_share * (
+            wins + losses)
 
     def _output(self, t: float) -> DockEstimate:
         if not self._modes:
