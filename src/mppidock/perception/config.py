@@ -182,14 +182,16 @@ class PerceptionConfig:
     # behind starts (eval seed 0): 1.0 m and 2.0 m gave the same side times, 2.0 m docked
     # behind starts 4 s sooner on average (less switching between the two side readings)
     track_nearest_hysteresis: float = 2.0
-    # ... unless the scans tell them apart: an alternative that outscored the primary on at
-    # least track_evidence_min scans, and on track_evidence_share of the scans that showed
-    # both, becomes the primary (and one the primary outscored so is no candidate of the
-    # shortest path). A single scan leaves a square berth's readings 90 deg apart within a
-    # few beams of each other, but the true one is ahead on most scans of a drive (its open
-    # face and wall ends): docs/perception.md, "Ambiguous views and the tracker"
-    track_evidence_min: int = 5
+    # ... unless the scans tell them apart: a reading that scored highest on
+    # track_evidence_share of the scans that showed it and another live reading (at least
+    # track_evidence_min of them) is the primary, the scans' weight fading with a time
+    # constant of track_evidence_scans such scans (chosen: 5 s at 5 Hz). A single scan
+    # leaves a square berth's readings 90 deg apart within a few beams of each other, but
+    # the true one is ahead on most scans of a view that shows its open face or wall ends
+    # (docs/perception.md, "Ambiguous views and the tracker")
+    track_evidence_min: float = 5.0
     track_evidence_share: float = 0.8
+    track_evidence_scans: float = 25.0
     # The tracker remembers scans taken this far apart (m, sensor travel) ...
     track_keyframe_spacing: float = 1.0
     # ... up to this many (the last ~15 m of the path; chosen): a reading that first appears

@@ -68,11 +68,13 @@ class Mode:
     # consecutive scans that contradicted it while showing it (min_support supporting
     # beams): they see what it was read from and rule it out; a blind or empty scan does not
     refuting: int = 0
-    # scans on which it outscored / was outscored by the primary, both shown (min_support
-    # supporting beams) and neither contradicted (uscore's score: support less weighted
-    # contradictions); the evidence that tells apart readings a single scan cannot
-    beats: int = 0
-    trails: int = 0
+    # of the scans that showed it and another live reading (min_support supporting beams
+    # each, neither contradicted): how many (compared) and on how many it scored highest
+    # (top; uscore's score: support less weighted contradictions), each scan's weight
+    # fading by exp(-1 / track_evidence_scans) per such scan: the evidence that tells apart
+    # readings a single scan cannot, from the recent views
+    compared: float = 0.0
+    top: float = 0.0
 
     def same(self, other: Mode) -> bool:
         return self.same_pose(other.x)

@@ -238,15 +238,15 @@ class DockPerception:
                 if h.support >= cfg.min_support:
                     m.strikes = 0
                     m.consistent += 1
-                    shown.append((m, float(h.score)))
-        if len(shown) > 1 and shown[0][0] is self._modes[0]:
-            # the alternatives' evidence against the primary (see _prefer_nearest)
-            top = shown[0][1]
-            for m, score in shown[1:]:
-                if score > top:
-                    m.beats += 1
-                elif score < top:
-                    m.trails += 1
+                    if int(np.count_nonzero(h.wall_support >= cfg.min_support // 2)) >= 2:
+                        shown.append((m, float(h.score)))
+        if len(shown) > 1:  # the evidence between the readings (see _prefer_nearest)
+            best = max(score for _, score in shown)
+            leaders = [m for m, score in shown if score == best]
+            keep = math.exp(-1.0 / self.config.track_evidence_scans)
+            for m, _ in shown:
+                m.compared = m.compared * keep + 1.0
+                m.top = m.top * keep + (1.0 if leaders == [m] else 0.0)
 
     def _fuse(self, meas: DockEstimate, t: float) -> None:
         """Associate the readings with the modes and update them (or re-start the track
@@ -324,8 +324,7 @@ class DockPerception:
                 self._modes.pop(0)
                 if not self._modes:
                     return
-                self._promote(min(self._modes, key=lambda m: (m.strikes, -m.consistent)),
-                              swap=False)
+                self._promote(min(self._modes, key=lambda m: (m.strikes, -m.consistent)))
         # drop alternatives contradicted as long, and duplicates of better modes
         keep = [self._modes[0]]
         for m in self._modes[1:]:
@@ -360,16 +359,8 @@ class DockPerception:
             self._refuted.append(m.x.copy())
             del self._refuted[:-_MAX_REFUTED]
 
-    def _promote(self, m: Mode, swap: bool = True) -> None:
-        """Make the live mode ``m`` the primary. The evidence counts are against the
-        primary: the one ``m`` held against it are turned round for the former primary
-        (``swap``; not when it has just been dropped), the others start again."""
-        prev = self._modes[0]
-        beats, trails = m.beats, m.trails
-        for a in self._modes:
-            a.beats = a.trails = 0
-        if swap and prev is not m:
-            prev.beats, prev.trails = trails, beats
+    def _promote(self, m: Mode) -> None:
+        """Make the live mode ``m`` the primary."""
         self._modes.remove(m)
         self._modes.insert(0, m)
         self._missed = m.t_update < self._t_p
@@ -390,25 +381,23 @@ class DockPerception:
         if prim.strikes or len(self._modes) < 2 or not np.all(np.isfinite(origin)):
             return
         cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
-        better = [m for m in cands if self._outscores(m.beats, m.trails)]
-        if better:  # the scans tell the readings apart: the one they favour
-            self._promote(max(better, key=lambda m: (m.beats - m.trails, m.consistent)))
+        better = [m for m in cands if self._favoured(m)]
+        if better:  # the scans tell the readings apart: the one they favour (one at most)
+            self._promote(better[0])
             return
-        if prim.confirmed:  # an unambiguous reading was fused into it
-            return
-        cands = [m for m in cands if not self._outscores(m.trails, m.beats)]
-        if not cands:
-            return
+        if prim.confirmed or self._favoured(prim) or not cands:
+            return  # an unambiguous reading was fused into it, or the scans favour it
         length, best = min((self._approach(m, origin), i) for i, m in enumerate(cands))
         if length < self._approach(prim, origin) - self.config.track_nearest_hysteresis:
             self._promote(cands[best])
 
-    def _outscores(self, wins: int, losses: int) -> bool:
-        """Whether ``wins`` scans against ``losses`` favour a reading: at least
-        ``track_evidence_min``, and ``track_evidence_share`` of the scans compared."""
+    def _favoured(self, m: Mode) -> bool:
+        """Whether the recent scans favour ``m`` over the other live readings: it scored
+        highest on ``track_evidence_share`` of the (faded) scans that compared it with
+        another, over at least ``track_evidence_min`` (faded) such scans."""
         cfg = self.config
-        return wins >= cfg.track_evidence_min and wins >= cfg.track_evidence_share * (
-            wins + losses)
+        return m.compared >= cfg.track_evidence_min and m.top >= cfg.track_evidence_share * \
+            m.compared
 
     def _output(self, t: float) -> DockEstimate:
         if not self._modes:
