@@ -25,7 +25,9 @@ the one reported), and on every scan (robust chain):
 * a reading first seen later than the others (a wall seen edge-on contradicts nothing) is
   checked against remembered earlier scans (*keyframes*, ``track_keyframe_spacing`` apart)
   and not kept when they contradict it; nor is a pose once refuted: the dock does not move;
-* of the uncontradicted readings the scans cannot tell apart, the primary is the one whose
+* of the uncontradicted readings, the one the recent scans favour (it scored highest on
+  most of the two-wall views that showed it and another, ``track_evidence_*``) is the
+  primary; of those the scans cannot tell apart, the one whose
   berth is reached by the shortest path from the sensor (:func:`approach_length`, with
   ``track_nearest_hysteresis`` against flip-flopping): heading for it shows the truth
   soonest and costs least when it turns out wrong;
@@ -375,15 +377,16 @@ class DockPerception:
         del self._keyframes[:-cfg.track_keyframes]
 
     def _prefer_nearest(self, origin: np.ndarray) -> None:
-        """Of the uncontradicted readings of an ambiguous track, make the one with the
-        shortest approach from ``origin`` the primary (by a margin: hysteresis)."""
+        """Of the uncontradicted readings, make the one the recent scans favour the
+        primary (:meth:`_favoured`); when they favour none and the track is ambiguous, the
+        one with the shortest approach from ``origin`` (by a margin: hysteresis)."""
         prim = self._modes[0]
         if prim.strikes or len(self._modes) < 2 or not np.all(np.isfinite(origin)):
             return
         cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
         better = [m for m in cands if self._favoured(m)]
-        if better:  # the scans tell the readings apart: the one they favour (one at most)
-            self._promote(better[0])
+        if better:  # the scans tell the readings apart (even one fused unambiguously)
+            self._promote(max(better, key=lambda m: m.top / m.compared))
             return
         if prim.confirmed or self._favoured(prim) or not cands:
             return  # an unambiguous reading was fused into it, or the scans favour it
