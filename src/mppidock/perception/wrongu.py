@@ -1,0 +1,206 @@
+"""A U of another width seen from inside (docs/perception.md, "A U of another width seen
+from inside"): :func:`wrong_width_us` finds it among the scan's wall lines,
+:func:`outside_along` tells the readings it rules out. Used by
+:mod:`mppidock.perception.detector`.
+
+A U 7 m wide seen from in front or from inside shows its back wall over 4-5 m (the rest
+hidden behind a side wall) and its side walls 7 m apart. No reading of the nominal U takes
+all three walls; but each wall alone is a wall of the berth seen from behind, with the
+nominal U placed on its far side and every other model wall hidden behind it, and the
+U's other two walls then stand outside the reading, where returns count for nothing (a
+quay behind the back wall, a boat beside a side wall). Such a reading explains the wall
+the sensor sees from the U's inside as the outer face of a berth beyond it; the scan shows
+the three walls meeting as a U of another width, whose inside the sensor looks into. So a
+reading is ruled out when one of its model walls lies along a wall of such a U and the
+reading lies on that wall's outer side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mppidock.config import DockConfig
+from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.lines import Line
+from mppidock.perception.runon import max_missing_run
+from mppidock.perception.segmentation import ScanPoints
+from mppidock.world.frames import transform_segments
+from mppidock.world.geometry import dock_wall_segments_local
+
+# m, a U whose side walls stand this much or more farther apart or nearer than the berth's
+# width is another U: half the issue's 1.5 m size difference, midway between the berth (0)
+# and a U 1.5 m narrower or wider (chosen, as shape.END_SHORTFALL_M)
+WIDTH_OFF_M = 0.75
+
+
+def _axial(a: float) -> float:
+    """An axial angle difference wrapped to ``[-pi/2, pi/2)``."""
+    return (a + math.pi / 2) % math.pi - math.pi / 2
+
+
+def _dist(ln: Line, p: np.ndarray) -> float:
+    """Signed distance [m] of ``p`` from ``ln``'s infinite line (+ toward the sensor)."""
+    return float(p @ ln.normal - ln.offset)
+
+
+def wrong_width_us(lines: list[Line], dock: DockConfig, config: PerceptionConfig,
+                   pts: ScanPoints, dropout: float = 0.0
+                   ) -> list[tuple[tuple[Line, float], ...]]:
+    """The U shapes of another width among ``lines`` (wall center lines, world frame,
+    normals toward the sensor), each as its three walls ``(line, side)``: the wall's
+    inside is where ``side * (normal . p - offset) > 0``.
+
+    A U here: two parallel walls ``i`` and ``j`` (within ``parallel_tol``), each at least
+    ``single_wall_min_length`` long (as long as a wall seen alone must be: boats and boxes
+    are shorter) and at least half the berth's width apart (narrower, two lines of one
+    wall, or a wall and a boat beside it, are no U), and a wall ``k`` perpendicular to them that meets ``i`` at a corner (an
+    end of each within ``corner_tol`` of the other's line) and runs from it toward ``j``
+    for half their separation ``s`` or ``single_wall_min_length``, whichever is less, and
+    either on to ``j``'s line (within ``corner_tol``) or to where ``j``, standing in front
+    of it, hides the rest (:func:`_hidden_past`); ``j``
+    ends within ``corner_tol`` of ``k``'s line, on the same side of it as ``i``, and that
+    side is the one the sensor sees ``k`` from (the sensor looks into the U). No line
+    along ``k``'s line (``k`` itself included) reaches more than ``corner_tol`` past ``i``
+    or ``j``: ``k`` ends at the U's corners (a quay face between two berths goes on behind
+    them), and no wall parallel to ``i`` stands between ``i`` and ``j`` with an end at
+    ``k``'s line (two berths side by side are not one wide U). It is of another width when
+    ``|s - width| >= WIDTH_OFF_M``.
+    """
+    least = config.single_wall_min_length
+    tol, ctol = config.parallel_tol, config.corner_tol
+    band = dock.wall_thickness / 2 + config.ransac_threshold
+    steps = max_missing_run(dropout) + 1
+    longs = [ln for ln in lines if ln.length >= least]
+    out = []
+    if len(longs) < 2:
+        return out
+    for i in longs:
+        for k in lines:
+            if k is i or abs(_axial(i.angle - k.angle - math.pi / 2)) > tol:
+                continue
+            di = np.array([_dist(k, e) for e in i.ends])  # i's ends from k's line
+            dk = np.array([_dist(i, e) for e in k.ends])  # k's ends from i's line
+            if np.abs(di).min() > ctol or np.abs(dk).min() > ctol:
+                continue
+            far_i = di[int(np.argmax(np.abs(di)))]
+            if far_i <= 0.0:
+                continue  # i runs from k's line away from the side the sensor sees k from
+            far_k = dk[int(np.argmax(np.abs(dk)))]
+            sgn = 1.0 if far_k >= 0.0 else -1.0  # k runs from i toward this side of i
+            for j in longs:
+                if j is i or j is k or abs(_axial(j.angle - i.angle)) > tol:
+                    continue
+                s = sgn * _dist(i, 0.5 * (j.ends[0] + j.ends[1]))
+                if s < 0.5 * dock.width or abs(s - dock.width) < WIDTH_OFF_M:
+                    continue
+                if abs(far_k) < min(0.5 * s, least) or abs(far_k) > s + ctol:
+                    continue
+                if abs(s - abs(far_k)) > ctol and not _hidden_past(
+                        k, k.ends[int(np.argmax(np.abs(dk)))], k.ends[int(np.argmin(np.abs(dk)))],
+                        j, pts, band, steps):
+                    continue  # k ends short of j in view: no U's back wall between them
+                dj = np.array([_dist(k, e) for e in j.ends])
+                if np.abs(dj).min() > ctol or dj[int(np.argmax(np.abs(dj)))] <= 0.0:
+                    continue
+                if _runs_past_corners(k, i, j, lines, band, tol, ctol) or \
+                        _divided(k, i, j, sgn, s, lines, band, tol, ctol):
+                    continue
+                side_j = 1.0 if _dist(j, 0.5 * (i.ends[0] + i.ends[1])) > 0.0 else -1.0
+                out.append(((i, sgn), (k, 1.0), (j, side_j)))
+    return out
+
+
+def _runs_past_corners(k: Line, i: Line, j: Line, lines: list[Line], band: float,
+                       tol: float, ctol: float) -> bool:
+    """Whether a line along ``k``'s line (parallel, its ends within ``band`` of it) reaches
+    more than ``ctol`` past the line of ``i`` or of ``j`` (positions along ``k``)."""
+    d = k.direction
+    pi = float(0.5 * (i.ends[0] + i.ends[1]) @ d)
+    pj = float(0.5 * (j.ends[0] + j.ends[1]) @ d)
+    lo, hi = min(pi, pj) - ctol, max(pi, pj) + ctol
+    for m in lines:
+        if abs(_axial(m.angle - k.angle)) > tol:
+            continue
+        if max(abs(_dist(k, e)) for e in m.ends) > band:
+            continue
+        t = m.ends @ d
+        if float(t.min()) < lo or float(t.max()) > hi:
+            return True
+    return False
+
+
+def _hidden_past(k: Line, end: np.ndarray, other: np.ndarray, j: Line, pts: ScanPoints,
+                 band: float, steps: int) -> bool:
+    """Whether ``k``'s end ``end`` is where the wall ``j`` hides its continuation: a
+    return on one of the ``steps`` beams' worth of bearing just past ``end`` (away from
+    ``k``'s other end ``other``) lies nearer the sensor than ``k``'s line by more than
+    ``band`` and within ``band`` of ``j``'s line."""
+    o = pts.origin
+    n = pts.ranges.shape[0]
+    if n == 0 or pts.world.shape[0] == 0:
+        return False
+    a_end = math.atan2(end[1] - o[1], end[0] - o[0])
+    a_oth = math.atan2(other[1] - o[1], other[0] - o[0])
+    out = 1.0 if (a_end - a_oth + math.pi) % (2.0 * math.pi) - math.pi >= 0.0 else -1.0
+    rel = out * ((np.arctan2(pts.world[:, 1] - o[1], pts.world[:, 0] - o[0]) - a_end
+                  + math.pi) % (2.0 * math.pi) - math.pi)
+    win = (rel > 0.0) & (rel <= steps * 2.0 * math.pi / n)
+    if not win.any():
+        return False
+    p = pts.world[win]
+    return bool(np.any((p @ k.normal - k.offset > band)
+                       & (np.abs(p @ j.normal - j.offset) <= band)))
+
+
+def _divided(k: Line, i: Line, j: Line, sgn: float, s: float, lines: list[Line],
+             band: float, tol: float, ctol: float) -> bool:
+    """Whether a line parallel to ``i`` stands between ``i`` and ``j`` (more than ``band``
+    from either, ``s`` apart on ``i``'s side ``sgn``) with an end within ``ctol`` of ``k``'s
+    line: a wall across the U (two berths side by side, the walls between them), not one
+    U."""
+    for m in lines:
+        if m is i or m is j or abs(_axial(m.angle - i.angle)) > tol:
+            continue
+        p = sgn * _dist(i, 0.5 * (m.ends[0] + m.ends[1]))
+        if band < p < s - band and min(abs(_dist(k, e)) for e in m.ends) <= ctol:
+            return True
+    return False
+
+
+def outside_along(center, theta: float, dock: DockConfig,
+                  us: list[tuple[tuple[Line, float], ...]], config: PerceptionConfig) -> bool:
+    """Whether the nominal U at ``(center, theta)`` (world) has a model wall along a wall of
+    one of ``us`` (:func:`wrong_width_us`) and lies on that wall's outer side.
+
+    Along: parallel within ``parallel_tol``, both ends of the model wall's center line
+    within half a wall thickness plus ``ransac_threshold`` of the wall's line, and half the
+    model wall's length or more within the wall's seen extent."""
+    if not us:
+        return False
+    segs = transform_segments(dock_wall_segments_local(dock), center, theta)
+    c = np.asarray(center, dtype=float)
+    band = dock.wall_thickness / 2 + config.ransac_threshold
+    tol = config.parallel_tol
+    for walls in us:
+        for ln, side in walls:
+            if side * _dist(ln, c) >= 0.0:
+                continue  # the reading lies on this wall's inside
+            d = ln.direction
+            t_ln = ln.ends @ d
+            lo, hi = float(t_ln.min()), float(t_ln.max())
+            for x0, y0, x1, y1 in segs:
+                a, b = np.array([x0, y0]), np.array([x1, y1])
+                if abs(_axial(math.atan2(y1 - y0, x1 - x0) - ln.angle)) > tol:
+                    continue
+                if abs(_dist(ln, a)) > band or abs(_dist(ln, b)) > band:
+                    continue
+                ta, tb = float(a @ d), float(b @ d)
+                inside = min(max(ta, tb), hi) - max(min(ta, tb), lo)
+                if inside >= 0.5 * abs(tb - ta):
+                    return True
+    return False
+
+
+__all__ = ["wrong_width_us", "outside_along", "WIDTH_OFF_M"]
