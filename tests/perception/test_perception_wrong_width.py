@@ -1,5 +1,5 @@
-"""A U of another width seen from inside (docs/perception.md, "A U of another width seen
-from inside"): perception/wrongu.py."""
+"""A U of another width seen from inside (docs/perception.md, "Seventh round: a U of another
+width seen from inside"): perception/wrongu.py."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
-"""A U of another width seen from inside (docs/perception.md, "A U of another width seen
-from inside"): :func:`wrong_width_us` finds it among the scan's wall lines,
+"""A U of another width seen from inside (docs/perception.md, "Seventh round: a U of another
+width seen from inside"): :func:`wrong_width_us` finds it among the scan's wall lines,
 :func:`outside_along` tells the readings it rules out. Used by
 :mod:`mppidock.perception.detector`.
 
