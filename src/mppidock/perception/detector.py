@@ -48,7 +48,7 @@ from mppidock.perception.ufit import (
     score_hypothesis,
 )
 from mppidock.perception.uscore import accepted
-from mppidock.perception.wrongu import outside_along, wrong_width_us
+from mppidock.perception.wrongu import inside_wrong_us
 
 _DEFAULT = PerceptionConfig()
 
@@ -367,12 +367,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                                  ctx.surfaces[surfaces_checked.get(id(hl[0]), (None, 0))[1]:],
                                  config)]
     if scored:  # a U of another width seen from inside: its walls are not the berth's
-        us = wrong_width_us([ln.shifted(half_t) for lines, _, _ in examined for ln in lines]
-                            + [ln.shifted(half_t) for ln, _ in ctx.structures], dock, config,
-                            pts, ctx.dropout)
-        if us:
-            scored = [hl for hl in scored
-                      if not outside_along(hl[0].center, hl[0].theta, dock, us, config)]
+        scored = inside_wrong_us(scored, examined, ctx.structures, pts, ctx.dropout, dock, config)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):

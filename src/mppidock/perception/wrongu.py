@@ -55,8 +55,9 @@ def wrong_width_us(lines: list[Line], dock: DockConfig, config: PerceptionConfig
     A U here: two parallel walls ``i`` and ``j`` (within ``parallel_tol``), each at least
     ``single_wall_min_length`` long (as long as a wall seen alone must be: boats and boxes
     are shorter) and at least half the berth's width apart (narrower, two lines of one
-    wall, or a wall and a boat beside it, are no U), and a wall ``k`` perpendicular to them that meets ``i`` at a corner (an
-    end of each within ``corner_tol`` of the other's line) and runs from it toward ``j``
+    wall, or a wall and a boat beside it, are no U), and a wall ``k`` perpendicular to them
+    that meets ``i`` at a corner (an end of each within ``corner_tol`` of the other's line)
+    and runs from it toward ``j``
     for half their separation ``s`` or ``single_wall_min_length``, whichever is less, and
     either on to ``j``'s line (within ``corner_tol``) or to where ``j``, standing in front
     of it, hides the rest (:func:`_hidden_past`); ``j``
@@ -203,4 +204,21 @@ def outside_along(center, theta: float, dock: DockConfig,
     return False
 
 
-__all__ = ["wrong_width_us", "outside_along", "WIDTH_OFF_M"]
+def inside_wrong_us(scored: list, examined: list, structures: list, pts: ScanPoints,
+                    dropout: float, dock: DockConfig, config: PerceptionConfig) -> list:
+    """The detector's ``scored`` readings ``(h, lines, thin)`` less those
+    :func:`outside_along` rules out, the U shapes found (:func:`wrong_width_us`) among the
+    wall lines of the ``examined`` groups ``(lines, points, thin)`` and the scan's long
+    ``structures`` ``(line, points)``, all taken as center lines (half a wall thickness
+    away from the sensor)."""
+    half_t = dock.wall_thickness / 2
+    us = wrong_width_us([ln.shifted(half_t) for lines, _, _ in examined for ln in lines]
+                        + [ln.shifted(half_t) for ln, _ in structures], dock, config, pts,
+                        dropout)
+    if not us:
+        return scored
+    return [hl for hl in scored
+            if not outside_along(hl[0].center, hl[0].theta, dock, us, config)]
+
+
+__all__ = ["wrong_width_us", "outside_along", "inside_wrong_us", "WIDTH_OFF_M"]
