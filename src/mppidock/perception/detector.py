@@ -48,6 +48,7 @@ from mppidock.perception.ufit import (
     score_hypothesis,
 )
 from mppidock.perception.uscore import accepted
+from mppidock.perception.wrongu import inside_wrong_us
 
 _DEFAULT = PerceptionConfig()
 
@@ -365,6 +366,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                   if not runs_on(hl[0].center, hl[0].theta, dock,
                                  ctx.surfaces[surfaces_checked.get(id(hl[0]), (None, 0))[1]:],
                                  config)]
+    if scored:  # a U of another width seen from inside: its walls are not the berth's
+        scored = inside_wrong_us(scored, examined, ctx.structures, pts, ctx.dropout, dock, config)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
