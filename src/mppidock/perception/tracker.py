@@ -59,6 +59,10 @@ from mppidock.perception.prior import Prior
 
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
+# beams: a reading leads a scan when it scores this much above every other reading shown
+# (a lead of one beam is the rounding of the beams to the walls' ends: from one spot above
+# the port wall the side-opening twin led the true reading by one beam on every scan)
+LEAD_BEAMS = 2.0
 
 
 class DockPerception:
@@ -244,7 +248,7 @@ class DockPerception:
                         shown.append((m, float(h.score)))
         if len(shown) > 1:  # the evidence between the readings (see _prefer_nearest)
             best = max(score for _, score in shown)
-            leaders = [m for m, score in shown if score == best]
+            leaders = [m for m, score in shown if score > best - LEAD_BEAMS]
             keep = math.exp(-1.0 / self.config.track_evidence_scans)
             for m, _ in shown:
                 m.compared = m.compared * keep + 1.0
