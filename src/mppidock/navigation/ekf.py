@@ -89,6 +89,50 @@ def _update(x: np.ndarray, P: np.ndarray, H: np.ndarray, z: np.ndarray, R: np.nd
     return True
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _tick(x: np.ndarray, P: np.ndarray, thrust: np.ndarray, lo: float, hi: float,
+          p: np.ndarray, w: np.ndarray, dt: float, Q: np.ndarray, H_gnss: np.ndarray,
+          gnss: np.ndarray, r_gnss: np.ndarray, gate: float, H_compass: np.ndarray,
+          compass: float, r_compass: np.ndarray, H_gyro: np.ndarray, gyro: float,
+          r_gyro: np.ndarray, H_speed: np.ndarray, speed: np.ndarray, r_speed: np.ndarray,
+          use: np.ndarray) -> tuple:
+    """One tick of :meth:`NavEKF.step` in one compiled call: the thrust clipped to
+    ``[lo, hi]`` (``np.clip``'s numbers, NaN kept), :func:`_predict`, then the GNSS fix
+    (``use[0]``; on a rejection ``P[:2, :2] += r_gnss * 0.1``), compass (``use[1]``), gyro
+    (``use[2]``) and speed log (``use[3]``) through :func:`_update`: the calls the Python
+    methods make, in their order, with the same numbers. Returns ``(P, gnss_ok, jump)``,
+    ``jump`` (2,) what the GNSS update moved ``x[:2]`` by (zeros without one)."""
+    f = np.empty(thrust.shape[0])
+    for i in range(thrust.shape[0]):
+        v = thrust[i]
+        if v < lo:
+            v = lo
+        if v > hi:
+            v = hi
+        f[i] = v
+    P = _predict(x, P, f, p, w, dt, Q)
+    ok = False
+    jump = np.zeros(2)
+    if use[0]:
+        b0, b1 = x[0], x[1]
+        ok = _update(x, P, H_gnss, gnss, r_gnss, -1, gate)
+        jump[0], jump[1] = x[0] - b0, x[1] - b1
+        if not ok:
+            for i in range(2):
+                for j in range(2):
+                    P[i, j] += r_gnss[i, j] * 0.1
+    z = np.empty(1)
+    if use[1]:
+        z[0] = compass
+        _update(x, P, H_compass, z, r_compass, 0, 0.0)
+    if use[2]:
+        z[0] = gyro
+        _update(x, P, H_gyro, z, r_gyro, -1, 0.0)
+    if use[3]:
+        _update(x, P, H_speed, speed, r_speed, -1, 0.0)
+    return P, ok, jump
+
+
 def _h(rows: list[tuple[int, int]], n: int) -> np.ndarray:
     H = np.zeros((n, N_NAV))
     for i, j in rows:
@@ -132,7 +176,9 @@ class NavEKF:
         self._r_speed = np.eye(2) * (c.speed_sigma ** 2 + 1e-10)
         self._r_pose = np.diag([c.dock_fix_sigma ** 2, c.dock_fix_sigma ** 2,
                                 math.radians(c.dock_fix_sigma_deg) ** 2])
-        self._lo, self._hi = vessel.thrust_min, vessel.thrust_max
+        self._lo, self._hi = float(vessel.thrust_min), float(vessel.thrust_max)
+        self._use = np.zeros(4, dtype=np.bool_)  # step's readings given (scratch)
+        self._zero2 = np.zeros(2)  # a reading not given (not read)
         self.x = np.zeros(N_NAV)
         self.P = np.eye(N_NAV)
         self.initialized = False
@@ -156,6 +202,34 @@ class NavEKF:
         """Advance one control period under commanded ``thrust`` (4,) [N]."""
         f = np.clip(np.asarray(thrust, dtype=float), self._lo, self._hi)
         self.P = _predict(self.x, self.P, f, self._p, self._w, self.dt, self._q)
+
+    def step(self, thrust: np.ndarray, gnss: np.ndarray | None, t: float,
+             compass: float | None, gyro: float | None,
+             speed: np.ndarray | None) -> np.ndarray | None:
+        """:meth:`predict` under ``thrust``, then whichever readings are given (``None``:
+        none) fused in the order :meth:`update_gnss` (at time ``t``),
+        :meth:`update_compass`, :meth:`update_gyro`, :meth:`update_speed`: their numbers,
+        in one compiled call (:func:`_tick`). Returns what the GNSS fix moved the
+        position estimate by, ``(2,)`` [m] (``None`` without a fix fused or rejected)."""
+        use = self._use
+        use[0], use[1] = gnss is not None, compass is not None
+        use[2], use[3] = gyro is not None, speed is not None
+        self.P, ok, jump = _tick(self.x, self.P, np.asarray(thrust, dtype=float), self._lo,
+                           self._hi, self._p, self._w, self.dt, self._q, _H_GNSS,
+                           self._zero2 if gnss is None else np.asarray(gnss, dtype=float),
+                           self._r_gnss, float(self.config.gnss_gate), _H_COMPASS,
+                           0.0 if compass is None else float(compass), self._r_compass,
+                           _H_GYRO, 0.0 if gyro is None else float(gyro), self._r_gyro,
+                           _H_SPEED,
+                           self._zero2 if speed is None else np.asarray(speed, dtype=float),
+                           self._r_speed, use)
+        if gnss is None:
+            return None
+        if ok:
+            self.t_gnss = t
+        else:
+            self.gnss_rejected += 1
+        return jump
 
     # ------------------------------------------------------------------ updates
     def update_gnss(self, z: np.ndarray, t: float) -> bool:

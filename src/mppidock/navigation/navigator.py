@@ -109,8 +109,12 @@ class Navigator:
 
         reading = self.sensors.sample(k, state)
         t0 = time.perf_counter()
-        self.ekf.predict(thrust)
-        self._fuse(reading, skip_gnss=self.anchor is not None)
+        # predict and _fuse in one compiled call (NavEKF.step: the same numbers)
+        r = reading
+        gnss = r.gnss if self.anchor is None else None
+        jump = self.ekf.step(thrust, gnss, r.t, r.compass, r.gyro, r.speed)
+        if jump is not None:
+            self.offset += jump  # the jump: let in over local_tau_s
         self._t_filter += time.perf_counter() - t0
         self._n_filter += 1
         self.t = reading.t
