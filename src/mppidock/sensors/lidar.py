@@ -230,6 +230,32 @@ class Lidar:
         return add_noise(true, self.angles, pose, stamp, self.config, rng)
 
 
+@numba.njit(cache=True)
+def _noisy_ranges(true: np.ndarray, z: np.ndarray, sigma: float, per_m: float,
+                  max_range: float) -> np.ndarray:
+    """Step 1 of :func:`add_noise` beam by beam, the numbers of its numpy form:
+    ``noise = z * sigma`` (``z * (sigma + per_m * r)`` with ``per_m > 0``, ``r`` the true
+    range, 0 where it is not finite), ``np.maximum(true + noise, 0.0)`` (NaN kept; a zero
+    reads +0.0, as numpy's vector loop gives it), ``inf`` where the true range is not
+    finite or the noisy one exceeds ``max_range``."""
+    n = true.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        t = true[i]
+        fin = math.isfinite(t)
+        if per_m > 0.0:
+            noise = z[i] * (sigma + per_m * (t if fin else 0.0))
+        else:
+            noise = z[i] * sigma
+        r = t + noise
+        if not (r > 0.0) and r == r:
+            r = 0.0
+        if not fin or r > max_range:
+            r = np.inf
+        out[i] = r
+    return out
+
+
 def add_noise(true_ranges: np.ndarray, angles: np.ndarray, pose: np.ndarray, stamp: float,
               config: LidarConfig, rng: np.random.Generator) -> Scan:
     """Apply the sensor model to noise-free ranges and wrap them in a Scan.
@@ -244,14 +270,12 @@ def add_noise(true_ranges: np.ndarray, angles: np.ndarray, pose: np.ndarray, sta
     so the default sensor's random stream is the paper model's alone.
     """
     n = true_ranges.shape[0]
-    z = rng.normal(0.0, 1.0, n)
-    if config.noise_per_m > 0.0:
-        r_true = np.where(np.isfinite(true_ranges), true_ranges, 0.0)
-        noise = z * (config.noise_sigma + config.noise_per_m * r_true)
-    else:
-        noise = z * config.noise_sigma
-    ranges = np.maximum(true_ranges + noise, 0.0)
-    ranges[~np.isfinite(true_ranges) | (ranges > config.max_range)] = np.inf
+    # standard_normal(n): normal(0.0, 1.0, n)'s draws and numbers (0 + 1 z is z; a -0.0
+    # draw, the one z it is not, reads the same once added to a range)
+    z = rng.standard_normal(n)
+    ranges = _noisy_ranges(np.ascontiguousarray(true_ranges, dtype=np.float64), z,
+                           float(config.noise_sigma), float(config.noise_per_m),
+                           float(config.max_range))
     if config.dropout > 0.0:
         ranges[rng.random(n) < config.dropout] = np.inf
     if config.spurious > 0.0:
