@@ -14,6 +14,7 @@ do not become docking errors.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -105,8 +106,6 @@ class Navigator:
     def step(self, k: int, thrust: np.ndarray, state: np.ndarray) -> np.ndarray:
         """Tick ``k``: predict over the last period under ``thrust`` (the command, as the
         controller knows it) and fuse the readings of the true ``state``."""
-        import time
-
         reading = self.sensors.sample(k, state)
         t0 = time.perf_counter()
         # predict and _fuse in one compiled call (NavEKF.step: the same numbers)
@@ -138,9 +137,11 @@ class Navigator:
             e.update_speed(r.speed)
 
     def _record(self, state: np.ndarray) -> None:
-        x = self.ekf.x
-        self._pos_err.append(math.hypot(x[0] - state[0], x[1] - state[1]))
-        self._psi_err.append(abs(math.degrees(math.remainder(x[2] - state[2], 2 * math.pi))))
+        # on Python floats (the float64 values numpy's scalars hold: the same numbers)
+        x0, x1, x2 = self.ekf.x[:3].tolist()
+        s0, s1, s2 = np.asarray(state, dtype=float)[:3].tolist()
+        self._pos_err.append(math.hypot(x0 - s0, x1 - s1))
+        self._psi_err.append(abs(math.degrees(math.remainder(x2 - s2, 2 * math.pi))))
 
     # ---------------------------------------------------------------- the dock
     def dock_reading(self, scan_pose: np.ndarray, tracked, measurement) -> None:
@@ -153,7 +154,8 @@ class Navigator:
         c = self.config
         if not c.dock_relative or tracked is None:
             return
-        if tracked.status == "none" or not np.all(np.isfinite(tracked.center)):
+        if tracked.status == "none" or not all(map(
+                math.isfinite, np.asarray(tracked.center, dtype=float).tolist())):
             self.anchor = None
             return
         pos = self.ekf.x[:2] - self.offset  # in the local frame, as the track
@@ -171,7 +173,7 @@ class Navigator:
             return
         seen = np.array([measurement.center[0], measurement.center[1], measurement.theta],
                         dtype=float)
-        if not np.all(np.isfinite(seen)):
+        if not all(map(math.isfinite, seen.tolist())):
             return
         # the vessel's pose in the dock frame from this scan alone, put on the anchor (the
         # scan, the track and so the fix are in the local frame: the filter's is offset)

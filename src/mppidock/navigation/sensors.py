@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mppidock.navigation.config import NavigationConfig
-from mppidock.world.frames import wrap_angle
+from mppidock.world.frames import wrap_angle_scalar
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,9 @@ class NavSensors:
             bias = math.radians(c.compass_bias_deg)
             if f is not None:
                 bias += f.compass_offset(t)
-            compass = float(wrap_angle(state[2] + bias + math.radians(c.compass_sigma_deg)
-                                       * float(rng.standard_normal())))
+            # the scalar wrap: wrap_angle's numbers (frames.py), on a Python float
+            compass = wrap_angle_scalar(float(state[2]) + bias + math.radians(
+                c.compass_sigma_deg) * float(rng.standard_normal()))
         if _due(k, dt, c.gyro_rate_hz):
             gyro = float(state[5] + self.gyro_bias + c.gyro_sigma * float(rng.standard_normal()))
         if c.speed_log and _due(k, dt, c.speed_rate_hz):
