@@ -39,7 +39,8 @@ from mppidock.envs.options import (
 from mppidock.envs.render import RenderMixin
 from mppidock.envs.slots import _NoController, _NoPerception, _one_thread, _TruePerception
 from mppidock.errors import ParameterError, ParameterUnavailable
-from mppidock.sim.metrics import hypot_pair
+from mppidock.sim.metrics import STATUS_CODE, hypot_pair
+from mppidock.world.frames import relative_values
 
 
 class DockingEnv(RenderMixin, gym.Env):
@@ -310,7 +311,7 @@ class DockingEnv(RenderMixin, gym.Env):
             contrib = -self.dt * self.reward_weights * terms
         else:  # every weight 0: the sparse reward (bonus and penalty only)
             contrib = np.zeros(len(self._term_names))
-        reward = float(contrib.sum())
+        reward = float(np.add.reduce(contrib))  # contrib.sum(): the same reduction
         outcome = loop.outcome
         if outcome == "docked":
             reward += self.success_bonus
@@ -329,16 +330,18 @@ class DockingEnv(RenderMixin, gym.Env):
 
     # ----------------------------------------------------------------- observation, info
     def _dock_part(self, obs) -> dict:
-        from mppidock.sim.metrics import STATUS_CODE
-        from mppidock.world.frames import relative
-
         est = self.loop.estimate
         status = STATUS_CODE[est.status]
-        if status and not np.isfinite(est.pose).all():
-            status = 0  # defensive: a detected dock without a finite pose reads as none
         if status:
-            rel = relative(obs.state[:3], est.pose)
-            pose = _clip_pose(rel)
+            # est.pose's numbers as Python floats (relative_values, _clip_pose: relative's
+            # and np.clip's numbers without a dozen small numpy calls per step)
+            cx, cy = np.asarray(est.center, dtype=float)[:2].tolist()
+            theta = float(est.theta)
+            if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(theta)):
+                status = 0  # defensive: a detected dock without a finite pose reads as none
+        if status:
+            x, y, psi = obs.state[:3].tolist()
+            pose = _clip_pose(relative_values(x, y, psi, cx, cy, theta))
             age = min(max(obs.t - est.stamp, 0.0), AGE_BOUND)
         else:
             pose, age = np.zeros(3, np.float32), 0.0
@@ -363,7 +366,8 @@ class DockingEnv(RenderMixin, gym.Env):
     def _info(self, obs, reward_terms: dict, n_clipped: int) -> dict:
         loop = self.loop
         est = loop.estimate
-        seen = est.status != "none" and all(map(math.isfinite, est.pose.tolist()))
+        est_pose = est.pose
+        seen = est.status != "none" and all(map(math.isfinite, est_pose.tolist()))
         e = loop.errors(obs)
         d = loop.spec.disturbance
         info = {
@@ -371,7 +375,7 @@ class DockingEnv(RenderMixin, gym.Env):
             "state": obs.state.copy(),  # true world [x, y, psi, u, v, r]
             "dock_true": np.asarray(loop.dock_pose, dtype=float).copy(),
             "estimate_status": est.status if seen else "none",
-            "dock_estimate": (est.pose if seen else np.zeros(3)).astype(float),
+            "dock_estimate": (est_pose if seen else np.zeros(3)).astype(float),
             "current": [d.current_speed, d.current_dir], "wind": [d.wind_force, d.wind_dir],
             "position_error_m": e[0], "heading_error_deg": e[1], "speed_mps": e[2],
             "yaw_rate_radps": e[3], "clearance_m": float(obs.clearance),
@@ -410,8 +414,8 @@ class DockingStateEnv(DockingEnv):
         return spaces.Dict({k: full[k] for k in ("velocity", "dock_pose", "last_command")})
 
     def _observation(self, obs) -> dict:
-        from mppidock.world.frames import relative
-
+        x, y, psi = obs.state[:3].tolist()
+        dx, dy, dyaw = np.asarray(self.loop.dock_pose, dtype=float)[:3].tolist()
         return {"velocity": _clip_velocity(obs.state),
-                "dock_pose": _clip_pose(relative(obs.state[:3], self.loop.dock_pose)),
+                "dock_pose": _clip_pose(relative_values(x, y, psi, dx, dy, dyaw)),
                 "last_command": self._action.astype(np.float32)}

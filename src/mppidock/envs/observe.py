@@ -52,17 +52,28 @@ def sector_minima(ranges: np.ndarray, max_range: float, sectors: int) -> np.ndar
     return np.minimum.reduceat(r, edges).astype(np.float32)
 
 
+def _bounded(v: float, lo: float, hi: float) -> float:
+    """``np.minimum(np.maximum(v, lo), hi)`` of one float (NaN kept: Python's ``max`` and
+    ``min`` keep their first argument unless the second is greater / smaller), the numbers
+    of ``np.clip`` on one value, without a numpy call."""
+    return min(max(v, lo), hi)
+
+
 def _clip_velocity(state: np.ndarray) -> np.ndarray:
     """The observation's ``velocity``: body velocities ``state[3:6]`` within the space's
-    bounds, as float32 (``np.minimum``/``np.maximum``: the numbers of ``np.clip`` on finite
-    values, without its Python-level dispatch on every step)."""
-    return np.minimum(np.maximum(state[3:6], -VELOCITY_BOUND),
-                      VELOCITY_BOUND).astype(np.float32)
+    bounds, as float32 (``np.clip``'s numbers, on Python floats: no numpy call but the
+    float32 array)."""
+    u, v, r = np.asarray(state, dtype=float)[3:6].tolist()
+    b = VELOCITY_BOUND
+    return np.array([_bounded(u, -b, b), _bounded(v, -b, b), _bounded(r, -b, b)],
+                    dtype=np.float32)
 
 
-def _clip_pose(rel: np.ndarray) -> np.ndarray:
-    """The observation's ``dock_pose``: a vessel-frame pose ``(x, y, yaw)`` within the
-    space's bounds (``+-POSE_BOUND`` m, yaw ``[-pi, pi]``), as float32."""
-    pose = np.minimum(np.maximum(rel, -POSE_BOUND), POSE_BOUND)
-    pose[2] = min(max(pose[2], -math.pi), math.pi)
-    return pose.astype(np.float32)
+def _clip_pose(rel) -> np.ndarray:
+    """The observation's ``dock_pose``: a vessel-frame pose ``(x, y, yaw)`` (an array or
+    three floats) within the space's bounds (``+-POSE_BOUND`` m, yaw ``[-pi, pi]``), as
+    float32 (on Python floats, as :func:`_clip_velocity`)."""
+    x, y, a = rel.tolist() if isinstance(rel, np.ndarray) else rel
+    b = POSE_BOUND
+    return np.array([_bounded(x, -b, b), _bounded(y, -b, b),
+                     _bounded(_bounded(a, -b, b), -math.pi, math.pi)], dtype=np.float32)

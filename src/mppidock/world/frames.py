@@ -100,6 +100,13 @@ def relative(parent_pose, world_pose) -> np.ndarray:
     tests/world/test_frames.py), without a dozen numpy calls on every observation."""
     x0, y0, a0 = np.asarray(parent_pose, dtype=float)[:3].tolist()
     x1, y1, a1 = np.asarray(world_pose, dtype=float)[:3].tolist()
+    return np.array(relative_values(x0, y0, a0, x1, y1, a1))
+
+
+def relative_values(x0: float, y0: float, a0: float, x1: float, y1: float,
+                    a1: float) -> tuple[float, float, float]:
+    """:func:`relative` of the pose ``(x1, y1, a1)`` in the frame ``(x0, y0, a0)``, on
+    Python floats in and out (its one implementation)."""
     c, s = math.cos(a0), math.sin(a0)
     dx, dy = x1 - x0, y1 - y0
-    return np.array([dx * c + dy * s, dx * -s + dy * c, _wrap_angle_scalar(a1 - a0)])
+    return dx * c + dy * s, dx * -s + dy * c, _wrap_angle_scalar(a1 - a0)
