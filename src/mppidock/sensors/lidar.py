@@ -109,11 +109,12 @@ _CULL_NEAR = 1e-6
 
 
 @numba.njit(cache=True)
-def _mark(cand: np.ndarray, col: int, lo: float, width: float, start: float,
-          step: float) -> None:
+def _mark(cand: np.ndarray, hit: np.ndarray, col: int, lo: float, width: float,
+          start: float, step: float) -> None:
     """Flag, in column ``col`` of ``cand`` (n_beams, k), the beams whose world direction
     lies within ``[lo, lo + width]`` widened by :data:`CULL_MARGIN` and two beam spacings
-    (beam ``i`` points at ``start + i step``)."""
+    (beam ``i`` points at ``start + i step``), and the same beams in ``hit`` (n_beams,):
+    some wall is to be tested against them."""
     n = cand.shape[0]
     two_pi = 2.0 * math.pi
     rel = (lo - CULL_MARGIN - start) % two_pi
@@ -122,9 +123,11 @@ def _mark(cand: np.ndarray, col: int, lo: float, width: float, start: float,
     if last - first + 1 >= n:
         for i in range(n):
             cand[i, col] = 1
+            hit[i] = 1
         return
     for k in range(first, last + 1):
         cand[k % n, col] = 1
+        hit[k % n] = 1
 
 
 @numba.njit(cache=True)
@@ -144,6 +147,7 @@ def cast_beams(ox: float, oy: float, psi: float, angles: np.ndarray, segments: n
     step = 2.0 * math.pi / n
     start = psi + angles[0]
     cand = np.zeros((n, ns + nc), dtype=np.uint8)
+    hit = np.zeros(n, dtype=np.uint8)  # any of the beam's row of cand set
     for j in range(ns):
         x0, y0 = segments[j, 0] - ox, segments[j, 1] - oy
         x1, y1 = segments[j, 2] - ox, segments[j, 3] - oy
@@ -160,27 +164,24 @@ def cast_beams(ox: float, oy: float, psi: float, angles: np.ndarray, segments: n
         if near <= _CULL_NEAR * (1.0 + math.sqrt(ll)) or abs(diff) >= math.pi - 1e-3:
             for i in range(n):
                 cand[i, j] = 1
+                hit[i] = 1
         elif diff >= 0.0:
-            _mark(cand, j, a0, diff, start, step)
+            _mark(cand, hit, j, a0, diff, start, step)
         else:
-            _mark(cand, j, a1, -diff, start, step)
+            _mark(cand, hit, j, a1, -diff, start, step)
     for j in range(nc):
         cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
         d = math.hypot(cx, cy)
         if d <= rad + _CULL_NEAR or rad >= 0.999 * d:
             for i in range(n):
                 cand[i, ns + j] = 1
+                hit[i] = 1
         else:
             half = math.asin(rad / d)
-            _mark(cand, ns + j, math.atan2(cy, cx) - half, 2.0 * half, start, step)
+            _mark(cand, hit, ns + j, math.atan2(cy, cx) - half, 2.0 * half, start, step)
     out = np.empty(n)
     for i in range(n):
-        any_wall = False
-        for j in range(ns + nc):
-            if cand[i, j]:
-                any_wall = True
-                break
-        if not any_wall:
+        if not hit[i]:
             out[i] = np.inf
             continue
         a = psi + angles[i]
