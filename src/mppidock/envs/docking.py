@@ -11,6 +11,7 @@ episode end and every option.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from typing import Any
@@ -174,6 +175,7 @@ class DockingEnv(RenderMixin, gym.Env):
         self.action_space = ActionBox(self._low, self._high, (4,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
         self.loop = None
+        self._no_limit = None  # reset's thread-limit check: a reusable no-op context
         self._loop_key = None
         self._episode = 0
         self._seed: int | None = None
@@ -259,7 +261,11 @@ class DockingEnv(RenderMixin, gym.Env):
         self._min_clear = float(obs.clearance)
         self._sectors = None
         self._sector_stamp = None
-        with _one_thread(self.uses_lidar and self.perception):
+        threads = _one_thread(self.uses_lidar and self.perception)
+        # No limit needed at the episode's start (one thread each already, or no
+        # perception): none asked on its steps (each ask is a round of library calls)
+        self._no_limit = threads if isinstance(threads, contextlib.nullcontext) else None
+        with threads:
             self.loop.perceive()
         if self.loop.outcome == "error":
             raise RuntimeError(f"the docking loop failed: {self.loop.error}")
@@ -292,7 +298,10 @@ class DockingEnv(RenderMixin, gym.Env):
             thrust = clipped
             unit = (thrust - self._mid) / self._half
         prev_state = self._last_obs.state
-        with _one_thread(self.uses_lidar and self.perception):
+        threads = self._no_limit
+        if threads is None:
+            threads = _one_thread(self.uses_lidar and self.perception)
+        with threads:
             res = loop.step(thrust)
             if not loop.done:
                 loop.perceive()  # the next tick's estimate, for the observation

@@ -52,20 +52,15 @@ def sector_minima(ranges: np.ndarray, max_range: float, sectors: int) -> np.ndar
     return np.minimum.reduceat(r, edges).astype(np.float32)
 
 
-def _bounded(v: float, lo: float, hi: float) -> float:
-    """``np.minimum(np.maximum(v, lo), hi)`` of one float (NaN kept: Python's ``max`` and
-    ``min`` keep their first argument unless the second is greater / smaller), the numbers
-    of ``np.clip`` on one value, without a numpy call."""
-    return min(max(v, lo), hi)
-
-
 def _clip_velocity(state: np.ndarray) -> np.ndarray:
     """The observation's ``velocity``: body velocities ``state[3:6]`` within the space's
     bounds, as float32 (``np.clip``'s numbers, on Python floats: no numpy call but the
-    float32 array)."""
+    float32 array; ``min(max(v, lo), hi)`` keeps a NaN ``v`` as ``np.minimum`` and
+    ``np.maximum`` do, since Python's ``max`` and ``min`` keep their first argument unless
+    the second is greater / smaller)."""
     u, v, r = np.asarray(state, dtype=float)[3:6].tolist()
     b = VELOCITY_BOUND
-    return np.array([_bounded(u, -b, b), _bounded(v, -b, b), _bounded(r, -b, b)],
+    return np.array([min(max(u, -b), b), min(max(v, -b), b), min(max(r, -b), b)],
                     dtype=np.float32)
 
 
@@ -75,5 +70,5 @@ def _clip_pose(rel) -> np.ndarray:
     float32 (on Python floats, as :func:`_clip_velocity`)."""
     x, y, a = rel.tolist() if isinstance(rel, np.ndarray) else rel
     b = POSE_BOUND
-    return np.array([_bounded(x, -b, b), _bounded(y, -b, b),
-                     _bounded(_bounded(a, -b, b), -math.pi, math.pi)], dtype=np.float32)
+    return np.array([min(max(x, -b), b), min(max(y, -b), b),
+                     min(max(min(max(a, -b), b), -math.pi), math.pi)], dtype=np.float32)

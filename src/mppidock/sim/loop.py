@@ -36,6 +36,7 @@ from mppidock.sim.metrics import (
     LoopTiming,
     SuccessMonitor,
     dock_errors,
+    dock_errors_values,
     log_row,
 )
 from mppidock.sim.spec import EpisodeSpec, check_spec
@@ -104,6 +105,7 @@ class DockingLoop:
         self.spec = spec
         cfg = self.config = spec.config
         self.dock_pose: np.ndarray = spec.dock_config().pose  # (3,) true dock, criteria only
+        self._dock_xyz = tuple(np.asarray(self.dock_pose, dtype=float)[:3].tolist())
         parts = build_parts(spec, episode_streams(spec.seed), controller=controller,
                             perception=perception, rollouts_kept=rollouts_kept,
                             backend_options=backend_options, scans=scans)
@@ -235,7 +237,12 @@ class DockingLoop:
         Remembered for the last observation asked (a driver and the next tick share it)."""
         obs = self.observation if obs is None else obs
         if self._errors_of is None or self._errors_of[0] is not obs:
-            self._errors_of = (obs, dock_errors(obs.state, self.dock_pose))
+            state = obs.state
+            if type(state) is np.ndarray and state.shape == (6,) and state.dtype == float:
+                # dock_errors' numbers with the dock's floats taken once
+                self._errors_of = (obs, dock_errors_values(*state.tolist(), *self._dock_xyz))
+            else:
+                self._errors_of = (obs, dock_errors(state, self.dock_pose))
         return self._errors_of[1]
 
     def _check_running(self) -> None:

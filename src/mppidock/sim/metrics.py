@@ -92,6 +92,13 @@ def dock_errors(state: np.ndarray, dock_pose: np.ndarray) -> DockErrors:
     # differently), without their overhead on every tick.
     x, y, psi, u, v, r = np.asarray(state, dtype=float)[:6].tolist()
     dx, dy, dyaw = np.asarray(dock_pose, dtype=float)[:3].tolist()
+    return dock_errors_values(x, y, psi, u, v, r, dx, dy, dyaw)
+
+
+def dock_errors_values(x: float, y: float, psi: float, u: float, v: float, r: float,
+                       dx: float, dy: float, dyaw: float) -> DockErrors:
+    """:func:`dock_errors` of the state and dock pose given as Python floats (its one
+    implementation; for a caller that has them so)."""
     pos, speed = hypot_pair(x - dx, y - dy, u, v)
     dpsi = (psi - dyaw + math.pi) % (2 * math.pi) - math.pi
     return DockErrors(pos, abs(math.degrees(dpsi)), speed, abs(r))

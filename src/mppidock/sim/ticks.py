@@ -42,7 +42,7 @@ class LogTable:
         if not self._blocks or self._n == len(self._blocks[-1]):
             self._blocks.append(np.empty((self.BLOCK_ROWS, self.width)))
             self._n = 0
-        self._blocks[-1][self._n] = np.asarray(row, dtype=float)
+        self._blocks[-1][self._n] = row  # a row's values converted as np.asarray(row, float)
         self._n += 1
         self._rows += 1
 
