@@ -45,14 +45,16 @@ class Scan:
     max_range: float
 
     def __post_init__(self) -> None:
-        r = np.asarray(self.ranges)
-        a = np.asarray(self.angles)
+        # (arrays as they are: np.asarray of an ndarray is the array itself)
+        r = self.ranges if type(self.ranges) is np.ndarray else np.asarray(self.ranges)
+        a = self.angles if type(self.angles) is np.ndarray else np.asarray(self.angles)
         if r.ndim != 1 or a.ndim != 1 or r.shape != a.shape:
             raise ValueError(
                 f"ranges and angles must be 1-D arrays of equal length, got {r.shape} and "
                 f"{a.shape}"
             )
-        if np.asarray(self.pose).shape != (3,):
+        if (self.pose.shape if type(self.pose) is np.ndarray
+                else np.asarray(self.pose).shape) != (3,):
             raise ValueError(f"pose must have shape (3,), got {np.asarray(self.pose).shape}")
 
     def points_vessel(self) -> np.ndarray:
@@ -293,6 +295,6 @@ def _check_pose(pose) -> np.ndarray:
     if p.shape[0] < 3:
         raise ValueError(f"pose must be (x, y, psi), got shape {p.shape}")
     p = p[:3]
-    if not np.all(np.isfinite(p)):
+    if not all(map(math.isfinite, p.tolist())):
         raise ValueError(f"pose must be finite, got {p.tolist()}")
     return p
