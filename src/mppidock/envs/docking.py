@@ -286,17 +286,21 @@ class DockingEnv(RenderMixin, gym.Env):
             raise ParameterError("action", "{action} must be 4 numbers (the action space "
                                  "{space}), got shape {got}", space=self.action_space,
                                  got=np.shape(action))
-        if any(map(math.isnan, a.tolist())):
-            raise ParameterError("action", "{action} contains NaN: {got}", got=a.tolist())
-        clipped = np.minimum(np.maximum(a, self._low), self._high)
-        n_clipped = int(np.count_nonzero(clipped != a))
+        values = a.tolist()
+        if any(map(math.isnan, values)):
+            raise ParameterError("action", "{action} contains NaN: {got}", got=values)
+        # On Python floats: the numbers of np.minimum / np.maximum and of the scalar-array
+        # products and sums (no NaN here), without six small numpy calls per step
+        lo, hi, mid, half = self._low, self._high, self._mid, self._half
+        clipped = [min(max(v, lo), hi) for v in values]
+        n_clipped = sum(c != v for c, v in zip(clipped, values, strict=True))
         self._clipped_total += n_clipped
         if self.action_scale == "unit":
-            thrust = self._mid + self._half * clipped
-            unit = clipped
+            thrust = np.array([mid + half * c for c in clipped])
+            unit = np.array(clipped)
         else:
-            thrust = clipped
-            unit = (thrust - self._mid) / self._half
+            thrust = np.array(clipped)
+            unit = np.array([(c - mid) / half for c in clipped])
         prev_state = self._last_obs.state
         threads = self._no_limit
         if threads is None:
@@ -384,7 +388,7 @@ class DockingEnv(RenderMixin, gym.Env):
             "state": obs.state.copy(),  # true world [x, y, psi, u, v, r]
             "dock_true": np.asarray(loop.dock_pose, dtype=float).copy(),
             "estimate_status": est.status if seen else "none",
-            "dock_estimate": (est_pose if seen else np.zeros(3)).astype(float),
+            "dock_estimate": est_pose if seen else np.zeros(3),  # est.pose: a new float array
             "current": [d.current_speed, d.current_dir], "wind": [d.wind_force, d.wind_dir],
             "position_error_m": e[0], "heading_error_deg": e[1], "speed_mps": e[2],
             "yaw_rate_radps": e[3], "clearance_m": float(obs.clearance),
