@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import gymnasium as gym
@@ -492,3 +493,23 @@ def test_lidar_sectors_are_numpys_reduceat_minima():
         want, got = numpy_minima(r, 50.0, sectors), sector_minima(r, 50.0, sectors)
         assert got.dtype == np.float32 and np.array_equal(got, want)
         assert np.array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_observation_clips_on_floats_give_np_clips_numbers():
+    # _clip_velocity / _clip_pose (Python floats) against the numpy expressions they
+    # replaced, on values inside, at and beyond the bounds, -0.0 and NaN
+    from mppidock.envs.observe import POSE_BOUND, VELOCITY_BOUND, _clip_pose, _clip_velocity
+
+    rng = np.random.default_rng(4)
+    edges = [0.0, -0.0, math.nan, math.inf, -math.inf, VELOCITY_BOUND, -POSE_BOUND,
+             POSE_BOUND * 1.5, math.pi, -math.pi - 1e-9, 4.0]
+    for _ in range(300):
+        v = np.concatenate([rng.normal(0.0, 8.0, 3), rng.choice(edges, 3)])
+        rng.shuffle(v)
+        state = np.concatenate([rng.normal(size=3), v[:3]])
+        want = np.minimum(np.maximum(state[3:6], -VELOCITY_BOUND), VELOCITY_BOUND)
+        assert _clip_velocity(state).tobytes() == want.astype(np.float32).tobytes()
+        rel = v[3:] * np.array([100.0, 100.0, 1.0])
+        pose = np.minimum(np.maximum(rel, -POSE_BOUND), POSE_BOUND)
+        pose[2] = min(max(pose[2], -math.pi), math.pi)
+        assert _clip_pose(rel).tobytes() == pose.astype(np.float32).tobytes()

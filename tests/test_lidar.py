@@ -387,3 +387,23 @@ def test_culled_caster_gives_the_full_casters_ranges_bit_for_bit():
     pose = CENTER + [0.3, 0.1, 0.2]
     assert np.array_equal(Lidar(WORLD).cast(pose), cast_rays(
         *pose, beam_angles(N), WORLD.segment_array(), WORLD.circle_array(), 50.0))
+
+
+@pytest.mark.parametrize("cfg", [LidarConfig(), LidarConfig(noise_per_m=0.02),
+                                 LidarConfig(noise_sigma=0.5, max_range=10.0)])
+def test_compiled_range_noise_gives_the_numpy_formulas_numbers(cfg):
+    # add_noise's step 1 (compiled) against its numpy form, the same draws, on hits, misses,
+    # a NaN, zero and ranges at and around the maximum
+    n = cfg.n_beams
+    g = np.random.default_rng(11)
+    true = np.where(g.random(n) < 0.4, g.random(n) * 1.2 * cfg.max_range, np.inf)
+    true[:6] = [0.0, 1e-3, cfg.max_range - 1e-3, cfg.max_range, cfg.max_range + 1e-3, np.nan]
+    z = np.random.default_rng(3).normal(0.0, 1.0, n)
+    if cfg.noise_per_m > 0.0:
+        noise = z * (cfg.noise_sigma + cfg.noise_per_m * np.where(np.isfinite(true), true, 0.0))
+    else:
+        noise = z * cfg.noise_sigma
+    want = np.maximum(true + noise, 0.0)
+    want[~np.isfinite(true) | (want > cfg.max_range)] = np.inf
+    got = add_noise(true, beam_angles(n), np.zeros(3), 0.0, cfg, np.random.default_rng(3))
+    assert got.ranges.tobytes() == want.tobytes()

@@ -210,3 +210,30 @@ def test_the_quiet_test_is_numpys_largest_row_norm():
         want = float(np.max(np.linalg.norm(R, axis=1)))
         got = max_norm(R)
         assert got == want or (math.isnan(got) and math.isnan(want))
+
+
+def test_window_buffers_and_solve_are_the_deque_and_numpy_numbers():
+    from collections import deque
+
+    from mppidock.faults.detect import _solve3, _Window
+
+    rng = np.random.default_rng(2)
+    w, d = _Window(10), deque(maxlen=10)
+    for k in range(57):
+        if k in (23, 40):
+            w.clear()
+            d.clear()
+        row = (rng.normal(size=3), rng.normal(size=4), rng.normal(size=3))
+        w.append(*row)
+        d.append(row)
+        R, F, Dn = w.arrays()
+        assert R.flags.c_contiguous and F.flags.c_contiguous and Dn.flags.c_contiguous
+        for got, i in ((R, 0), (F, 1), (Dn, 2)):
+            assert np.array_equal(got, np.array([r[i] for r in d]))
+    for _ in range(200):
+        G, b = rng.normal(size=(3, 3)), rng.normal(size=3)
+        assert np.array_equal(_solve3(G, b), np.linalg.solve(G, b))
+    # a singular G: numpy's error, as before (the gufunc's own NaN result, and its
+    # invalid-value warning, come first)
+    with np.errstate(invalid="ignore"), np.testing.assert_raises(np.linalg.LinAlgError):
+        _solve3(np.zeros((3, 3)), np.ones(3))

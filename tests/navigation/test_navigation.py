@@ -256,3 +256,37 @@ def test_local_frame_takes_up_the_gnss_jumps():
     # local_tau_s = 0: the filter's estimate itself
     ekf0, local0, nav0 = _tick_steps(0.0)
     assert np.allclose(local0, ekf0) and not np.any(nav0.offset)
+
+
+def test_filter_step_is_predict_then_the_updates_in_order_bit_for_bit():
+    # NavEKF.step (one compiled call) against predict and the update_* methods, one by one,
+    # with fixes accepted and rejected by the gate, on the realistic preset's settings
+    cfg = load_config("realistic")
+    rng = np.random.default_rng(5)
+    a = NavEKF(cfg.vessel, cfg.navigation, DT)
+    b = NavEKF(cfg.vessel, cfg.navigation, DT)
+    a.initialize(np.array([1.0, -2.0]), 0.3)
+    b.initialize(np.array([1.0, -2.0]), 0.3)
+    for k in range(60):
+        thrust = rng.uniform(-8.0, 8.0, 4)  # beyond the limits too: clipped alike
+        gnss = rng.normal(0.0, 1.0, 2) + (40.0 if k % 7 == 3 else 0.0) if k % 3 == 0 else None
+        compass = float(rng.normal(0.3, 0.05)) if k % 2 == 0 else None
+        gyro = float(rng.normal(0.0, 0.01))
+        speed = rng.normal(0.0, 0.05, 2) if k % 4 == 1 else None
+        a.predict(thrust)
+        before = a.x[:2].copy()
+        if gnss is not None:
+            a.update_gnss(gnss, 0.1 * k)
+        moved = a.x[:2] - before
+        if compass is not None:
+            a.update_compass(compass)
+        a.update_gyro(gyro)
+        if speed is not None:
+            a.update_speed(speed)
+        jump = b.step(thrust, gnss, 0.1 * k, compass, gyro, speed)
+        assert (jump is None) == (gnss is None)
+        if jump is not None:
+            assert np.array_equal(jump, moved)
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.P, b.P)
+        assert (a.t_gnss, a.gnss_rejected) == (b.t_gnss, b.gnss_rejected)
+    assert b.gnss_rejected > 0  # the jumps were gated out

@@ -386,7 +386,7 @@ class DockingEnv(RenderMixin, gym.Env):
         info = {
             "t": float(obs.t), "tick": int(loop.index), "seed": int(self._seed),
             "state": obs.state.copy(),  # true world [x, y, psi, u, v, r]
-            "dock_true": np.asarray(loop.dock_pose, dtype=float).copy(),
+            "dock_true": np.array(loop.dock_pose, dtype=float),  # a copy
             "estimate_status": est.status if seen else "none",
             "dock_estimate": est_pose if seen else np.zeros(3),  # est.pose: a new float array
             "current": [d.current_speed, d.current_dir], "wind": [d.wind_force, d.wind_dir],

@@ -52,7 +52,8 @@ def _solve3(G: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.linalg.solve(G, b)`` for a (3, 3) ``G`` and (3,) ``b``: the gufunc it calls
     (LAPACK ``gesv``, the same numbers) without its per-call checks and error-state
     context (~8 us); a result that is not finite (a singular ``G``, or NaN in) is solved
-    again by ``np.linalg.solve``, which raises as before."""
+    again by ``np.linalg.solve``, which raises as before (after the gufunc's own
+    invalid-value warning: numpy's default error state)."""
     x = _SOLVE1(G, b, signature="dd->d")
     if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])):
         return np.linalg.solve(G, b)
