@@ -215,10 +215,10 @@ def test_the_quiet_test_is_numpys_largest_row_norm():
 def test_window_buffers_and_solve_are_the_deque_and_numpy_numbers():
     from collections import deque
 
-    from mppidock.faults.detect import _solve3, _Window
+    from mppidock.faults.window import Window, solve3
 
     rng = np.random.default_rng(2)
-    w, d = _Window(10), deque(maxlen=10)
+    w, d = Window(10), deque(maxlen=10)
     for k in range(57):
         if k in (23, 40):
             w.clear()
@@ -232,8 +232,8 @@ def test_window_buffers_and_solve_are_the_deque_and_numpy_numbers():
             assert np.array_equal(got, np.array([r[i] for r in d]))
     for _ in range(200):
         G, b = rng.normal(size=(3, 3)), rng.normal(size=3)
-        assert np.array_equal(_solve3(G, b), np.linalg.solve(G, b))
+        assert np.array_equal(solve3(G, b), np.linalg.solve(G, b))
     # a singular G: numpy's error, as before (the gufunc's own NaN result, and its
     # invalid-value warning, come first)
     with np.errstate(invalid="ignore"), np.testing.assert_raises(np.linalg.LinAlgError):
-        _solve3(np.zeros((3, 3)), np.ones(3))
+        solve3(np.zeros((3, 3)), np.ones(3))
