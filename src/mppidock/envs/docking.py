@@ -11,6 +11,7 @@ episode end and every option.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from typing import Any
@@ -39,7 +40,8 @@ from mppidock.envs.options import (
 from mppidock.envs.render import RenderMixin
 from mppidock.envs.slots import _NoController, _NoPerception, _one_thread, _TruePerception
 from mppidock.errors import ParameterError, ParameterUnavailable
-from mppidock.sim.metrics import hypot_pair
+from mppidock.sim.metrics import STATUS_CODE, hypot_pair
+from mppidock.world.frames import relative_values
 
 
 class DockingEnv(RenderMixin, gym.Env):
@@ -173,6 +175,7 @@ class DockingEnv(RenderMixin, gym.Env):
         self.action_space = ActionBox(self._low, self._high, (4,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
         self.loop = None
+        self._no_limit = None  # reset's thread-limit check: a reusable no-op context
         self._loop_key = None
         self._episode = 0
         self._seed: int | None = None
@@ -258,7 +261,11 @@ class DockingEnv(RenderMixin, gym.Env):
         self._min_clear = float(obs.clearance)
         self._sectors = None
         self._sector_stamp = None
-        with _one_thread(self.uses_lidar and self.perception):
+        threads = _one_thread(self.uses_lidar and self.perception)
+        # No limit needed at the episode's start (one thread each already, or no
+        # perception): none asked on its steps (each ask is a round of library calls)
+        self._no_limit = threads if isinstance(threads, contextlib.nullcontext) else None
+        with threads:
             self.loop.perceive()
         if self.loop.outcome == "error":
             raise RuntimeError(f"the docking loop failed: {self.loop.error}")
@@ -279,19 +286,26 @@ class DockingEnv(RenderMixin, gym.Env):
             raise ParameterError("action", "{action} must be 4 numbers (the action space "
                                  "{space}), got shape {got}", space=self.action_space,
                                  got=np.shape(action))
-        if any(map(math.isnan, a.tolist())):
-            raise ParameterError("action", "{action} contains NaN: {got}", got=a.tolist())
-        clipped = np.minimum(np.maximum(a, self._low), self._high)
-        n_clipped = int(np.count_nonzero(clipped != a))
+        values = a.tolist()
+        if any(map(math.isnan, values)):
+            raise ParameterError("action", "{action} contains NaN: {got}", got=values)
+        # On Python floats: the numbers of np.minimum / np.maximum and of the scalar-array
+        # products and sums (no NaN here), without six small numpy calls per step
+        lo, hi, mid, half = self._low, self._high, self._mid, self._half
+        clipped = [min(max(v, lo), hi) for v in values]
+        n_clipped = sum(c != v for c, v in zip(clipped, values, strict=True))
         self._clipped_total += n_clipped
         if self.action_scale == "unit":
-            thrust = self._mid + self._half * clipped
-            unit = clipped
+            thrust = np.array([mid + half * c for c in clipped])
+            unit = np.array(clipped)
         else:
-            thrust = clipped
-            unit = (thrust - self._mid) / self._half
+            thrust = np.array(clipped)
+            unit = np.array([(c - mid) / half for c in clipped])
         prev_state = self._last_obs.state
-        with _one_thread(self.uses_lidar and self.perception):
+        threads = self._no_limit
+        if threads is None:
+            threads = _one_thread(self.uses_lidar and self.perception)
+        with threads:
             res = loop.step(thrust)
             if not loop.done:
                 loop.perceive()  # the next tick's estimate, for the observation
@@ -310,7 +324,7 @@ class DockingEnv(RenderMixin, gym.Env):
             contrib = -self.dt * self.reward_weights * terms
         else:  # every weight 0: the sparse reward (bonus and penalty only)
             contrib = np.zeros(len(self._term_names))
-        reward = float(contrib.sum())
+        reward = float(np.add.reduce(contrib))  # contrib.sum(): the same reduction
         outcome = loop.outcome
         if outcome == "docked":
             reward += self.success_bonus
@@ -329,16 +343,18 @@ class DockingEnv(RenderMixin, gym.Env):
 
     # ----------------------------------------------------------------- observation, info
     def _dock_part(self, obs) -> dict:
-        from mppidock.sim.metrics import STATUS_CODE
-        from mppidock.world.frames import relative
-
         est = self.loop.estimate
         status = STATUS_CODE[est.status]
-        if status and not np.isfinite(est.pose).all():
-            status = 0  # defensive: a detected dock without a finite pose reads as none
         if status:
-            rel = relative(obs.state[:3], est.pose)
-            pose = _clip_pose(rel)
+            # est.pose's numbers as Python floats (relative_values, _clip_pose: relative's
+            # and np.clip's numbers without a dozen small numpy calls per step)
+            cx, cy = np.asarray(est.center, dtype=float)[:2].tolist()
+            theta = float(est.theta)
+            if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(theta)):
+                status = 0  # defensive: a detected dock without a finite pose reads as none
+        if status:
+            x, y, psi = obs.state[:3].tolist()
+            pose = _clip_pose(relative_values(x, y, psi, cx, cy, theta))
             age = min(max(obs.t - est.stamp, 0.0), AGE_BOUND)
         else:
             pose, age = np.zeros(3, np.float32), 0.0
@@ -363,15 +379,16 @@ class DockingEnv(RenderMixin, gym.Env):
     def _info(self, obs, reward_terms: dict, n_clipped: int) -> dict:
         loop = self.loop
         est = loop.estimate
-        seen = est.status != "none" and all(map(math.isfinite, est.pose.tolist()))
+        est_pose = est.pose
+        seen = est.status != "none" and all(map(math.isfinite, est_pose.tolist()))
         e = loop.errors(obs)
         d = loop.spec.disturbance
         info = {
             "t": float(obs.t), "tick": int(loop.index), "seed": int(self._seed),
             "state": obs.state.copy(),  # true world [x, y, psi, u, v, r]
-            "dock_true": np.asarray(loop.dock_pose, dtype=float).copy(),
+            "dock_true": np.array(loop.dock_pose, dtype=float),  # a copy
             "estimate_status": est.status if seen else "none",
-            "dock_estimate": (est.pose if seen else np.zeros(3)).astype(float),
+            "dock_estimate": est_pose if seen else np.zeros(3),  # est.pose: a new float array
             "current": [d.current_speed, d.current_dir], "wind": [d.wind_force, d.wind_dir],
             "position_error_m": e[0], "heading_error_deg": e[1], "speed_mps": e[2],
             "yaw_rate_radps": e[3], "clearance_m": float(obs.clearance),
@@ -410,8 +427,8 @@ class DockingStateEnv(DockingEnv):
         return spaces.Dict({k: full[k] for k in ("velocity", "dock_pose", "last_command")})
 
     def _observation(self, obs) -> dict:
-        from mppidock.world.frames import relative
-
+        x, y, psi = obs.state[:3].tolist()
+        dx, dy, dyaw = np.asarray(self.loop.dock_pose, dtype=float)[:3].tolist()
         return {"velocity": _clip_velocity(obs.state),
-                "dock_pose": _clip_pose(relative(obs.state[:3], self.loop.dock_pose)),
+                "dock_pose": _clip_pose(relative_values(x, y, psi, dx, dy, dyaw)),
                 "last_command": self._action.astype(np.float32)}
