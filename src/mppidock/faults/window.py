@@ -9,7 +9,9 @@ import math
 
 import numpy as np
 
-_SOLVE1 = np.linalg._umath_linalg.solve1  # the gufunc of np.linalg.solve(a (n, n), b (n,))
+# the gufunc of np.linalg.solve(a (n, n), b (n,)): numpy's private module, present in numpy
+# 1.26-2.x; where a numpy lacks it, np.linalg.solve itself is used (the same numbers)
+_SOLVE1 = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None)
 
 
 def solve3(G: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -18,6 +20,8 @@ def solve3(G: np.ndarray, b: np.ndarray) -> np.ndarray:
     context (~8 us); a result that is not finite (a singular ``G``, or NaN in) is solved
     again by ``np.linalg.solve``, which raises as before (after the gufunc's own
     invalid-value warning: numpy's default error state)."""
+    if _SOLVE1 is None:
+        return np.linalg.solve(G, b)
     x = _SOLVE1(G, b, signature="dd->d")
     if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])):
         return np.linalg.solve(G, b)
