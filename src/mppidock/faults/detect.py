@@ -39,6 +39,7 @@ from mppidock.faults.detect_kernels import (
     unexplainable,
     window_sums,
 )
+from mppidock.faults.window import Window, solve3
 from mppidock.vessel.model import param_vector, thrust_matrix
 
 # the mismatch fit's bounds: alpha, beta, the constant per axis
@@ -86,7 +87,7 @@ class ThrusterFaultDetector:
         self.reset()
 
     def reset(self) -> None:
-        self._res: deque = deque(maxlen=self.n)  # (tau (3,) weighted, cmd (4,), D nu (3,))
+        self._res = Window(self.n)  # tau (3,) weighted, cmd (4,), D nu (3,) per tick
         # the controller's disturbance estimates of the last LAG ticks
         self._dist: deque = deque(maxlen=self.lag)
         self._ref: np.ndarray | None = None  # frozen reference during a suspicion
@@ -356,9 +357,8 @@ class ThrusterFaultDetector:
         ref = self._ref if self._ref is not None else self._dist[0]
         # the prediction and _body_force's gain in one compiled call (the same numbers)
         pred, G = predict_and_gain(x0, f, self._p, ref, self.dt, self._unit)
-        tau = np.linalg.solve(G, np.asarray(state[3:6], float) - pred[3:6])
+        tau = solve3(G, np.asarray(state[3:6], float) - pred[3:6])
         wtau = tau * self._wt
-        entry = (wtau, f, self._d * x0[3:6] * self._wt)
         if len(self.gains) + len(self.failed) >= 4 and len(self.faulty) >= 4:
             return None
         thr = self.noise_threshold()
@@ -373,20 +373,19 @@ class ThrusterFaultDetector:
             self._res.clear()
             self._suspect_ticks = 0
             self._streak = None
-        self._res.append(entry)
+        self._res.append(wtau, f, self._d * x0[3:6] * self._wt)
         self._suspect_ticks += 1
         if len(self._res) < rules.MIN_TICKS:
             return None
-        R = np.array([r for r, _, _ in self._res])
-        F = np.array([c for _, c, _ in self._res])
-        Dn = np.array([d for _, _, d in self._res])
+        R, F, Dn = self._res.arrays()
         skip = np.array([i in self.gains for i in range(4)])
         _, pi, pj = self._live_pairs()
         if unexplainable(R, F, self._Bw, self._bb, skip, pi, pj, rules.EXPLAINED):
             # no fault hypothesis can explain EXPLAINED of it: whichever diagnosis wins,
             # it does not qualify (the diagnosis itself only if last_hypothesis is read)
             h = None
-            self._last_window = (R, F, Dn, dict(self.failed), dict(self.gains))
+            self._last_window = (R.copy(), F.copy(), Dn.copy(), dict(self.failed),
+                                 dict(self.gains))
         else:
             h = self.diagnose(R, F, Dn)
             self._last_h, self._last_window = (None if h is None else h[:3]), None

@@ -48,6 +48,7 @@ from mppidock.perception.ufit import (
     score_hypothesis,
 )
 from mppidock.perception.uscore import accepted
+from mppidock.perception.wrongu import inside_wrong_us
 from mppidock.world.frames import wrap_angle_scalar
 
 _DEFAULT = PerceptionConfig()
@@ -337,9 +338,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
         if ctx.noise_scale > 1.0:  # noisy scan: the fits' tilt toward the beams taken out
             lines = debiased_lines(q, lines, pts.origin, ctx.noise_sigma)
         examined.append((lines, q, thin))
-        center_lines = [ln.shifted(half_t) for ln in lines]
+        center_lines, memo = [ln.shifted(half_t) for ln in lines], {}  # memo: for the stages
         # richest readings first; a stage with an accepted reading ends the group
-        memo: dict = {}  # the lines' table and pairs, made once for the stages
         for kinds in STAGES:
             if kinds == STAGES[-1] and most >= 2:
                 break  # one-wall readings rank below the 2-wall reading already found
@@ -366,6 +366,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                   if not runs_on(hl[0].center, hl[0].theta, dock,
                                  ctx.surfaces[surfaces_checked.get(id(hl[0]), (None, 0))[1]:],
                                  config)]
+    if scored:  # a U of another width seen from inside: its walls are not the berth's
+        scored = inside_wrong_us(scored, examined, ctx.structures, pts, ctx.dropout, dock, config)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -442,8 +444,7 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
         wall_normals=np.array(normals, dtype=float).reshape(-1, 3),
         wall_labels=tuple(labels), inliers=np.array(counts, dtype=int),
         covariance=h.covariance.copy(), quality=quality, stamp=stamp, stale=False, age_s=0.0,
-        hypotheses=tuple((a.center.copy(), wrap_angle_scalar(float(a.theta)))
-                         for a in alts))
+        hypotheses=tuple((a.center.copy(), wrap_angle_scalar(float(a.theta))) for a in alts))
 
 
 __all__ = ["detect_dock", "prepare_scan", "score_pose", "pose_contradicted", "ScanContext", "Prior"]

@@ -25,7 +25,9 @@ the one reported), and on every scan (robust chain):
 * a reading first seen later than the others (a wall seen edge-on contradicts nothing) is
   checked against remembered earlier scans (*keyframes*, ``track_keyframe_spacing`` apart)
   and not kept when they contradict it; nor is a pose once refuted: the dock does not move;
-* of the uncontradicted readings the scans cannot tell apart, the primary is the one whose
+* of the uncontradicted readings, the one the recent scans favour (it scored highest on
+  most of the two-wall views that showed it and another, ``track_evidence_*``) is the
+  primary; of those the scans cannot tell apart, the one whose
   berth is reached by the shortest path from the sensor (:func:`approach_length`, with
   ``track_nearest_hysteresis`` against flip-flopping): heading for it shows the truth
   soonest and costs least when it turns out wrong;
@@ -57,6 +59,10 @@ from mppidock.perception.prior import Prior
 
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
+# beams: a reading leads a scan when it scores this much above every other reading shown
+# (a lead of one beam is the rounding of the beams to the walls' ends: from one spot above
+# the port wall the side-opening twin led the true reading by one beam on every scan)
+LEAD_BEAMS = 2.0
 
 
 class DockPerception:
@@ -227,6 +233,7 @@ class DockPerception:
         """Score every mode's pose on this scan: strikes for contradicted ones, a consistent
         scan for those it shows (enough predicted returns) without contradicting."""
         cfg = self.config
+        shown = []  # (mode, score) of the modes shown without contradiction
         for m in self._modes:
             no, h = pose_contradicted(ctx, m.x[:2], float(m.x[2]), self.dock, cfg)
             if no:
@@ -237,6 +244,15 @@ class DockPerception:
                 if h.support >= cfg.min_support:
                     m.strikes = 0
                     m.consistent += 1
+                    if int(np.count_nonzero(h.wall_support >= cfg.min_support // 2)) >= 2:
+                        shown.append((m, float(h.score)))
+        if len(shown) > 1:  # the evidence between the readings (see _prefer_nearest)
+            best = max(score for _, score in shown)
+            leaders = [m for m, score in shown if score > best - LEAD_BEAMS]
+            keep = math.exp(-1.0 / self.config.track_evidence_scans)
+            for m, _ in shown:
+                m.compared = m.compared * keep + 1.0
+                m.top = m.top * keep + (1.0 if leaders == [m] else 0.0)
 
     def _fuse(self, meas: DockEstimate, t: float) -> None:
         """Associate the readings with the modes and update them (or re-start the track
@@ -365,18 +381,30 @@ class DockPerception:
         del self._keyframes[:-cfg.track_keyframes]
 
     def _prefer_nearest(self, origin: np.ndarray) -> None:
-        """Of the uncontradicted readings of an ambiguous track, make the one with the
-        shortest approach from ``origin`` the primary (by a margin: hysteresis)."""
+        """Of the uncontradicted readings, make the one the recent scans favour the
+        primary (:meth:`_favoured`); when they favour none and the track is ambiguous, the
+        one with the shortest approach from ``origin`` (by a margin: hysteresis)."""
         prim = self._modes[0]
-        if prim.confirmed or prim.strikes or len(self._modes) < 2 \
-                or not np.all(np.isfinite(origin)):
+        if prim.strikes or len(self._modes) < 2 or not np.all(np.isfinite(origin)):
             return
         cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
-        if not cands:
+        better = [m for m in cands if self._favoured(m)]
+        if better:  # the scans tell the readings apart (even one fused unambiguously)
+            self._promote(max(better, key=lambda m: m.top / m.compared))
             return
+        if prim.confirmed or self._favoured(prim) or not cands:
+            return  # an unambiguous reading was fused into it, or the scans favour it
         length, best = min((self._approach(m, origin), i) for i, m in enumerate(cands))
         if length < self._approach(prim, origin) - self.config.track_nearest_hysteresis:
             self._promote(cands[best])
+
+    def _favoured(self, m: Mode) -> bool:
+        """Whether the recent scans favour ``m`` over the other live readings: it scored
+        highest on ``track_evidence_share`` of the (faded) scans that compared it with
+        another, over at least ``track_evidence_min`` (faded) such scans."""
+        cfg = self.config
+        return m.compared >= cfg.track_evidence_min and m.top >= cfg.track_evidence_share * \
+            m.compared
 
     def _output(self, t: float) -> DockEstimate:
         if not self._modes:

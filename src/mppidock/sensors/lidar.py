@@ -45,14 +45,16 @@ class Scan:
     max_range: float
 
     def __post_init__(self) -> None:
-        r = np.asarray(self.ranges)
-        a = np.asarray(self.angles)
+        # (arrays as they are: np.asarray of an ndarray is the array itself)
+        r = self.ranges if type(self.ranges) is np.ndarray else np.asarray(self.ranges)
+        a = self.angles if type(self.angles) is np.ndarray else np.asarray(self.angles)
         if r.ndim != 1 or a.ndim != 1 or r.shape != a.shape:
             raise ValueError(
                 f"ranges and angles must be 1-D arrays of equal length, got {r.shape} and "
                 f"{a.shape}"
             )
-        if np.asarray(self.pose).shape != (3,):
+        if (self.pose.shape if type(self.pose) is np.ndarray
+                else np.asarray(self.pose).shape) != (3,):
             raise ValueError(f"pose must have shape (3,), got {np.asarray(self.pose).shape}")
 
     def points_vessel(self) -> np.ndarray:
@@ -109,11 +111,12 @@ _CULL_NEAR = 1e-6
 
 
 @numba.njit(cache=True)
-def _mark(cand: np.ndarray, col: int, lo: float, width: float, start: float,
-          step: float) -> None:
+def _mark(cand: np.ndarray, hit: np.ndarray, col: int, lo: float, width: float,
+          start: float, step: float) -> None:
     """Flag, in column ``col`` of ``cand`` (n_beams, k), the beams whose world direction
     lies within ``[lo, lo + width]`` widened by :data:`CULL_MARGIN` and two beam spacings
-    (beam ``i`` points at ``start + i step``)."""
+    (beam ``i`` points at ``start + i step``), and the same beams in ``hit`` (n_beams,):
+    some wall is to be tested against them."""
     n = cand.shape[0]
     two_pi = 2.0 * math.pi
     rel = (lo - CULL_MARGIN - start) % two_pi
@@ -122,9 +125,11 @@ def _mark(cand: np.ndarray, col: int, lo: float, width: float, start: float,
     if last - first + 1 >= n:
         for i in range(n):
             cand[i, col] = 1
+            hit[i] = 1
         return
     for k in range(first, last + 1):
         cand[k % n, col] = 1
+        hit[k % n] = 1
 
 
 @numba.njit(cache=True)
@@ -144,6 +149,7 @@ def cast_beams(ox: float, oy: float, psi: float, angles: np.ndarray, segments: n
     step = 2.0 * math.pi / n
     start = psi + angles[0]
     cand = np.zeros((n, ns + nc), dtype=np.uint8)
+    hit = np.zeros(n, dtype=np.uint8)  # any of the beam's row of cand set
     for j in range(ns):
         x0, y0 = segments[j, 0] - ox, segments[j, 1] - oy
         x1, y1 = segments[j, 2] - ox, segments[j, 3] - oy
@@ -160,27 +166,24 @@ def cast_beams(ox: float, oy: float, psi: float, angles: np.ndarray, segments: n
         if near <= _CULL_NEAR * (1.0 + math.sqrt(ll)) or abs(diff) >= math.pi - 1e-3:
             for i in range(n):
                 cand[i, j] = 1
+                hit[i] = 1
         elif diff >= 0.0:
-            _mark(cand, j, a0, diff, start, step)
+            _mark(cand, hit, j, a0, diff, start, step)
         else:
-            _mark(cand, j, a1, -diff, start, step)
+            _mark(cand, hit, j, a1, -diff, start, step)
     for j in range(nc):
         cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
         d = math.hypot(cx, cy)
         if d <= rad + _CULL_NEAR or rad >= 0.999 * d:
             for i in range(n):
                 cand[i, ns + j] = 1
+                hit[i] = 1
         else:
             half = math.asin(rad / d)
-            _mark(cand, ns + j, math.atan2(cy, cx) - half, 2.0 * half, start, step)
+            _mark(cand, hit, ns + j, math.atan2(cy, cx) - half, 2.0 * half, start, step)
     out = np.empty(n)
     for i in range(n):
-        any_wall = False
-        for j in range(ns + nc):
-            if cand[i, j]:
-                any_wall = True
-                break
-        if not any_wall:
+        if not hit[i]:
             out[i] = np.inf
             continue
         a = psi + angles[i]
@@ -230,6 +233,32 @@ class Lidar:
         return add_noise(true, self.angles, pose, stamp, self.config, rng)
 
 
+@numba.njit(cache=True)
+def _noisy_ranges(true: np.ndarray, z: np.ndarray, sigma: float, per_m: float,
+                  max_range: float) -> np.ndarray:
+    """Step 1 of :func:`add_noise` beam by beam, the numbers of its numpy form:
+    ``noise = z * sigma`` (``z * (sigma + per_m * r)`` with ``per_m > 0``, ``r`` the true
+    range, 0 where it is not finite), ``np.maximum(true + noise, 0.0)`` (NaN kept; a zero
+    reads +0.0, as numpy's vector loop gives it), ``inf`` where the true range is not
+    finite or the noisy one exceeds ``max_range``."""
+    n = true.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        t = true[i]
+        fin = math.isfinite(t)
+        if per_m > 0.0:
+            noise = z[i] * (sigma + per_m * (t if fin else 0.0))
+        else:
+            noise = z[i] * sigma
+        r = t + noise
+        if not (r > 0.0) and r == r:
+            r = 0.0
+        if not fin or r > max_range:
+            r = np.inf
+        out[i] = r
+    return out
+
+
 def add_noise(true_ranges: np.ndarray, angles: np.ndarray, pose: np.ndarray, stamp: float,
               config: LidarConfig, rng: np.random.Generator) -> Scan:
     """Apply the sensor model to noise-free ranges and wrap them in a Scan.
@@ -244,14 +273,12 @@ def add_noise(true_ranges: np.ndarray, angles: np.ndarray, pose: np.ndarray, sta
     so the default sensor's random stream is the paper model's alone.
     """
     n = true_ranges.shape[0]
-    z = rng.normal(0.0, 1.0, n)
-    if config.noise_per_m > 0.0:
-        r_true = np.where(np.isfinite(true_ranges), true_ranges, 0.0)
-        noise = z * (config.noise_sigma + config.noise_per_m * r_true)
-    else:
-        noise = z * config.noise_sigma
-    ranges = np.maximum(true_ranges + noise, 0.0)
-    ranges[~np.isfinite(true_ranges) | (ranges > config.max_range)] = np.inf
+    # standard_normal(n): normal(0.0, 1.0, n)'s draws and numbers (0 + 1 z is z; a -0.0
+    # draw, the one z it is not, reads the same once added to a range)
+    z = rng.standard_normal(n)
+    ranges = _noisy_ranges(np.ascontiguousarray(true_ranges, dtype=np.float64), z,
+                           float(config.noise_sigma), float(config.noise_per_m),
+                           float(config.max_range))
     if config.dropout > 0.0:
         ranges[rng.random(n) < config.dropout] = np.inf
     if config.spurious > 0.0:
@@ -268,6 +295,6 @@ def _check_pose(pose) -> np.ndarray:
     if p.shape[0] < 3:
         raise ValueError(f"pose must be (x, y, psi), got shape {p.shape}")
     p = p[:3]
-    if not np.all(np.isfinite(p)):
+    if not all(map(math.isfinite, p.tolist())):
         raise ValueError(f"pose must be finite, got {p.tolist()}")
     return p
