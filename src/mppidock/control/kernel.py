@@ -411,51 +411,116 @@ def clearance_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.nd
 
 
 @numba.njit(inline="always", **JIT)
-def _obs_lookup(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, px: float,
-                py: float) -> float:
-    """The obstacle distance field ``obs`` ``(nx, ny)`` (world frame, origin ``(x0, y0)``,
-    cell ``h``) read bilinearly at world ``(px, py)``; ``cap`` off the grid (also for a NaN
-    point), as :meth:`mppidock.control.obstacles.ObstacleField.lookup` reads it.
-    Branch-free (the read is clamped onto the grid and replaced by ``cap`` outside), so the
-    loops over samples vectorise."""
-    nx = obs.shape[0]
-    ny = obs.shape[1]
+def _obs_cell(nx: int, ny: int, x0: float, y0: float, h: float, px: float, py: float):
+    """The cell of the obstacle field (``nx`` x ``ny`` points, origin ``(x0, y0)``, cell
+    ``h``) that world ``(px, py)`` is read in: ``(inside, i, j, tx, ty)``, the point's lower
+    left grid point ``(i, j)`` and its place in the cell (clamped onto the grid; ``inside``
+    0 off it, else 1; also for a NaN point). Branch-free (the int32 conversions are packed on
+    AVX2, where float64 -> int64 is not), so the loops over samples vectorise."""
     fx = (px - x0) / h
     fy = (py - y0) / h
-    inside = (fx >= 0.0) & (fx <= nx - 1) & (fy >= 0.0) & (fy <= ny - 1)
+    # an int, not a bool: numba's alias analysis takes a bool passed out of an inlined
+    # function as a possible array alias, and one alias drops the prange body's no-alias
+    # marking (rollout_costs)
+    inside = np.int32((fx >= 0.0) & (fx <= nx - 1) & (fy >= 0.0) & (fy <= ny - 1))
     cx = min(max(fx, 0.0), nx - 1.0)
     cy = min(max(fy, 0.0), ny - 1.0)
-    # int32 conversions (packed on AVX2, where float64 -> int64 is not)
     i = min(max(np.int32(cx), np.int32(0)), np.int32(nx - 2))
     j = min(max(np.int32(cy), np.int32(0)), np.int32(ny - 2))
-    tx = cx - np.float64(i)
-    ty = cy - np.float64(j)
-    val = ((1.0 - tx) * (1.0 - ty) * obs[i, j] + tx * (1.0 - ty) * obs[i + 1, j]
-           + (1.0 - tx) * ty * obs[i, j + 1] + tx * ty * obs[i + 1, j + 1])
-    return val if inside else cap
+    return inside, i, j, cx - np.float64(i), cy - np.float64(j)
 
 
 @numba.njit(inline="always", **JIT)
-def _obs_hull_min(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, x: float,
-                  y: float, c: float, s: float, HB) -> float:
-    """Least obstacle field value at the six hull points ``HB`` (12 numbers: body-frame
-    ``x, y`` of each, :func:`mppidock.control.terms.hull_points`) of a vessel at world
-    ``(x, y)``, heading ``(c, s)`` (cos, sin); written out point by point, so that the loop
-    over samples around it vectorises (a loop over the points inside it would not)."""
-    d = 1e18
-    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[0] - s * HB[1],
-                           y + s * HB[0] + c * HB[1]))
-    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[2] - s * HB[3],
-                           y + s * HB[2] + c * HB[3]))
-    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[4] - s * HB[5],
-                           y + s * HB[4] + c * HB[5]))
-    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[6] - s * HB[7],
-                           y + s * HB[6] + c * HB[7]))
-    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[8] - s * HB[9],
-                           y + s * HB[8] + c * HB[9]))
-    d = min(d, _obs_lookup(obs, x0, y0, h, cap, x + c * HB[10] - s * HB[11],
-                           y + s * HB[10] + c * HB[11]))
-    return d
+def _obs_read(obs: np.ndarray, x0: float, y0: float, h: float, px: float, py: float):
+    """``(g, inside)``: the obstacle distance field ``obs`` ``(nx, ny)`` (world frame, origin
+    ``(x0, y0)``, cell ``h``) read bilinearly at world ``(px, py)`` clamped onto the grid,
+    and 1 when the point lies on the grid (else 0, also for a NaN point). Branch-free."""
+    inside, i, j, tx, ty = _obs_cell(obs.shape[0], obs.shape[1], x0, y0, h, px, py)
+    val = ((1.0 - tx) * (1.0 - ty) * obs[i, j] + tx * (1.0 - ty) * obs[i + 1, j]
+           + (1.0 - tx) * ty * obs[i, j + 1] + tx * ty * obs[i + 1, j + 1])
+    return val, inside
+
+
+@numba.njit(inline="always", **JIT)
+def _obs_lookup(obs: np.ndarray, x0: float, y0: float, h: float, cap: float, px: float,
+                py: float) -> float:
+    """The obstacle distance field read at world ``(px, py)`` (:func:`_obs_read`); ``cap``
+    off the grid, as :meth:`mppidock.control.obstacles.ObstacleField.lookup` reads it."""
+    val, inside = _obs_read(obs, x0, y0, h, px, py)
+    return val if inside != 0 else cap
+
+
+@numba.njit(inline="always", **JIT)
+def _hull_point(x: float, y: float, c: float, s: float, bx: float, by: float):
+    """World position of the body-frame hull point ``(bx, by)`` of a vessel at world
+    ``(x, y)``, heading ``(c, s)`` (cos, sin)."""
+    return x + c * bx - s * by, y + s * bx + c * by
+
+
+@numba.njit(inline="always", **JIT)
+def _read_rows(obs, x0, y0, h, PX, PY, q0, q1, VAL, INS, RI, RJ, TX, TY, V00, V10, V01,
+               V11) -> None:
+    """:func:`_obs_read` at the world points ``(PX[q], PY[q])``, ``q0 <= q < q1``: the
+    clamped reads into ``VAL``, ``inside`` into ``INS``, in three loops over the points
+    (``RI .. V11`` scratch): the cells and weights, the four corner values, the sums. The
+    first and last vectorise; only the corner loads, which LLVM does not gather on every
+    CPU, stay scalar, without the arithmetic around them (the same operations on the same
+    numbers as :func:`_obs_read`). No array views here: one alias in the ``prange`` body
+    would drop its no-alias marking."""
+    nx = obs.shape[0]
+    ny = obs.shape[1]
+    for q in range(q0, q1):
+        inside, i, j, tx, ty = _obs_cell(nx, ny, x0, y0, h, PX[q], PY[q])
+        RI[q] = i
+        RJ[q] = j
+        TX[q] = tx
+        TY[q] = ty
+        INS[q] = inside
+    for q in range(q0, q1):
+        i = np.uint64(RI[q])
+        j = np.uint64(RJ[q])
+        V00[q] = obs[i, j]
+        V10[q] = obs[i + np.uint64(1), j]
+        V01[q] = obs[i, j + np.uint64(1)]
+        V11[q] = obs[i + np.uint64(1), j + np.uint64(1)]
+    for q in range(q0, q1):
+        tx = TX[q]
+        ty = TY[q]
+        VAL[q] = ((1.0 - tx) * (1.0 - ty) * V00[q] + tx * (1.0 - ty) * V10[q]
+                  + (1.0 - tx) * ty * V01[q] + tx * ty * V11[q])
+
+
+@numba.njit(inline="always", **JIT)
+def _hull_rows_min(OD, OG, obs, x0, y0, h, cap, OX, OY, OC, OS, hull, q0, q1, PX, PY, VAL,
+                   INS, RI, RJ, TX, TY, V00, V10, V01, V11) -> None:
+    """``OD[q]`` the least obstacle field value (:func:`_obs_lookup`) at the hull points of
+    the vessel at world ``(OX, OY)``, heading ``(OC, OS)``, ``q0 <= q < q1``, and ``OG[q]``
+    the least of the same reads clamped onto the grid (``g`` of :func:`_obs_read`): the
+    points one hull point at a time (:func:`_read_rows`; ``PX .. V11`` scratch); the
+    least of the same reads in any order is the same number."""
+    for q in range(q0, q1):
+        OD[q] = 1e18
+        OG[q] = 1e18
+    for hp in range(hull.shape[0]):
+        bx = hull[hp, 0]
+        by = hull[hp, 1]
+        for q in range(q0, q1):
+            PX[q], PY[q] = _hull_point(OX[q], OY[q], OC[q], OS[q], bx, by)
+        _read_rows(obs, x0, y0, h, PX, PY, q0, q1, VAL, INS, RI, RJ, TX, TY, V00, V10, V01,
+                   V11)
+        for q in range(q0, q1):
+            val = VAL[q]
+            OD[q] = min(OD[q], val if INS[q] != 0 else cap)
+            OG[q] = min(OG[q], val)
+
+
+# The obstacle_clear step's Lipschitz factor for the field read clamped onto the grid: a
+# bilinear interpolation of node values that differ by at most the node spacing (a
+# distance field) changes by at most sqrt(2) m per m; 1.5 leaves 6 % for rounding (and the
+# float32 grid), so the bounds built with it stay bounds.
+OBS_LIPSCHITZ = 1.5
+# [m] added to d_warn in the step's skip test: room for the rounding of the reads (~1e-15).
+OBS_MARGIN = 1e-9
 
 
 @numba.njit(inline="always", **JIT)
@@ -725,8 +790,6 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     NC = np.empty(K)
     NS = np.empty(K)
     G = np.empty(K)
-    HB = (hull[0, 0], hull[0, 1], hull[1, 0], hull[1, 1], hull[2, 0], hull[2, 1],
-          hull[3, 0], hull[3, 1], hull[4, 0], hull[4, 1], hull[5, 0], hull[5, 1])
     # The obstacle map's field: [x0, y0, h, cap, gate] (see the obstacle_clear step below).
     ox0 = obs_meta[0]
     oy0 = obs_meta[1]
@@ -735,11 +798,33 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     ogate = obs_meta[4]
     w_obs = W[T_OBSTACLE]
     D0 = np.empty(K)
-    OX = np.empty(K)  # the gated samples' states, packed (the obstacle_clear step)
+    # the field reads' scratch (_read_rows)
+    RX = np.empty(K)
+    RY = np.empty(K)
+    RV = np.empty(K)
+    RIN = np.empty(K, dtype=np.int32)
+    RI = np.empty(K, dtype=np.int32)
+    RJ = np.empty(K, dtype=np.int32)
+    RTX = np.empty(K)
+    RTY = np.empty(K)
+    V00 = np.empty(K)
+    V10 = np.empty(K)
+    V01 = np.empty(K)
+    V11 = np.empty(K)
+    OX = np.empty(K)  # the refreshed samples' states, packed (the obstacle_clear step)
     OY = np.empty(K)
     OC = np.empty(K)
     OS = np.empty(K)
     OCOST = np.empty(K)
+    OD = np.empty(K)
+    OG = np.empty(K)
+    LB = np.empty(K)  # a lower bound of each sample's least clamped read (OG)
+    LX = np.empty(K)  # each sample's pose where LB was last lowered
+    LY = np.empty(K)
+    LC = np.empty(K)
+    LS = np.empty(K)
+    # LB needs cap >= d_warn (off the grid a point reads cap): else it is never trusted.
+    lb_skip = Q[Q_DWARN] + OBS_MARGIN if ocap >= Q[Q_DWARN] + OBS_MARGIN else math.inf
     # A step skips the hull clearance when every center's clearance (bilinear, from the
     # grid) is at least Q_HULL_R + d_warn + h / 4 (GATE_MARGIN_CELLS h): a hull point is
     # at most Q_HULL_R from its center and the true distance is 1-Lipschitz, so each
@@ -759,6 +844,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
         reach = max(reach, math.sqrt(hull[hp, 0] * hull[hp, 0] + hull[hp, 1] * hull[hp, 1]))
     thr = reach + Q[Q_DWARN] + 1e-6
     thr = thr * thr
+    lip_reach = OBS_LIPSCHITZ * reach  # the obstacle_clear step's bound
     paper = Q[Q_PAPER] > 0.5
     costs[:] = 0.0
     terms[:, :] = 0.0
@@ -783,6 +869,13 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
             Uu[k] = x0[3]
             Vv[k] = x0[4]
             R[k] = x0[5]
+        if has_obs:
+            for k in range(k0, k1):
+                LB[k] = -math.inf
+                LX[k] = x0[0]
+                LY[k] = x0[1]
+                LC[k] = c0
+                LS[k] = s0
         if store_traj:
             for k in range(k0, k1):
                 traj[0, 0, k] = x0[0]
@@ -841,33 +934,65 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                 for k in range(k0, k1):
                     costs[k] += _add_clearance_terms(k, _signed_sqrt(G[k]), W, Q, terms)
             # The obstacle_clear term: the clearance level at the hull points' least
-            # obstacle field value, read only for the samples whose center reads below the
-            # gate (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by
-            # at most sqrt(2) m per m, so every hull point of a sample beyond it reads at
-            # least d_warn, level 0; its cost is exactly 0 whether or not it is computed.
+            # obstacle field value, for the samples whose center reads below the gate
+            # (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by at
+            # most sqrt(2) m per m, so every hull point of a sample beyond it reads at least
+            # d_warn, level 0; its cost is exactly 0 whether or not it is computed. A sample
+            # is read only when LB, a lower bound of its hull points' least clamped read, is
+            # below d_warn: LB is lowered by OBS_LIPSCHITZ times each step's largest hull
+            # point displacement (center displacement + reach times the change of
+            # (cos, sin)) and raised again by each read (center: its clamped read less
+            # OBS_LIPSCHITZ reach; hull points: their least clamped read). Off the grid a
+            # point reads cap >= d_warn, so a sample with LB >= d_warn has level 0 at every
+            # hull point: the same cost as reading it.
             if has_obs:
                 for k in range(k0, k1):
-                    D0[k] = _obs_lookup(obs, ox0, oy0, oh, ocap, X[k], Y[k])
-                # The samples below the gate, packed, costed in a loop that vectorises, and
-                # added back (the same sums as costing them one by one).
+                    dx = X[k] - LX[k]
+                    dy = Y[k] - LY[k]
+                    dc = C[k] - LC[k]
+                    ds = S[k] - LS[k]
+                    LB[k] -= OBS_LIPSCHITZ * math.sqrt(dx * dx + dy * dy) + lip_reach * (
+                        math.sqrt(dc * dc + ds * ds))
+                    LX[k] = X[k]
+                    LY[k] = Y[k]
+                    LC[k] = C[k]
+                    LS[k] = S[k]
                 m = 0
                 for k in range(k0, k1):
-                    if D0[k] < ogate:
+                    if LB[k] < lb_skip:
                         q = k0 + np.uint64(m)
                         NEAR[q] = k
                         OX[q] = X[k]
                         OY[q] = Y[k]
-                        OC[q] = C[k]
-                        OS[q] = S[k]
                         m += 1
+                _read_rows(obs, ox0, oy0, oh, OX, OY, k0, k0 + np.uint64(m), RV, RIN, RI, RJ,
+                           RTX, RTY, V00, V10, V01, V11)
                 for q in range(k0, k0 + np.uint64(m)):
-                    OCOST[q] = w_obs * _clearance_level(
-                        _obs_hull_min(obs, ox0, oy0, oh, ocap, OX[q], OY[q], OC[q], OS[q],
-                                      HB), Q)
+                    D0[q] = RV[q] if RIN[q] != 0 else ocap
+                # The refreshed samples below the gate, packed, costed in loops over the
+                # samples, and added back (the same sums as costing them one by one).
+                n = 0
                 for q in range(k0, k0 + np.uint64(m)):
+                    k = NEAR[q]
+                    LB[k] = RV[q] - lip_reach
+                    if D0[q] < ogate:
+                        d = k0 + np.uint64(n)
+                        NEAR[d] = k
+                        OX[d] = X[k]
+                        OY[d] = Y[k]
+                        OC[d] = C[k]
+                        OS[d] = S[k]
+                        n += 1
+                q1 = k0 + np.uint64(n)
+                _hull_rows_min(OD, OG, obs, ox0, oy0, oh, ocap, OX, OY, OC, OS, hull, k0, q1,
+                               RX, RY, RV, RIN, RI, RJ, RTX, RTY, V00, V10, V01, V11)
+                for q in range(k0, q1):
+                    OCOST[q] = w_obs * _clearance_level(OD[q], Q)
+                for q in range(k0, q1):
                     k = NEAR[q]
                     terms[T_OBSTACLE, k] += OCOST[q]
                     costs[k] += OCOST[q]
+                    LB[k] = max(LB[k], OG[q])
             if store_traj:
                 for k in range(k0, k1):
                     traj[0, t + 1, k] = X[k]
