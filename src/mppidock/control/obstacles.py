@@ -162,7 +162,8 @@ class ObstacleMap:
     def _place(self, x: float, y: float) -> None:
         cfg = self.config
         n = int(round(2 * cfg.half_extent / cfg.cell)) + 1
-        self.E = np.zeros((n, n))
+        # np.full, not np.zeros: every page written now (docs/costs.md, "Speed round 5")
+        self.E = np.full((n, n), 0.0)
         self._mark = np.zeros((n, n), dtype=np.uint8)
         self.x0 = x - cfg.half_extent
         self.y0 = y - cfg.half_extent
