@@ -798,31 +798,17 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     ogate = obs_meta[4]
     w_obs = W[T_OBSTACLE]
     D0 = np.empty(K)
-    # the field reads' scratch (_read_rows)
-    RX = np.empty(K)
-    RY = np.empty(K)
-    RV = np.empty(K)
-    RIN = np.empty(K, dtype=np.int32)
-    RI = np.empty(K, dtype=np.int32)
-    RJ = np.empty(K, dtype=np.int32)
-    RTX = np.empty(K)
-    RTY = np.empty(K)
-    V00 = np.empty(K)
-    V10 = np.empty(K)
-    V01 = np.empty(K)
-    V11 = np.empty(K)
-    OX = np.empty(K)  # the refreshed samples' states, packed (the obstacle_clear step)
-    OY = np.empty(K)
-    OC = np.empty(K)
-    OS = np.empty(K)
-    OCOST = np.empty(K)
-    OD = np.empty(K)
-    OG = np.empty(K)
-    LB = np.empty(K)  # a lower bound of each sample's least clamped read (OG)
-    LX = np.empty(K)  # each sample's pose where LB was last lowered
-    LY = np.empty(K)
-    LC = np.empty(K)
-    LS = np.empty(K)
+    # the field reads' scratch (_read_rows): points, reads, weights, corner values, cells
+    RX, RY, RV, RTX, RTY = np.empty(K), np.empty(K), np.empty(K), np.empty(K), np.empty(K)
+    V00, V10, V01, V11 = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
+    RIN, RI, RJ = (np.empty(K, dtype=np.int32), np.empty(K, dtype=np.int32),
+                   np.empty(K, dtype=np.int32))
+    # The obstacle_clear step's refreshed samples' states, packed, their costs and least
+    # reads (OD as read, OG clamped onto the grid); LB, a lower bound of each sample's OG,
+    # and the pose where it was last lowered.
+    OX, OY, OC, OS = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
+    OCOST, OD, OG, LB = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
+    LX, LY, LC, LS = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
     # LB needs cap >= d_warn (off the grid a point reads cap): else it is never trusted.
     lb_skip = Q[Q_DWARN] + OBS_MARGIN if ocap >= Q[Q_DWARN] + OBS_MARGIN else math.inf
     # A step skips the hull clearance when every center's clearance (bilinear, from the
