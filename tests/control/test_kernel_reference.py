@@ -461,3 +461,27 @@ def test_thrust_rate_sums_squared_changes_from_the_previous_command():
     others = np.arange(K.N_TERMS) != K.T_THRUST_RATE
     np.testing.assert_array_equal(out[0.5][1][others], out[0.0][1][others])
     np.testing.assert_allclose(out[0.5][0] - out[0.0][0], [3.0, 0.0], rtol=0, atol=1e-9)
+
+
+def test_obstacle_term_of_fast_spinning_approaches_equals_every_hull_point_read():
+    # rollout_costs reads a sample's obstacle field only while its lower bound (lowered by
+    # each step's hull-point motion) is below d_warn: samples that start beyond the gate and
+    # close in fast while spinning must pay what reading all six hull points at every step
+    # gives (the numpy reference reads them all).
+    cost, vessel = CostConfig(), VesselParams()
+    field = build_field(DOCK, cost)
+    p = param_vector(vessel)
+    rng = np.random.default_rng(11)
+    paid = 0
+    for trial in range(3):
+        x0 = np.array([-12.0, 4.0 * trial, rng.uniform(-math.pi, math.pi), 1.5, 0.3, 2.0])
+        obstacles = obstacle_field_near(x0, rng, n=25, spread=3.0)
+        applied = rng.uniform(vessel.thrust_min, vessel.thrust_max, (4, TS, KS))
+        costs, terms, _ = run_kernel(x0, applied, p, np.zeros(5), "euler", DOCK.pose, field,
+                                     cost, vessel, False, obstacles=obstacles)
+        S = ref.Setup(cost, DOCK, vessel, field, False, obstacles)
+        _, rt, _ = ref.rollout_costs(S, x0, applied, p, np.zeros(5), DT, "euler", DOCK.pose,
+                                     prev_thrust=np.zeros(4))
+        paid += np.count_nonzero(rt[K.T_OBSTACLE])
+        np.testing.assert_allclose(terms[K.T_OBSTACLE], rt[K.T_OBSTACLE], rtol=0, atol=ATOL)
+    assert paid > 10  # samples did come within d_warn
