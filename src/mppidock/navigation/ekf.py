@@ -90,6 +90,21 @@ def _update(x: np.ndarray, P: np.ndarray, H: np.ndarray, z: np.ndarray, R: np.nd
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _gnss_fix(x: np.ndarray, P: np.ndarray, H: np.ndarray, z: np.ndarray, R: np.ndarray,
+              gate: float) -> bool:
+    """Fuse a GNSS fix through :func:`_update` with the gate; on a rejection let the
+    position covariance grow by a tenth of ``R`` (a fix far outside the covariance: a
+    lasting offset, the filter being wrong rather than the fix, is accepted after a
+    while). Returns whether the fix was fused."""
+    ok = _update(x, P, H, z, R, -1, gate)
+    if not ok:
+        for i in range(2):
+            for j in range(2):
+                P[i, j] += R[i, j] * 0.1
+    return ok
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _tick(x: np.ndarray, P: np.ndarray, thrust: np.ndarray, lo: float, hi: float,
           p: np.ndarray, w: np.ndarray, dt: float, Q: np.ndarray, H_gnss: np.ndarray,
           gnss: np.ndarray, r_gnss: np.ndarray, gate: float, H_compass: np.ndarray,
@@ -98,8 +113,8 @@ def _tick(x: np.ndarray, P: np.ndarray, thrust: np.ndarray, lo: float, hi: float
           use: np.ndarray) -> tuple:
     """One tick of :meth:`NavEKF.step` in one compiled call: the thrust clipped to
     ``[lo, hi]`` (``np.clip``'s numbers, NaN kept), :func:`_predict`, then the GNSS fix
-    (``use[0]``; on a rejection ``P[:2, :2] += r_gnss * 0.1``), compass (``use[1]``), gyro
-    (``use[2]``) and speed log (``use[3]``) through :func:`_update`: the calls the Python
+    (``use[0]``, :func:`_gnss_fix`), compass (``use[1]``), gyro (``use[2]``) and speed log
+    (``use[3]``) through :func:`_update`: the calls the Python
     methods make, in their order, with the same numbers. Returns ``(P, gnss_ok, jump)``,
     ``jump`` (2,) what the GNSS update moved ``x[:2]`` by (zeros without one)."""
     f = np.empty(thrust.shape[0])
@@ -115,12 +130,8 @@ def _tick(x: np.ndarray, P: np.ndarray, thrust: np.ndarray, lo: float, hi: float
     jump = np.zeros(2)
     if use[0]:
         b0, b1 = x[0], x[1]
-        ok = _update(x, P, H_gnss, gnss, r_gnss, -1, gate)
+        ok = _gnss_fix(x, P, H_gnss, gnss, r_gnss, gate)
         jump[0], jump[1] = x[0] - b0, x[1] - b1
-        if not ok:
-            for i in range(2):
-                for j in range(2):
-                    P[i, j] += r_gnss[i, j] * 0.1
     z = np.empty(1)
     if use[1]:
         z[0] = compass
@@ -234,15 +245,12 @@ class NavEKF:
     # ------------------------------------------------------------------ updates
     def update_gnss(self, z: np.ndarray, t: float) -> bool:
         """Fuse a GNSS fix (world x, y) [m]; False when the gate rejected it."""
-        ok = _update(self.x, self.P, _H_GNSS, np.asarray(z, dtype=float), self._r_gnss, -1,
-                     self.config.gnss_gate)
+        ok = _gnss_fix(self.x, self.P, _H_GNSS, np.asarray(z, dtype=float), self._r_gnss,
+                       float(self.config.gnss_gate))
         if ok:
             self.t_gnss = t
         else:
             self.gnss_rejected += 1
-            # a fix far outside the covariance: let the covariance grow so that a lasting
-            # offset (the filter being wrong, not the fix) is accepted after a while
-            self.P[:2, :2] += self._r_gnss * 0.1
         return ok
 
     def update_compass(self, psi: float) -> None:

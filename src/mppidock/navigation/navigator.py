@@ -20,7 +20,7 @@ import numpy as np
 
 from mppidock.navigation.config import NavigationConfig
 from mppidock.navigation.ekf import NavEKF
-from mppidock.navigation.sensors import NavReading, NavSensors
+from mppidock.navigation.sensors import NavSensors
 
 REANCHOR_M = 0.5  # m: the track moved this far from the anchor (it corrected itself)
 REANCHOR_DEG = 5.0  # deg
@@ -91,7 +91,11 @@ class Navigator:
         if reading.gnss is None:
             self.ekf.P[:2, :2] = np.eye(2) * 1e4  # nothing known
             self.ekf.t_gnss = None
-        self._fuse(reading, skip_gnss=True, skip_compass=True)
+        # the other readings of t = 0 (the fix and the heading started the filter)
+        if reading.gyro is not None:
+            self.ekf.update_gyro(reading.gyro)
+        if reading.speed is not None:
+            self.ekf.update_speed(reading.speed)
         self.t = 0.0
         self._record(state)
         return self.local_state
@@ -108,7 +112,7 @@ class Navigator:
         controller knows it) and fuse the readings of the true ``state``."""
         reading = self.sensors.sample(k, state)
         t0 = time.perf_counter()
-        # predict and _fuse in one compiled call (NavEKF.step: the same numbers)
+        # predict and the readings' updates in one compiled call (NavEKF.step)
         r = reading
         gnss = r.gnss if self.anchor is None else None
         jump = self.ekf.step(thrust, gnss, r.t, r.compass, r.gyro, r.speed)
@@ -121,20 +125,6 @@ class Navigator:
         tau = self.config.local_tau_s
         self.offset *= math.exp(-self.dt / tau) if tau > 0 else 0.0
         return self.local_state
-
-    def _fuse(self, r: NavReading, *, skip_gnss: bool = False,
-              skip_compass: bool = False) -> None:
-        e = self.ekf
-        if r.gnss is not None and not skip_gnss:
-            before = e.x[:2].copy()
-            e.update_gnss(r.gnss, r.t)
-            self.offset += e.x[:2] - before  # the jump: let in over local_tau_s
-        if r.compass is not None and not skip_compass:
-            e.update_compass(r.compass)
-        if r.gyro is not None:
-            e.update_gyro(r.gyro)
-        if r.speed is not None:
-            e.update_speed(r.speed)
 
     def _record(self, state: np.ndarray) -> None:
         # on Python floats (the float64 values numpy's scalars hold: the same numbers)
