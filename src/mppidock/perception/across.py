@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from mppidock.config import DockConfig
@@ -67,11 +68,14 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
         return []
     limit = dock_diameter(dock) + config.merge_margin
     ends = [np.vstack([ln.ends for ln in lines]) for lines, _, _ in sets]
+    # each group's center lines, made once for all its pairs (a second group's are the same
+    # lines re-indexed: shifted(reindexed(ln, n)) has the numbers of reindexed(shifted(ln), n))
+    centers = [[ln.shifted(half_t) for ln in lines] for lines, _, _ in sets]
     out: list[tuple[Hypothesis, list[Line], list[int]]] = []
     for a in range(len(sets)):
         for b in range(a + 1, len(sets)):
-            gap = np.min(np.hypot(*(ends[a][:, None, :] - ends[b][None, :, :]).T))
-            if gap > limit:
+            # (np.min(np.hypot(...)) over every pair of ends, compiled)
+            if _least_gap(ends[a], ends[b]) > limit:
                 continue  # no wall of one is near a wall of the other: not one U
             (la, qa, ta), (lb, qb, tb) = sets[a], sets[b]
             na = qa.shape[0]
@@ -89,7 +93,8 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
             raw = lab + joined + refits
             own = [0 if ln.index.max() < na else 1 for ln in refits]
             src = [0] * len(la) + [1] * len(lb) + [2] * len(joined) + own
-            lines = [ln.shifted(half_t) for ln in raw]
+            lines = centers[a] + [ln.reindexed(na) for ln in centers[b]] + [
+                ln.shifted(half_t) for ln in raw[len(lab):]]
             thins = [ta] * len(la) + [tb] * len(lb) + [max(ta, tb)] * len(joined) + \
                 [(ta, tb)[g] for g in own]
             # the readings within one group (read there already) are not made
@@ -108,6 +113,22 @@ def across_groups(pts: ScanPoints, examined: list[tuple[list[Line], np.ndarray, 
                 if found:
                     break
     return out
+
+
+@numba.njit(cache=True)
+def _least_gap(ea, eb):  # pragma: no cover - compiled
+    """``np.min(np.hypot(*(ea[:, None, :] - eb[None, :, :]).T))`` of ``(A, 2)`` and ``(B, 2)``
+    points (the least distance between the two sets; ``np.hypot``'s numbers, libm's
+    ``hypot``; a NaN distance is the minimum, as numpy's)."""
+    best = np.inf
+    for i in range(ea.shape[0]):
+        for j in range(eb.shape[0]):
+            d = np.hypot(ea[i, 0] - eb[j, 0], ea[i, 1] - eb[j, 1])
+            if d < best or d != d:
+                best = d
+                if d != d:
+                    return d
+    return best
 
 
 def _place_pair(h: Hypothesis, pts: ScanPoints, dock: DockConfig, config: PerceptionConfig,

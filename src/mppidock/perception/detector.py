@@ -33,6 +33,7 @@ from mppidock.perception.segmentation import (
     candidate_groups,
     check_scan,
     cluster_points,
+    column_extents,
     scan_points,
     split_oversized,
 )
@@ -52,6 +53,7 @@ from mppidock.perception.wrongu import inside_wrong_us
 from mppidock.world.frames import wrap_angle_scalar
 
 _DEFAULT = PerceptionConfig()
+_DIAGONALS = np.array([[0.7071, -0.7071], [0.7071, 0.7071]])  # _spread's two directions
 
 
 def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
@@ -107,15 +109,14 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
 
 def _spread(points: np.ndarray) -> float:
     """Largest extent [m] of ``(M, 2)`` points along x, y and the two diagonals."""
-    p = np.column_stack([points, points @ np.array([[0.7071, -0.7071], [0.7071, 0.7071]])])
-    return float(np.max(p.max(axis=0) - p.min(axis=0)))
+    return float(np.max(column_extents(points) + column_extents(points @ _DIAGONALS)))
 
 
 def _spread_reaches(points: np.ndarray, least: float) -> bool:
     """``_spread(points) >= least``: decided on the extents along x and y where one of them
     reaches ``least`` (the largest extent is at least theirs), else by :func:`_spread`."""
-    ext = np.maximum.reduce(points, axis=0) - np.minimum.reduce(points, axis=0)
-    if max(float(ext[0]), float(ext[1])) >= least:
+    ext = column_extents(points)
+    if max(ext[0], ext[1]) >= least:
         return True
     return _spread(points) >= least
 
@@ -169,7 +170,7 @@ def prepare_scan(scan, config: PerceptionConfig = _DEFAULT) -> ScanContext | Non
     # that frame the most missing beams (measured after it, 50 % dropout read as ~35 %)
     dropout = estimate_dropout(pts.ranges, sigma, config.dropout_min_samples)
     lone = isolated(pts.ranges, sigma if math.isfinite(sigma) else config.range_sigma)
-    n_lone = int(lone.sum())
+    n_lone = int(np.count_nonzero(lone))
     if pts.world.shape[0] >= config.noise_min_samples and \
             n_lone > config.spray_floor * pts.world.shape[0]:
         keep = ~lone[pts.beam]
@@ -291,14 +292,14 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     # id(h) -> (h, how many of ctx.surfaces h's runs_on was evaluated on)
     surfaces_checked: dict[int, tuple[Hypothesis, int]] = {}
 
-    def _score(h: Hypothesis) -> bool:
-        """Score ``h``; whether its structure test was made."""
+    def _score(h: Hypothesis, worth=None) -> bool:
+        """Score ``h``; whether its structure test was made (not where ``worth(h)`` fails)."""
         score_hypothesis(h, pts.origin, pts.psi, angles, ranges, returns, dock, config,
                          max_range, stride, ctx.dropout, ctx.trig)
         # every reading is judged by accepted() alone: the structure, run-on and shape
         # checks only where they can change its outcome, the cheapest first (elsewhere
         # crossed / runs_on / misfit stay False, read by nothing but _score_short's caller)
-        if not accepted(h, config):
+        if not accepted(h, config) or (worth is not None and not worth(h)):
             return False
         _structure_tests(h, ctx, dock, config)
         if h.crossed:
@@ -437,7 +438,7 @@ def _estimate_from(h: Hypothesis, lines: list[Line], thin: list[int],
     quality = float(min(max(agree * (0.4 + 0.6 * seen / 3.0) / (1.0 + len(alts)), 0.0), 1.0))
     theta = wrap_angle_scalar(float(h.theta))  # (wrap_angle's numbers on one float)
     status = "full" if h.kind == "full" else "partial"
-    return DockEstimate(
+    return DockEstimate.unchecked(  # (the fields made to the checked shapes above)
         status=status, center=h.center.copy(), theta=theta,
         entry=entry_point(h.center, theta, dock.entry_offset),
         walls=np.array(walls, dtype=float).reshape(-1, 4),

@@ -8,6 +8,7 @@ point ``p`` on the line (unit ``n``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -152,6 +153,20 @@ class DockEstimate:
         return DockEstimate(status="none", center=_nan2(), theta=float("nan"), entry=_nan2(),
                             stamp=float(stamp))
 
+    @staticmethod
+    def unchecked(**fields) -> DockEstimate:
+        """A :class:`DockEstimate` of ``fields`` (the others at their defaults) made without
+        ``__post_init__``'s checks: for the detector's and the tracker's own estimates, whose
+        fields they build to the checked shapes and values (as :meth:`with_noise` takes a
+        checked estimate's)."""
+        out = object.__new__(DockEstimate)
+        out.__dict__.update(_DEFAULTS)
+        for name, factory in _FACTORIES:
+            if name not in fields:
+                out.__dict__[name] = factory()
+        out.__dict__.update(fields)
+        return out
+
     def with_noise(self, sigma: float, stamp: float) -> DockEstimate:
         """This estimate with ``noise_sigma`` / ``noise_stamp`` set (``dataclasses.replace``
         of those two floats; the other fields, validated already, are taken as they are)."""
@@ -232,6 +247,13 @@ class DockEstimate:
                                           float(wrap_angle(th + dyaw)))
                                          for c, th in self.berths),
                             noise_sigma=self.noise_sigma, noise_stamp=self.noise_stamp)
+
+
+# DockEstimate.unchecked's defaults: plain values, and the factories of the array fields
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(DockEstimate)
+             if f.default is not dataclasses.MISSING}
+_FACTORIES = tuple((f.name, f.default_factory) for f in dataclasses.fields(DockEstimate)
+                   if f.default_factory is not dataclasses.MISSING)
 
 
 def _check_pose(pose) -> np.ndarray:

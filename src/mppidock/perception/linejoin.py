@@ -8,10 +8,19 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
+from mppidock.npsum import pairwise_sum
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.lines import Line, _make_line
+from mppidock.perception.npblas import matvec2
+
+# band_returns and the step search compiled with numpy's own products (npblas) where that
+# gives numpy's numbers; the numpy code below otherwise
+_COMPILED = npblas.AVAILABLE
+_FNS = npblas.FNS
 
 
 def cut_long_lines(points: np.ndarray, lines: list[Line], max_len: float, origin: np.ndarray,
@@ -83,12 +92,25 @@ def band_returns(points: np.ndarray, ln: Line, config: PerceptionConfig
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Indices of ``points`` in ``ln``'s inlier band between its ends, ordered along it
     (stable), and their positions along it."""
-    te = ln.ends @ ln.direction
-    t_all = points @ ln.direction
-    band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < config.ransac_threshold)
-                          & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
+    if _COMPILED:
+        return _band(_FNS, np.ascontiguousarray(points, dtype=np.float64),
+                     np.ascontiguousarray(ln.ends, dtype=np.float64), ln.direction,
+                     np.ascontiguousarray(ln.normal, dtype=np.float64), float(ln.offset),
+                     float(config.ransac_threshold))
+    band, t_all = band_of_numpy(points, ln, config.ransac_threshold)
     idx = band[np.argsort(t_all[band], kind="stable")]
     return idx, t_all[idx]
+
+
+def band_of_numpy(points: np.ndarray, ln: Line, thr: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`band_of` in numpy (where npblas does not give numpy's products): ``(band,
+    t_all)``, the ascending indices of ``points`` in ``ln``'s inlier band between its ends
+    and every point's position along it (:func:`band_returns`, ``runon.unbroken``)."""
+    te = ln.ends @ ln.direction
+    t_all = points @ ln.direction
+    band = np.flatnonzero((np.abs(points @ ln.normal - ln.offset) < thr)
+                          & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
+    return band, t_all
 
 
 # the latest step_parts results, ``(points, line, origin, config, result)``, held (so that
@@ -128,28 +150,156 @@ def _step_parts(points: np.ndarray, ln: Line, origin: np.ndarray, config: Percep
     k_n = idx.size
     if k_n < 2 * m:
         return None
-    q = points[idx]
-    t = q @ ln.direction
+    q = np.ascontiguousarray(points[idx], dtype=np.float64)
+    args = (q, ln.direction, m, float(config.line_min_length))
+    s, f = _step_split(_FNS, *args) if _COMPILED else _step_split_numpy(*args)
+    if s < 0 or f < STEP_F:
+        return None
+    return _parts(points, idx, s, origin)
+
+
+def _step_split_numpy(q: np.ndarray, direction: np.ndarray, m: int, min_len: float
+                      ) -> tuple[int, float]:
+    """``(k, F)``: over the splits ``k`` of the band returns ``q`` ``(K, 2)`` (ordered along
+    the line, ``K >= 2 m``) leaving ``m`` returns and ``min_len`` either side, the one of
+    the largest F statistic (the first of equal ones, ``np.argmax``) and that statistic;
+    ``(-1, -inf)`` where there is no such split."""
+    k_n = q.shape[0]
+    t = q @ direction
     x, y = q[:, 0] - q[:, 0].mean(), q[:, 1] - q[:, 1].mean()
     sums = [np.concatenate(([0.0], np.cumsum(v))) for v in (np.ones(k_n), x, y, x * x, x * y,
                                                              y * y)]
     k = np.arange(m, k_n - m + 1)
-    ok = (t[k - 1] - t[0] >= config.line_min_length) & (t[-1] - t[k] >= config.line_min_length)
+    ok = (t[k - 1] - t[0] >= min_len) & (t[-1] - t[k] >= min_len)
     if not ok.any():
-        return None
+        return -1, -math.inf
     left = [c[k] for c in sums]
     right = [c[-1] - c_k for c, c_k in zip(sums, left, strict=True)]
     rss2 = _tls_rss(*left) + _tls_rss(*right)
     rss1 = float(_tls_rss(*(c[-1] for c in sums)))
     f = np.where(ok, ((rss1 - rss2) / 3.0) / np.maximum(rss2 / (k_n - 4), 1e-12), -np.inf)
     j = int(np.argmax(f))
-    if f[j] < STEP_F:
-        return None
-    a = _make_line(points[idx[:k[j]]], idx[:k[j]], origin)
-    b = _make_line(points[idx[k[j]:]], idx[k[j]:], origin)
+    return int(k[j]), float(f[j])
+
+
+def _parts(points: np.ndarray, idx: np.ndarray, s: int, origin: np.ndarray
+           ) -> tuple[Line, Line] | None:
+    """The TLS lines of ``idx[:s]`` and ``idx[s:]`` (``None`` where one has none)."""
+    a = _make_line(points[idx[:s]], idx[:s], origin)
+    b = _make_line(points[idx[s:]], idx[s:], origin)
     if a is None or b is None:
         return None
     return a, b
+
+
+@numba.njit(cache=True)
+def band_of(fns, points, ends, direction, normal, offset, thr):  # pragma: no cover - compiled
+    """``(band, t_all)``: the indices, ascending, of ``points (M, 2)`` in a line's inlier band
+    between its ends (``|p . normal - offset| < thr``, ``t`` within the ends' ``t`` by
+    ``1e-9``) and every point's ``t = p . direction``, each product numpy's (npblas) on the
+    whole array, as the numpy code forms them (:func:`band_returns`,
+    ``runon.unbroken``)."""
+    te = matvec2(fns, ends, direction)
+    t_all = matvec2(fns, points, direction)
+    pn = matvec2(fns, points, normal)
+    lo = min(te[0], te[1]) - 1e-9
+    hi = max(te[0], te[1]) + 1e-9
+    n = 0
+    band = np.empty(points.shape[0], dtype=np.int64)
+    for i in range(points.shape[0]):
+        if abs(pn[i] - offset) < thr and t_all[i] >= lo and t_all[i] <= hi:
+            band[n] = i
+            n += 1
+    return band[:n], t_all
+
+
+@numba.njit(cache=True)
+def _band(fns, points, ends, direction, normal, offset, thr):  # pragma: no cover - compiled
+    """:func:`band_returns`' numpy code compiled: ``(idx, t)``, each product numpy's
+    (npblas), the order along the line by a stable sort (the same permutation as numpy's
+    stable argsort: ties keep the points' order)."""
+    band, t_all = band_of(fns, points, ends, direction, normal, offset, thr)
+    n = band.shape[0]
+    tb = np.empty(n)
+    for i in range(n):
+        tb[i] = t_all[band[i]]
+    order = np.argsort(tb, kind="mergesort")
+    idx = np.empty(n, dtype=np.int64)
+    t = np.empty(n)
+    for i in range(n):
+        idx[i] = band[order[i]]
+        t[i] = tb[order[i]]
+    return idx, t
+
+
+@numba.njit(inline="always", cache=True)
+def _np_max(a, b):  # pragma: no cover - compiled
+    """``np.maximum`` of two floats (NaN propagates)."""
+    return a if (a >= b or a != a) else b
+
+
+@numba.njit(inline="always", cache=True)
+def _rss(n, sx, sy, sxx, sxy, syy):  # pragma: no cover - compiled
+    """:func:`_tls_rss` of one set of sums (the same operations)."""
+    mx, my = sx / n, sy / n
+    a = sxx - n * mx * mx
+    b = sxy - n * mx * my
+    c = syy - n * my * my
+    tr, det = a + c, a * c - b * b
+    return _np_max(0.5 * tr - math.sqrt(_np_max(0.25 * tr * tr - det, 0.0)), 0.0)
+
+
+@numba.njit(cache=True)
+def _step_split(fns, q, direction, m, min_len):  # pragma: no cover - compiled
+    """:func:`_step_split_numpy` compiled, the same ``(k, F)`` (a NaN statistic taken
+    first, as ``np.argmax`` takes it): ``q @ direction`` through npblas, the means as
+    numpy's pairwise sums divided by ``K``, the running sums in order as ``np.cumsum``."""
+    k_n = q.shape[0]
+    t = matvec2(fns, q, direction)
+    col = np.empty(k_n)
+    for i in range(k_n):
+        col[i] = q[i, 0]
+    mx = (0.0 + pairwise_sum(col, 0, k_n)) / k_n
+    for i in range(k_n):
+        col[i] = q[i, 1]
+    my = (0.0 + pairwise_sum(col, 0, k_n)) / k_n
+    # the running sums of 1, x, y, x x, x y, y y with a 0 in front (np.cumsum's order)
+    c = np.zeros((6, k_n + 1))
+    for i in range(k_n):
+        x = q[i, 0] - mx
+        y = q[i, 1] - my
+        v0, v1, v2, v3, v4, v5 = 1.0, x, y, x * x, x * y, y * y
+        if i == 0:
+            c[0, 1], c[1, 1], c[2, 1], c[3, 1], c[4, 1], c[5, 1] = v0, v1, v2, v3, v4, v5
+        else:
+            c[0, i + 1] = c[0, i] + v0
+            c[1, i + 1] = c[1, i] + v1
+            c[2, i + 1] = c[2, i] + v2
+            c[3, i + 1] = c[3, i] + v3
+            c[4, i + 1] = c[4, i] + v4
+            c[5, i + 1] = c[5, i] + v5
+    any_ok = False
+    for k in range(m, k_n - m + 1):
+        if t[k - 1] - t[0] >= min_len and t[k_n - 1] - t[k] >= min_len:
+            any_ok = True
+            break
+    if not any_ok:
+        return -1, -np.inf
+    e = k_n
+    rss1 = _rss(c[0, e], c[1, e], c[2, e], c[3, e], c[4, e], c[5, e])
+    best, best_k = 0.0, -1
+    for k in range(m, k_n - m + 1):
+        f = -np.inf
+        if t[k - 1] - t[0] >= min_len and t[k_n - 1] - t[k] >= min_len:
+            rss2 = _rss(c[0, k], c[1, k], c[2, k], c[3, k], c[4, k], c[5, k]) + _rss(
+                c[0, e] - c[0, k], c[1, e] - c[1, k], c[2, e] - c[2, k],
+                c[3, e] - c[3, k], c[4, e] - c[4, k], c[5, e] - c[5, k])
+            f = ((rss1 - rss2) / 3.0) / _np_max(rss2 / (k_n - 4), 1e-12)
+        if best_k < 0 or f > best or (f != f and best == best):
+            best, best_k = f, k
+            if f != f:
+                break  # np.argmax: the first NaN
+    return best_k, best
 
 
 def _short_pairs(lines: list[Line], max_len: float, across: int | None = None):

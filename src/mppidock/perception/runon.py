@@ -7,11 +7,15 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
+from mppidock.perception.linejoin import band_of, band_of_numpy
 from mppidock.perception.lines import Line
+from mppidock.perception.npblas import matvec2
 from mppidock.perception.segmentation import ScanPoints
 from mppidock.world.geometry import dock_wall_segments_local
 
@@ -51,10 +55,13 @@ def unbroken(pts: ScanPoints, ln: Line, config: PerceptionConfig, dropout: float
     """
     world = pts.world
     thr = config.ransac_threshold
-    t_all = world @ ln.direction
-    te = ln.ends @ ln.direction
-    band = np.flatnonzero((np.abs(world @ ln.normal - ln.offset) < thr)
-                          & (t_all >= te.min() - 1e-9) & (t_all <= te.max() + 1e-9))
+    if npblas.AVAILABLE:
+        return _unbroken(npblas.FNS, np.ascontiguousarray(world, dtype=np.float64),
+                         pts.beam, pts.ranges, np.ascontiguousarray(ln.ends, dtype=np.float64),
+                         ln.direction, np.ascontiguousarray(ln.normal, dtype=np.float64),
+                         float(ln.offset), float(thr), int(config.line_min_inliers),
+                         max_missing_run(dropout))
+    band, _ = band_of_numpy(world, ln, thr)
     if band.size < config.line_min_inliers:
         return False
     n_beams = pts.ranges.size
@@ -87,6 +94,68 @@ def unbroken(pts: ScanPoints, ln: Line, config: PerceptionConfig, dropout: float
     return longest <= max_missing_run(dropout)
 
 
+@numba.njit(cache=True)
+def _unbroken(fns, world, beam, ranges, ends, direction, normal, offset, thr, min_inliers,
+              max_run):  # pragma: no cover - compiled
+    """:func:`unbroken`'s numpy code compiled, the same steps on the same numbers (each
+    product numpy's, npblas: the band's along the whole of ``world``, the off-line test's on
+    the gathered returns, as numpy forms them; a beam with a range but no return reads the
+    last return, as numpy's index -1)."""
+    m = world.shape[0]
+    band = band_of(fns, world, ends, direction, normal, offset, thr)[0]
+    nb = band.shape[0]
+    if nb < min_inliers:
+        return False
+    b = np.empty(nb, dtype=np.int64)  # the band's beams, ascending
+    for i in range(nb):
+        b[i] = beam[band[i]]
+    n_beams = ranges.shape[0]
+    # the sweep over the surface: from after the widest circular gap between its beams
+    wrap = b[0] + n_beams - b[nb - 1]
+    k = -1
+    for i in range(nb - 1):
+        if k < 0 or b[i + 1] - b[i] > b[k + 1] - b[k]:
+            k = i
+    if k >= 0 and b[k + 1] - b[k] > wrap:
+        start, span = b[k + 1], b[k] + n_beams - b[k + 1] + 1
+    else:
+        start, span = b[0], b[nb - 1] - b[0] + 1
+    pt_of = np.full(n_beams, -1, dtype=np.int64)
+    for i in range(beam.shape[0]):
+        pt_of[beam[i]] = i
+    # the sweep's beams with a return, and whether each known beam has one
+    nf = 0
+    sel = np.empty(span, dtype=np.int64)
+    miss = np.zeros(span, dtype=np.bool_)
+    nk = 0
+    for q in range(span):
+        bb = (start + q) % n_beams
+        r = ranges[bb]
+        if r != r:
+            continue  # unknown: no evidence
+        if math.isfinite(r):
+            sel[nf] = pt_of[bb] if pt_of[bb] >= 0 else m + pt_of[bb]
+            nf += 1
+        else:
+            miss[nk] = True
+        nk += 1
+    p = np.empty((nf, 2))
+    for i in range(nf):
+        p[i, 0] = world[sel[i], 0]
+        p[i, 1] = world[sel[i], 1]
+    if nf:
+        off = matvec2(fns, p, normal)
+        for i in range(nf):
+            if abs(off[i] - offset) >= _OFF_BANDS * thr:
+                return False
+    # the longest run of missing returns
+    longest, run = 0, 0
+    for q in range(nk):
+        run = run + 1 if miss[q] else 0
+        longest = max(longest, run)
+    return longest <= max_run
+
+
 def runs_on(center, theta: float, dock: DockConfig, surfaces, config: PerceptionConfig
             ) -> bool:
     """Whether a wall of the U at ``(center, theta)`` lies along an unbroken straight
@@ -113,20 +182,24 @@ def runs_on(center, theta: float, dock: DockConfig, surfaces, config: Perception
     c, s = math.cos(theta), math.sin(theta)
     cx, cy = float(center[0]), float(center[1])
     near = ht + config.ransac_threshold
-    for x0, y0, x1, y1 in dock_wall_segments_local(dock):
+    # the surfaces' numbers as Python floats (the same products and sums as numpy's on
+    # their arrays' elements, without numpy's scalars)
+    faces = [(*ln.normal.tolist(), float(ln.offset), *ln.ends.ravel().tolist())
+             for ln in surfaces]
+    for x0, y0, x1, y1 in dock_wall_segments_local(dock).tolist():
         # the wall's ends in the world frame, its direction and length
         ax, ay = cx + c * x0 - s * y0, cy + s * x0 + c * y0
         bx, by = cx + c * x1 - s * y1, cy + s * x1 + c * y1
         length = math.hypot(bx - ax, by - ay)
         ux, uy = (bx - ax) / length, (by - ay) / length
-        for ln in surfaces:
-            n, d = ln.normal, ln.offset
-            if abs(n[0] * ux + n[1] * uy) > math.sin(config.parallel_tol):
+        for n0, n1, d, e0x, e0y, e1x, e1y in faces:
+            if abs(n0 * ux + n1 * uy) > math.sin(config.parallel_tol):
                 continue  # not parallel
-            if abs(n[0] * ax + n[1] * ay - d) > near or abs(n[0] * bx + n[1] * by - d) > near:
+            if abs(n0 * ax + n1 * ay - d) > near or abs(n0 * bx + n1 * by - d) > near:
                 continue  # not on the wall's line
-            t = (ln.ends[:, 0] - ax) * ux + (ln.ends[:, 1] - ay) * uy
-            lo, hi = float(t.min()), float(t.max())
+            t0 = (e0x - ax) * ux + (e0y - ay) * uy
+            t1 = (e1x - ax) * ux + (e1y - ay) * uy
+            lo, hi = min(t0, t1), max(t0, t1)
             if min(hi, length) - max(lo, 0.0) < 0.5 * length:
                 continue  # it does not cover the wall
             if max(-lo, 0.0) + max(hi - length, 0.0) >= config.runon_min:

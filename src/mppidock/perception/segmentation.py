@@ -36,7 +36,7 @@ _COMPILED = True
 
 # Directions the cluster extents are measured along (0, 45, 90, 135 deg); the largest spread
 # is within cos(22.5 deg) = 0.92 of the true diameter.
-_MAX = np.maximum.reduce
+_MAX, _MIN = np.maximum.reduce, np.minimum.reduce
 _AXES = np.array([[1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5)], [0.0, 1.0],
                   [-math.sqrt(0.5), math.sqrt(0.5)]])
 
@@ -123,6 +123,14 @@ def scan_points(scan, config: PerceptionConfig) -> ScanPoints | None:
                       origin=pose[:2].copy(), psi=float(pose[2]))
 
 
+def column_extents(a: np.ndarray) -> list[float]:
+    """``a.max(axis=0) - a.min(axis=0)`` of an ``(M, K)`` array, as a list of K floats: the
+    same maxima, minima and differences (max / min are exact, NaN propagates as in numpy),
+    reduced column by column. numpy reduces ``axis=0`` of a C-ordered array with few
+    columns one row at a time (~240 us for 2000 x 2 against ~15 us for its two columns)."""
+    return [float(_MAX(a[:, j]) - _MIN(a[:, j])) for j in range(a.shape[1])]
+
+
 def voxel_grid(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge ``(M, 2)`` points on a square grid of ``size`` [m].
 
@@ -162,9 +170,8 @@ def dbscan(points: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
     per-call argument checks alone took ~45 % of its DBSCAN time on the few hundred voxels
     of a scan (``tests/perception/test_dbscan.py`` checks the labels against it)."""
     p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-    # np.max(np.ptp(p, axis=0)) as its ufunc reductions (the same numbers, less dispatch)
-    grid = p.shape[0] > 0 and float(
-        _MAX(_MAX(p, axis=0) - np.minimum.reduce(p, axis=0))) / eps < 1.0e6
+    # np.max(np.ptp(p, axis=0)) column by column (the same numbers, column_extents)
+    grid = p.shape[0] > 0 and float(np.max(column_extents(p))) / eps < 1.0e6
     return _dbscan(p, float(eps), int(min_samples), bool(grid))
 
 
@@ -213,7 +220,10 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
         Index arrays into ``points``, at most ``config.max_candidates``.
     """
     limit = dock_diameter(dock) + config.merge_margin
-    ids = np.unique(labels[labels >= 0])
+    kept = labels[labels >= 0]
+    # np.unique of integer labels as the ascending values bincount finds present (the same
+    # ids, without its sort)
+    ids = np.flatnonzero(np.bincount(kept)) if kept.dtype.kind in "iu" else np.unique(kept)
     if ids.size == 0:
         return []
     proj = points @ _AXES.T  # (M, 4)
@@ -222,7 +232,7 @@ def candidate_groups(points: np.ndarray, labels: np.ndarray, dock: DockConfig,
                                            ids.astype(np.int64))
     bounds = start.tolist()
     members = [flat[bounds[c]:bounds[c + 1]] for c in range(ids.size)]
-    center = 0.5 * (lo[:, [0, 2]] + hi[:, [0, 2]])
+    center = 0.5 * (lo[:, ::2] + hi[:, ::2])  # directions 0 and 2: x and y
     # np.argsort(-np.diff(start), kind="stable") and np.max(hi - lo, axis=1) > limit,
     # compiled (the same order and tests)
     order, big = _cluster_order(start, lo, hi, float(limit))
@@ -335,5 +345,6 @@ def split_oversized(points: np.ndarray, idx: np.ndarray, origin: np.ndarray,
 
 
 __all__ = ["ScanPoints", "split_oversized", "check_scan", "scan_points", "voxel_grid",
+           "column_extents",
            "dbscan", "cluster_points",
            "candidate_groups", "dock_diameter"]

@@ -191,44 +191,70 @@ def end_shortfall(pts, off: np.ndarray, along: np.ndarray, near: np.ndarray, lo:
 
 
 @numba.njit(cache=True)
-def _shortfall(beam, ranges, off, along, near, lo, hi, band, sens_along, sens_off, sigma,
-               lmi, lml, steps, end_margin):  # pragma: no cover - compiled
+def _wall_returns(near, along, lo, hi, end_margin):  # pragma: no cover - compiled
+    """The positions of the returns ``near`` the wall's line within ``end_margin`` of its
+    extent ``[lo, hi]`` along it (:func:`end_shortfall`'s wall returns), ascending."""
     n = 0
     for i in range(near.shape[0]):
         if near[i] and along[i] >= lo - end_margin and along[i] <= hi + end_margin:
             n += 1
-    if n < lmi:
-        return 0.0
     idx = np.empty(n, dtype=np.int64)
     n = 0
     for i in range(near.shape[0]):
         if near[i] and along[i] >= lo - end_margin and along[i] <= hi + end_margin:
             idx[n] = i
             n += 1
+    return idx
+
+
+@numba.njit(cache=True)
+def _shortfall(beam, ranges, off, along, near, lo, hi, band, sens_along, sens_off, sigma,
+               lmi, lml, steps, end_margin):  # pragma: no cover - compiled
+    idx = _wall_returns(near, along, lo, hi, end_margin)
+    n = idx.shape[0]
+    if n < lmi:
+        return 0.0
     if abs(sens_off) <= 2.0 * band:
         return 0.0  # the sensor on the wall's line: its far end is hidden behind its near end
     # the returns' scatter along the line from range noise: sigma times the beams' mean
     # |cosine| with the line (a face across the line seen end-on spreads along it that way)
-    cos_along = np.empty(n)
     vals = np.empty(n)
     b_first, b_last = beam[idx[0]], beam[idx[0]]
     for k in range(n):
         i = idx[k]
-        da, do = along[i] - sens_along, off[i] - sens_off
-        cos_along[k] = abs(da) / max(np.hypot(da, do), 1e-9)
         vals[k] = along[i]
         b_first = min(b_first, beam[i])
         b_last = max(b_last, beam[i])
-    order = idx[np.argsort(vals, kind="mergesort")]
-    if along[order[-1]] - along[order[0]] < lml + 6.0 * sigma * (pairwise_sum(cos_along, 0, n)
-                                                                  / n):
-        return 0.0  # a patch across the line (another wall's corner), not a wall along it
+    # the first two and the last two of idx in the stable ascending order of vals
+    a0, a1, z1, z0 = _sorted_ends(vals)
+    first, second, last, before_last = idx[a0], idx[a1], idx[z0], idx[z1]
+    span = along[last] - along[first]
+    # the mean |cosine| is at most 1 (to rounding far below 1e-9), and the bound grows with
+    # it for sigma >= 0: a span reaching the bound at 1 + 1e-9 passes without the cosines
+    if not (sigma >= 0.0 and span >= lml + 6.0 * sigma * (1.0 + 1e-9)):
+        cos_along = np.empty(n)
+        for k in range(n):
+            i = idx[k]
+            da, do = along[i] - sens_along, off[i] - sens_off
+            cos_along[k] = abs(da) / max(np.hypot(da, do), 1e-9)
+        if span < lml + 6.0 * sigma * (pairwise_sum(cos_along, 0, n) / n):
+            return 0.0  # a patch across the line (another wall's corner), not a wall along it
+    return _free_ends(beam, ranges, off, along, first, second, last, before_last, b_first,
+                      b_last, lo, hi, band, sens_off, sigma, steps)
+
+
+@numba.njit(cache=True)
+def _free_ends(beam, ranges, off, along, first, second, last, before_last, b_first, b_last,
+               lo, hi, band, sens_off, sigma, steps):  # pragma: no cover - compiled
+    """:func:`_shortfall`'s sum over the wall's two ends: ``first`` / ``second`` and
+    ``last`` / ``before_last`` the returns at either end along the line, ``b_first`` /
+    ``b_last`` the wall's first and last beams."""
     total = 0.0
     for e in range(2):
         if e == 0:
-            end, nxt, model_end, sign = order[0], order[1], lo, -1.0
+            end, nxt, model_end, sign = first, second, lo, -1.0
         else:
-            end, nxt, model_end, sign = order[-1], order[-2], hi, 1.0
+            end, nxt, model_end, sign = last, before_last, hi, 1.0
         excess = sign * (model_end - along[end])
         if excess <= 0.0:
             continue
@@ -249,6 +275,33 @@ def _shortfall(beam, ranges, off, along, near, lo, hi, band, sens_along, sens_of
         # return there may be dropout, so up to the last of the beams checked
         total += max(excess - steps * spacing - 3.0 * sigma, 0.0)
     return total
+
+
+@numba.njit(cache=True)
+def _sorted_ends(vals):  # pragma: no cover - compiled
+    """Positions ``(o[0], o[1], o[-2], o[-1])`` of ``o = np.argsort(vals, kind="mergesort")``
+    for ``vals`` of two or more floats, found in one pass where none is NaN: a stable sort
+    orders by ``(value, position)``, so ``o[0]`` is the least such pair, ``o[1]`` the least
+    of the others, ``o[-1]`` the greatest, ``o[-2]`` the greatest of the others (NaN, which
+    the sort puts last: the sort itself)."""
+    n = vals.shape[0]
+    for i in range(n):
+        if math.isnan(vals[i]):
+            o = np.argsort(vals, kind="mergesort")
+            return o[0], o[1], o[n - 2], o[n - 1]
+    a0, z0 = 0, 0  # the least and the greatest (value, position)
+    for i in range(1, n):
+        if vals[i] < vals[a0]:
+            a0 = i
+        if vals[i] >= vals[z0]:
+            z0 = i
+    a1, z1 = -1, -1  # the least and the greatest of the others
+    for i in range(n):
+        if i != a0 and (a1 < 0 or vals[i] < vals[a1]):
+            a1 = i
+        if i != z0 and (z1 < 0 or vals[i] >= vals[z1]):
+            z1 = i
+    return a0, a1, z1, z0
 
 
 @numba.njit(cache=True)

@@ -33,16 +33,22 @@ def slide_along_axis(h: Hypothesis, score, config: PerceptionConfig) -> Hypothes
     accepted and its score (support less the weighted contradictions) beats ``h``'s by at
     least ``min_support`` beams and 10 % of ``h``'s support (so a reading placed right, whose
     neighbours gain or lose a few beams where the range tolerance ends, stays where it is).
-    ``score(h)`` fills in a reading's counts."""
+    ``score(h, worth)`` fills in a reading's counts, and its structure checks where
+    ``worth(h)`` holds (the score test: a copy that fails it is not taken whatever they
+    say)."""
     u = np.array([math.cos(h.theta), math.sin(h.theta)])
     need = h.score + max(config.min_support, 0.1 * h.support)
     best = h
+
+    def worth(m: Hypothesis) -> bool:
+        return m.score >= need and m.score > best.score
+
     for k in SLIDE_STEPS:
         for sgn in (-1.0, 1.0):
             moved = Hypothesis(center=h.center + sgn * k * config.ransac_threshold * u,
                                theta=h.theta, roles=h.roles, kind=h.kind,
                                covariance=h.covariance)
-            score(moved)
+            score(moved, worth)
             if moved.score >= need and moved.score > best.score and accepted(moved, config):
                 best = moved
     return best

@@ -423,7 +423,8 @@ class DockPerception:
         quality = float(last.quality * math.exp(-age / self.config.track_quality_decay_s))
         others = () if m.confirmed else tuple(
             (a.x[:2].copy(), float(a.x[2])) for a in self._modes[1:])
-        return DockEstimate(
+        # the last (checked) measurement's walls, the mode's (3,) state and (3, 3) covariance
+        return DockEstimate.unchecked(
             status="full" if m.full else "partial", center=center, theta=theta,
             entry=entry_point(center, theta, self.dock.entry_offset), walls=last.walls,
             wall_normals=last.wall_normals, wall_labels=last.wall_labels,

@@ -291,10 +291,12 @@ def crosses_structure(center, theta: float, dock: DockConfig, structures,
         if pts.shape[0] < config.structure_min_returns:
             continue
         d = ln.direction
-        mid = 0.5 * (ln.ends[0] + ln.ends[1])
-        a, b = mid - reach * d, mid + reach * d
-        ax, ay = c * (a[0] - cx) + s * (a[1] - cy), -s * (a[0] - cx) + c * (a[1] - cy)
-        bx, by = c * (b[0] - cx) + s * (b[1] - cy), -s * (b[0] - cx) + c * (b[1] - cy)
+        mid = ln.midpoint  # 0.5 (ends[0] + ends[1])
+        # the line's far points on Python floats (numpy's element-wise numbers)
+        (m0, m1), (d0, d1) = mid.tolist(), d.tolist()
+        a0, a1, b0, b1 = m0 - reach * d0, m1 - reach * d1, m0 + reach * d0, m1 + reach * d1
+        ax, ay = c * (a0 - cx) + s * (a1 - cy), -s * (a0 - cx) + c * (a1 - cy)
+        bx, by = c * (b0 - cx) + s * (b1 - cy), -s * (b0 - cx) + c * (b1 - cy)
         span = _clip(ax, ay, bx, by, x0, x1, -y1, y1)
         if span is None:
             continue

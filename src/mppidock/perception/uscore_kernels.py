@@ -11,7 +11,27 @@ import numpy as np
 
 from mppidock.control.kernel import walls_clearance
 from mppidock.perception import npblas
-from mppidock.world.rays import ray_segment_from, segment_terms
+from mppidock.world.rays import nearest_segment_from, segment_terms
+
+_TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True, inline="always")
+def _mod_two_pi(x):  # pragma: no cover - compiled
+    """``x % (2.0 * math.pi)`` as Python and numba make it (``fmod``, the divisor added where
+    the signs differ, ``+0.0`` for a zero), without the slow ``fmod`` for ``x`` in
+    ``[-2 pi, 4 pi)``: there ``fmod(x, 2 pi)`` is ``x`` itself or ``x - 2 pi`` (exact, ``x``
+    within a factor two of ``2 pi``), and the rest is the same addition."""
+    y = _TWO_PI
+    if 0.0 < x < y:
+        return x
+    if x == 0.0:
+        return 0.0
+    if y <= x < 2.0 * y:
+        return x - y
+    if -y <= x < 0.0:
+        return x + y
+    return x % y
 
 
 @numba.njit(cache=True)
@@ -90,7 +110,7 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
                 continue
             a = psi + angles[i]
             if half < math.pi:
-                da = (a - bearing + math.pi) % (2.0 * math.pi) - math.pi
+                da = _mod_two_pi(a - bearing + math.pi) - math.pi
                 if abs(da) > half:
                     continue
             if cached:
@@ -100,15 +120,7 @@ def _score_kernel(ox, oy, psi, angles, ranges, segs, seg_wall, cx, cy, radius, m
                 dx, dy = trig[0, i], trig[1, i]
             else:
                 dx, dy = math.cos(a), math.sin(a)
-            best = np.inf
-            bj = -1
-            bs = 0.0
-            for j in range(n_segs):
-                t, s = ray_segment_from(terms, j, dx, dy)
-                if t >= 0.0 and 0.0 <= s <= 1.0 and t < best:
-                    best = t
-                    bj = j
-                    bs = s
+            best, bj, bs = nearest_segment_from(terms, dx, dy)
             if bj < 0 or best > max_range:
                 continue
             ex, ey = terms[bj, 2], terms[bj, 3]

@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from mppidock.config import DockConfig
+from mppidock.perception import npblas
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.lines import Line
 from mppidock.perception.runon import max_missing_run
@@ -43,6 +45,66 @@ def _axial(a: float) -> float:
 def _dist(ln: Line, p: np.ndarray) -> float:
     """Signed distance [m] of ``p`` from ``ln``'s infinite line (+ toward the sensor)."""
     return float(p @ ln.normal - ln.offset)
+
+
+# Two signed distances (a line's two ends from another's line) as numpy's min / argmax /
+# argmin of their absolute values would read them (NaN: numpy's min is NaN, its arg* the
+# first NaN; ties: the first), on Python floats
+def _min_abs(d: tuple[float, float]) -> float:
+    a, b = abs(d[0]), abs(d[1])
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
+
+
+def _arg_abs(d: tuple[float, float], largest: bool) -> int:
+    a, b = abs(d[0]), abs(d[1])
+    if a != a:
+        return 0
+    if b != b:
+        return 1
+    return 0 if (a >= b if largest else a <= b) else 1
+
+
+def _argmax_abs(d: tuple[float, float]) -> int:
+    return _arg_abs(d, True)
+
+
+def _argmin_abs(d: tuple[float, float]) -> int:
+    return _arg_abs(d, False)
+
+
+def _other_width(s: float, dock: DockConfig) -> bool:
+    """Whether walls ``s`` [m] apart (signed: toward the side looked at) can be a U of
+    another width than the berth's (:func:`wrong_width_us`)."""
+    return not (s < 0.5 * dock.width or abs(s - dock.width) < WIDTH_OFF_M)
+
+
+@numba.njit(cache=True)
+def _dist_table(fns, normals, offsets, points):  # pragma: no cover - compiled
+    """``out[a, b]``: :func:`_dist` of line ``a`` (``normals (L, 2)``, ``offsets (L,)``) and
+    point ``b`` of ``points (P, 2)`` (all C-contiguous), each ``p @ normal`` numpy's own
+    product (npblas)."""
+    out = np.empty((normals.shape[0], points.shape[0]))
+    for a in range(normals.shape[0]):
+        for b in range(points.shape[0]):
+            out[a, b] = npblas.dot(fns, 2, points, 2 * b, 1, normals, 2 * a, 1) - offsets[a]
+    return out
+
+
+def _dists(lines: list[Line]) -> list[list[float]]:
+    """``rows[a][2 b + e]``: :func:`_dist` of ``lines[a]`` and end ``e`` of ``lines[b]``;
+    ``rows[a][2 L + b]``: of ``lines[a]`` and the midpoint ``0.5 (ends[0] + ends[1])`` of
+    ``lines[b]`` (``L`` lines; the same numbers, compiled where npblas gives numpy's)."""
+    if not lines:
+        return []
+    ends = np.array([ln.ends for ln in lines], dtype=np.float64)  # (L, 2, 2)
+    points = np.concatenate([ends.reshape(-1, 2), 0.5 * (ends[:, 0] + ends[:, 1])])
+    if npblas.AVAILABLE:
+        normals = np.array([ln.normal for ln in lines], dtype=np.float64)
+        offsets = np.array([ln.offset for ln in lines], dtype=np.float64)
+        return _dist_table(npblas.FNS, normals, offsets, points).tolist()
+    return [[_dist(ln, p) for p in points] for ln in lines]
 
 
 def wrong_width_us(lines: list[Line], dock: DockConfig, config: PerceptionConfig,
@@ -73,42 +135,51 @@ def wrong_width_us(lines: list[Line], dock: DockConfig, config: PerceptionConfig
     tol, ctol = config.parallel_tol, config.corner_tol
     band = dock.wall_thickness / 2 + config.ransac_threshold
     steps = max_missing_run(dropout) + 1
-    longs = [ln for ln in lines if ln.length >= least]
+    longs = [(a, ln) for a, ln in enumerate(lines) if ln.length >= least]
     out = []
     if len(longs) < 2:
         return out
-    for i in longs:
-        for k in lines:
+    mid = 2 * len(lines)  # rows[a][mid + b]: line a's distance of line b's midpoint
+    rows = _dists(lines)
+    for ia, i in longs:
+        # the walls parallel to i with their midpoints' distances from i's line: the tests on
+        # j that do not depend on k, made once (i without such a wall at another width on
+        # either side makes no U)
+        par = [(ja, j, rows[ia][mid + ja]) for ja, j in longs
+               if j is not i and not abs(_axial(j.angle - i.angle)) > tol]
+        if not any(_other_width(d, dock) or _other_width(-d, dock) for _, _, d in par):
+            continue
+        for ka, k in enumerate(lines):
             if k is i or abs(_axial(i.angle - k.angle - math.pi / 2)) > tol:
                 continue
-            di = np.array([_dist(k, e) for e in i.ends])  # i's ends from k's line
-            dk = np.array([_dist(i, e) for e in k.ends])  # k's ends from i's line
-            if np.abs(di).min() > ctol or np.abs(dk).min() > ctol:
+            di = (rows[ka][2 * ia], rows[ka][2 * ia + 1])  # i's ends from k's line
+            dk = (rows[ia][2 * ka], rows[ia][2 * ka + 1])  # k's ends from i's line
+            if _min_abs(di) > ctol or _min_abs(dk) > ctol:
                 continue
-            far_i = di[int(np.argmax(np.abs(di)))]
+            far_i = di[_argmax_abs(di)]
             if far_i <= 0.0:
                 continue  # i runs from k's line away from the side the sensor sees k from
-            far_k = dk[int(np.argmax(np.abs(dk)))]
+            k_far = _argmax_abs(dk)
+            far_k = dk[k_far]
             sgn = 1.0 if far_k >= 0.0 else -1.0  # k runs from i toward this side of i
-            for j in longs:
-                if j is i or j is k or abs(_axial(j.angle - i.angle)) > tol:
+            for ja, j, d_ij in par:
+                if j is k:
                     continue
-                s = sgn * _dist(i, 0.5 * (j.ends[0] + j.ends[1]))
-                if s < 0.5 * dock.width or abs(s - dock.width) < WIDTH_OFF_M:
+                s = sgn * d_ij
+                if not _other_width(s, dock):
                     continue
                 if abs(far_k) < min(0.5 * s, least) or abs(far_k) > s + ctol:
                     continue
                 if abs(s - abs(far_k)) > ctol and not _hidden_past(
-                        k, k.ends[int(np.argmax(np.abs(dk)))], k.ends[int(np.argmin(np.abs(dk)))],
-                        j, pts, band, steps):
+                        k, k.ends[k_far], k.ends[_argmin_abs(dk)], j, pts, band, steps):
                     continue  # k ends short of j in view: no U's back wall between them
-                dj = np.array([_dist(k, e) for e in j.ends])
-                if np.abs(dj).min() > ctol or dj[int(np.argmax(np.abs(dj)))] <= 0.0:
+                dj = (rows[ka][2 * ja], rows[ka][2 * ja + 1])
+                if _min_abs(dj) > ctol or dj[_argmax_abs(dj)] <= 0.0:
                     continue
                 if _runs_past_corners(k, i, j, lines, band, tol, ctol) or \
                         _divided(k, i, j, sgn, s, lines, band, tol, ctol):
                     continue
-                side_j = 1.0 if _dist(j, 0.5 * (i.ends[0] + i.ends[1])) > 0.0 else -1.0
+                side_j = 1.0 if rows[ja][mid + ia] > 0.0 else -1.0
                 out.append(((i, sgn), (k, 1.0), (j, side_j)))
     return out
 

@@ -52,6 +52,33 @@ def ray_segment_from(terms, j: int, dx: float, dy: float):
 
 
 @numba.njit(cache=True, inline="always")
+def nearest_segment_from(terms, dx: float, dy: float):
+    """The nearest hit of the ray along ``(dx, dy)`` on the segments of
+    :func:`segment_terms`' ``terms``: ``(t, j, s)`` of the first ``j`` of least ``t`` among
+    those :func:`ray_segment_from` gives ``t >= 0`` and ``0 <= s <= 1``; ``(inf, -1, 0)``
+    where it hits none. The same numbers as that loop: ``s`` is divided out only for a
+    ``t`` that would be the nearest yet (the conditions are all tested, in another
+    order)."""
+    best = np.inf
+    bj = -1
+    bs = 0.0
+    for j in range(terms.shape[0]):
+        px, py, ex, ey, num = terms[j, 0], terms[j, 1], terms[j, 2], terms[j, 3], terms[j, 4]
+        den = dx * ey - dy * ex
+        if den == 0.0:
+            continue  # parallel: ray_segment_from's (-1, -1), no hit
+        t = num / den
+        if not (t >= 0.0 and t < best):
+            continue
+        s = (px * dy - py * dx) / den
+        if 0.0 <= s <= 1.0:
+            best = t
+            bj = j
+            bs = s
+    return best, bj, bs
+
+
+@numba.njit(cache=True, inline="always")
 def ray_circle(circles, j: int, ox: float, oy: float, dx: float, dy: float) -> float:
     """Distance [m] along the ray from ``(ox, oy)`` along the unit direction ``(dx, dy)`` to
     where it first meets circle ``circles[j] = [x, y, r]`` at or after its start (the far
