@@ -187,7 +187,10 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
     weights = np.empty_like(costs)
     pw, _ = timeit(lambda: K.path_weights(costs, ctl.temperature, weights), n)
     U_star = np.empty_like(ctl.U)
-    ws, _ = timeit(lambda: K.weighted_sequence(weights, ctl._applied, U_star), n)
+    no_order = np.zeros(0, dtype=np.int64)
+    no_pick = np.empty((4, cfg.horizon, 0))
+    ws, _ = timeit(lambda: K.weighted_sequence(weights, ctl._applied, U_star, no_order,
+                                               no_pick), n)
     obs, _ = timeit(lambda: ctl._update_observer(x), n)
     # One call's number of path_weights evaluations (adaptive temperature), counted.
     calls = []

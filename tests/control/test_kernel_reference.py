@@ -336,8 +336,11 @@ def test_path_weights_and_weighted_sequence_equal_the_reference():
         assert ess == pytest.approx(ress, rel=1e-12)
     applied = rng.uniform(-6, 6, (4, 7, 500))
     out = np.empty((7, 4))
-    K.weighted_sequence(weights, applied, out)
+    order = np.array([3, 499, 0], dtype=np.int64)
+    picked = np.empty((4, 7, 3))
+    K.weighted_sequence(weights, applied, out, order, picked)
     np.testing.assert_allclose(out, np.einsum("k,itk->ti", weights, applied), atol=1e-12)
+    np.testing.assert_array_equal(picked, applied[:, :, order])
 
 
 def test_rotate_matches_trigonometry_over_a_step():

@@ -248,6 +248,23 @@ def test_explained_is_the_disc_or_wall_band_test_point_for_point():
             assert np.array_equal(got, want) and 0 < got.sum() < got.size
 
 
+def test_the_compiled_disc_test_is_numpys_hypot_to_the_last_bit():
+    """obstacle_grid._disc_test against np.hypot, with the radii set to points' own
+    distances and the next float above (a distance one bit off flips a comparison)."""
+    from mppidock.control.obstacle_grid import _disc_test
+
+    rng = np.random.default_rng(12)
+    px, py = rng.uniform(-60, 60, 3000), rng.uniform(-60, 60, 3000)
+    x, y = 3.7, -11.2
+    r = np.hypot(px - x, py - y)
+    for k in rng.integers(0, px.size, 60):
+        for lim in (r[k], np.nextafter(r[k], np.inf)):
+            shell_lim = np.nextafter(lim, np.inf) + rng.uniform(0.0, 2.0)
+            near, shell = _disc_test(px, py, x, y, float(lim), float(shell_lim))
+            assert np.array_equal(near, r < lim)
+            assert np.array_equal(shell, np.flatnonzero(~(r < lim) & (r < shell_lim)))
+
+
 def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
     from mppidock.control.obstacle_grid import (
         _distance_field,
@@ -282,10 +299,13 @@ def test_the_distance_field_updated_in_place_is_the_one_computed_afresh():
 
 
 def _evidence_reference(E, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
-                        max_range, every, margin, gain, max_level, free_factor):
-    """The evidence update as the module docstring states it, cell by cell in Python: hits
-    first (once per cell), then each ray's cells in turn, each cell freed once per scan."""
+                        max_range, every, margin, gain, max_level, free_factor, decay=1.0):
+    """The evidence update as the module docstring states it, cell by cell in Python: the
+    fade (the map's ``E *= decay``, where the time moved on), hits first (once per cell),
+    then each ray's cells in turn, each cell freed once per scan."""
     nx, ny = E.shape
+    if decay != 1.0:
+        E *= decay
     hits, freed = set(), set()
     for x, y in zip(hx, hy, strict=True):
         i, j = int(math.floor((x - ox) / h + 0.5)), int(math.floor((y - oy) / h + 0.5))
@@ -316,21 +336,27 @@ def test_the_compiled_evidence_update_is_the_cell_by_cell_one():
     rng = np.random.default_rng(4)
     n_beams = 720
     angles = -math.pi + 2 * math.pi * np.arange(n_beams) / n_beams
-    for h in (0.25, 0.3):  # a power of two (multiplied by 1 / h) and not
+    # a power of two (multiplied by 1 / h) and not; faded or not; the sensor on the grid
+    # (its rays leave it: their samples on it a prefix) and off it (rays that enter it
+    # later are still stopped at their first sample, off the grid)
+    for h, decay, (sx, sy) in ((0.25, 1.0, (10.3, 12.1)), (0.3, 1.0, (10.3, 12.1)),
+                               (0.25, 0.97, (3.1, 19.0)), (0.3, 0.5 ** (0.1 / 30.0),
+                                                           (0.6, 0.3)),
+                               (0.25, 0.9, (-1.0, 5.0)), (0.25, 1.0, (23.0, 21.0))):
         E = rng.uniform(0.0, 4.0, (90, 80))
         seen = rng.random(E.shape) < 0.5
         ranges = rng.uniform(0.2, 14.0, n_beams)
         ranges[rng.random(n_beams) < 0.3] = np.inf  # no return: freed up to max_range
-        sx, sy, psi = 10.3, 12.1, 0.7
+        psi = 0.7
         ok = np.isfinite(ranges)
         hx = sx + ranges[ok] * np.cos(psi + angles[ok])
         hy = sy + ranges[ok] * np.sin(psi + angles[ok])
         args = (0.1, -0.2, h, 3, hx, hy, sx, sy, psi, angles, ranges, 15.0, 3, 0.5, 1.0,
-                5.0, 0.7)
+                5.0, 0.7, decay)
         Ew, seen_w = E.copy(), seen.copy()
         _evidence_reference(Ew, seen_w, *args)
         mark = np.zeros(E.shape, dtype=np.uint8)  # scratch: all 0 on entry
-        E0 = E.copy()
+        E0 = E.copy() * decay
         hits = _update_evidence(E, mark, seen, *args)
         assert np.array_equal(E, Ew) and np.array_equal(seen, seen_w)
         assert not mark.any()  # left all 0 for the next scan

@@ -945,12 +945,14 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                     LS[k] = S[k]
                 m = 0
                 for k in range(k0, k1):
-                    if LB[k] < lb_skip:
-                        q = k0 + np.uint64(m)
-                        NEAR[q] = k
-                        OX[q] = X[k]
-                        OY[q] = Y[k]
-                        m += 1
+                    # Branch-free (the test mispredicted often: samples pass it in runs of a
+                    # few): each k written at the next free place, kept there only when
+                    # it is read (m moves on), the same list as the branch made.
+                    q = k0 + np.uint64(m)
+                    NEAR[q] = k
+                    OX[q] = X[k]
+                    OY[q] = Y[k]
+                    m += LB[k] < lb_skip
                 _read_rows(obs, ox0, oy0, oh, OX, OY, k0, k0 + np.uint64(m), RV, RIN, RI, RJ,
                            RTX, RTY, V00, V10, V01, V11)
                 for q in range(k0, k0 + np.uint64(m)):
@@ -961,14 +963,13 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                 for q in range(k0, k0 + np.uint64(m)):
                     k = NEAR[q]
                     LB[k] = RV[q] - lip_reach
-                    if D0[q] < ogate:
-                        d = k0 + np.uint64(n)
-                        NEAR[d] = k
-                        OX[d] = X[k]
-                        OY[d] = Y[k]
-                        OC[d] = C[k]
-                        OS[d] = S[k]
-                        n += 1
+                    d = k0 + np.uint64(n)  # (branch-free; d <= q: read already)
+                    NEAR[d] = k
+                    OX[d] = X[k]
+                    OY[d] = Y[k]
+                    OC[d] = C[k]
+                    OS[d] = S[k]
+                    n += D0[q] < ogate
                 q1 = k0 + np.uint64(n)
                 _hull_rows_min(OD, OG, obs, ox0, oy0, oh, ocap, OX, OY, OC, OS, hull, k0, q1,
                                RX, RY, RV, RIN, RI, RJ, RTX, RTY, V00, V10, V01, V11)
@@ -989,33 +990,58 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                                       terms)
 
 
+@numba.njit(**JIT_SERIAL)
+def lowest(costs: np.ndarray, order: np.ndarray) -> None:
+    """``order`` ``(n,)`` the indices of the ``n`` lowest ``costs`` ``(K,)`` (``n <= K``,
+    costs not NaN), lowest first, equal costs by index: ``np.argsort(costs)[:n]`` wherever
+    the costs are distinct, as an insertion into the ``n`` best so far (``n`` ~ 20 of
+    ``K`` ~ 1000 values: ~ n ln(K / n) insertions instead of a full sort)."""
+    n = order.shape[0]
+    best = np.empty(n)
+    m = 0
+    for k in range(costs.shape[0]):
+        c = costs[k]
+        if m == n and not c < best[n - 1]:
+            continue
+        q = m if m < n else n - 1  # the slot the new one opens (the worst drops out)
+        while q > 0 and c < best[q - 1]:
+            best[q] = best[q - 1]
+            order[q] = order[q - 1]
+            q -= 1
+        best[q] = c
+        order[q] = k
+        m = min(m + 1, n)
+
+
 @numba.njit(**JIT)
-def rollout_poses(x0: np.ndarray, applied: np.ndarray, order: np.ndarray, p: np.ndarray,
-                  w: np.ndarray, dt: float, integrator: int, out: np.ndarray) -> None:
-    """Poses ``(x, y, psi)`` of the samples ``order`` ``(n,)`` of ``applied`` ``(4, T, K)``
-    rolled out from ``x0`` as :func:`rollout_costs` rolls them: ``out`` ``(n, T + 1, 3)``
-    (for plots: the controller keeps the best few)."""
-    T = applied.shape[1]
-    K = applied.shape[2]
+def rollout_poses(x0: np.ndarray, picked: np.ndarray, p: np.ndarray, w: np.ndarray,
+                  dt: float, integrator: int, out: np.ndarray) -> None:
+    """Poses ``(x, y, psi)`` of the thrust sequences ``picked`` ``(4, T, n)`` (a few
+    samples' columns of the applied thrust, :func:`weighted_sequence`) rolled out from
+    ``x0`` as :func:`rollout_costs` rolls them: ``out`` ``(n, T + 1, 3)`` (for plots: the
+    controller keeps the best few). Time is the outer loop, so the CPU overlaps the samples'
+    independent steps (each sample's arithmetic is the same as one sample at a time)."""
+    T = picked.shape[1]
+    n = picked.shape[2]
     h2 = 0.5 * dt
     s6 = dt / 6.0
-    # Sample k's state (x, y, psi, cos, sin, u, v, r) in column k, the other columns unused
-    # (so that the step is _advance, the rollouts' own).
-    st = np.empty((8, K))
+    # Sample q's state (x, y, psi, cos, sin, u, v, r) in column q (so that the step is
+    # _advance, the rollouts' own).
+    st = np.empty((8, n))
     X, Y, P, C, S = st[0], st[1], st[2], st[3], st[4]
     Uu, Vv, R = st[5], st[6], st[7]
     start = np.array([x0[0], x0[1], x0[2], math.cos(x0[2]), math.sin(x0[2]), x0[3], x0[4],
                       x0[5]])
-    for q in range(order.shape[0]):
-        k = order[q]
-        st[:, k] = start
+    for q in range(n):
+        st[:, q] = start
         out[q, 0, :] = x0[:3]
-        for t in range(T):
-            _advance(k, X, Y, P, C, S, Uu, Vv, R, applied[0, t, k], applied[1, t, k],
-                     applied[2, t, k], applied[3, t, k], p, w, dt, h2, s6, integrator)
-            out[q, t + 1, 0] = X[k]
-            out[q, t + 1, 1] = Y[k]
-            out[q, t + 1, 2] = P[k]
+    for t in range(T):
+        for q in range(n):
+            _advance(q, X, Y, P, C, S, Uu, Vv, R, picked[0, t, q], picked[1, t, q],
+                     picked[2, t, q], picked[3, t, q], p, w, dt, h2, s6, integrator)
+            out[q, t + 1, 0] = X[q]
+            out[q, t + 1, 1] = Y[q]
+            out[q, t + 1, 2] = P[q]
 
 
 @numba.njit(**JIT_SERIAL)
@@ -1034,9 +1060,14 @@ def path_weights(costs: np.ndarray, lam: float, weights: np.ndarray) -> float:
 
 
 @numba.njit(**JIT_SERIAL)
-def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray) -> None:
-    """``out[t, i] = sum_k w_k applied[i, t, k]`` ``(T, 4)``."""
+def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray,
+                      order: np.ndarray, picked: np.ndarray) -> None:
+    """``out[t, i] = sum_k w_k applied[i, t, k]`` ``(T, 4)``; and the samples ``order``
+    ``(n,)`` (n may be 0) copied into ``picked`` ``(4, T, n)`` on the way, while each row is
+    in the first-level cache (``applied`` is larger than the second: read after the pass,
+    each sample's 4 T values were 4 T cache misses)."""
     m, T, K = applied.shape
+    n = order.shape[0]
     for t in range(T):
         for i in range(m):
             acc = 0.0
@@ -1044,6 +1075,8 @@ def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray)
             for k in range(K):
                 acc += weights[k] * row[k]
             out[t, i] = acc
+            for q in range(n):
+                picked[i, t, q] = row[order[q]]
 
 
 # The compiled functions a controller call runs in the default configuration (perturb itself

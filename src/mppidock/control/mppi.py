@@ -143,6 +143,7 @@ class MPPIController:
         self.thrust_limits: tuple[np.ndarray, np.ndarray] | None = None
         self._no_obs = np.zeros((2, 2), dtype=self._dtype)
         self._no_obs_meta = np.zeros(5)
+        self._no_order = np.zeros(0, dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
@@ -310,7 +311,7 @@ class MPPIController:
         is not taken as "no dock").
         """
         x0 = np.asarray(state, dtype=float).reshape(-1)
-        if x0.shape != (6,) or not np.isfinite(x0).all():
+        if x0.shape != (6,) or not all(map(math.isfinite, x0.tolist())):
             raise ValueError(f"state must be 6 finite numbers, got {x0.tolist()}")
         pose = dock_pose(dock)  # checked before anything changes
         self._update_observer(x0)
@@ -332,8 +333,9 @@ class MPPIController:
         cth, sth = math.cos(pose[2]), math.sin(pose[2])
         dock_vec = np.array([pose[0], pose[1], pose[2], cth, sth])
         d_goal = math.hypot(x0[0] - pose[0], x0[1] - pose[1])
-        entry = pose[:2] - self.dock.entry_offset * np.array([cth, sth])
-        entrance_active = math.hypot(x0[0] - entry[0], x0[1] - entry[1]) > cost.entrance_radius
+        off = self.dock.entry_offset
+        entrance_active = math.hypot(x0[0] - (pose[0] - off * cth),
+                                     x0[1] - (pose[1] - off * sth)) > cost.entrance_radius
         if searching:
             entrance_active = False  # a waypoint has no entrance
             self.phase = "search"
@@ -373,8 +375,10 @@ class MPPIController:
         # A rollout that diverged (forward Euler blows up at high yaw rates, e.g. under a
         # large disturbance estimate) costs NaN / inf: it gets no weight instead of poisoning
         # the average.
-        finite = np.isfinite(self._costs)
-        if not finite.all():
+        # (the sum is finite when every cost is, and inf / NaN when one is not; a sum of
+        # finite costs overflowing to inf only takes the exact test below)
+        if not math.isfinite(self._costs.sum()):
+            finite = np.isfinite(self._costs)
             self._costs[~finite] = _DIVERGED_COST
             self._terms[:, ~finite] = 0.0
         lam = self.temperature
@@ -386,19 +390,31 @@ class MPPIController:
             for _ in range(cfg.temperature_iterations):
                 if low <= ess <= high:
                     break
-                lam = float(np.clip(lam * (target / ess) ** cfg.temperature_rate,
-                                    cfg.temperature_min, cfg.temperature_max))
+                # (np.clip's value, NaN included, without its dispatch)
+                lam = float(min(max(lam * (target / ess) ** cfg.temperature_rate,
+                                    cfg.temperature_min), cfg.temperature_max))
                 ess = K.path_weights(self._costs, lam, self._weights)
             self.temperature = lam
         U_star = np.empty_like(self.U)
-        K.weighted_sequence(self._weights, self._applied, U_star)
+        if store:
+            # The best samples, whose poses the figure keeps (np.argsort(costs)[:n] for
+            # distinct costs, without sorting all K), copied out by weighted_sequence.
+            order = np.empty(min(self.n_rollouts_kept, cfg.samples), dtype=np.int64)
+            K.lowest(self._costs, order)
+        else:
+            order = self._no_order
+        picked = np.empty((4, cfg.horizon, len(order)), dtype=self._dtype)
+        K.weighted_sequence(self._weights, self._applied, U_star, order, picked)
         if self._sg is not None:
             U_star = self._filtered(U_star)
-        action = U_star[0].copy()
+        # In Python floats: the same IEEE operations as numpy's on the four values (and
+        # np.clip's, NaN included), without numpy's dispatch per operation.
+        act = U_star[0].tolist()
         if cfg.smoothing > 0:
-            action = cfg.smoothing * self._last_action + (1 - cfg.smoothing) * action
-        # (np.clip's values, without its per-call dispatch)
-        action = np.minimum(np.maximum(action, self.vessel.thrust_min), self.vessel.thrust_max)
+            sm, rest = cfg.smoothing, 1 - cfg.smoothing
+            act = [sm * a + rest * b for a, b in zip(self._last_action.tolist(), act, strict=True)]
+        lo, hi = self.vessel.thrust_min, self.vessel.thrust_max
+        action = np.array([min(max(a, lo), hi) for a in act], dtype=float)
         if self.thrust_limits is not None:
             action = np.clip(action, *self.thrust_limits)
         U = np.empty_like(U_star)  # U* shifted by one step, its last step repeated
@@ -411,10 +427,8 @@ class MPPIController:
             # The best rollouts' poses, rolled out again for these few samples only (the
             # kernel stores no poses for all K: a tenth of a call's time, for a figure that
             # keeps one set every 15 s).
-            order = np.argsort(self._costs)[: self.n_rollouts_kept]
             rollouts = np.empty((len(order), cfg.horizon + 1, 3))
-            K.rollout_poses(x0, self._applied, order, self._p, self.disturbance, cfg.dt,
-                            integ, rollouts)
+            K.rollout_poses(x0, picked, self._p, self.disturbance, cfg.dt, integ, rollouts)
         self.last = MPPIStep(action=action, nominal=U_star, costs=self._costs.copy(),
                              weights=self._weights.copy(),
                              terms=self._terms @ self._weights, temperature=lam,

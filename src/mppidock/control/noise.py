@@ -15,6 +15,12 @@ keeps the half word in their state (PCG64, the default, PCG64DXSM, Philox, SFC64
 (MT19937), a big-endian machine and a missing table module fall back to NumPy's own call,
 which gives the same numbers at NumPy's speed. The tests check the equality and the generator state.
 
+PCG64's words are made here too (:func:`_pcg64_fill`: its 128-bit LCG step and XSL-RR
+output, O'Neill's PCG64 as NumPy's ``pcg64.h`` writes it, in four interleaved chains), not
+by ``random_raw``, which calls the bit generator through a function pointer per word: the
+same words and end state (tested against ``random_raw``), ~2 instead of ~3 ns a word
+(docs/costs.md, "Speed round 6b").
+
 Measured on this project's 2-core machine, 4 x 10 x 1024 float32 values: 0.37 ms through NumPy,
 0.15 ms here (``benchmarks/mppi_step.py``). The value's sign is taken without a branch (a
 random one, mispredicted half the time): the ziggurat loop alone went from 265 to 119 us of
@@ -28,6 +34,9 @@ import sys
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 try:  # NumPy's float32 ziggurat tables (ziggurat_constants.h), as numba ships them.
     from numba.np.random import _constants as _zig
@@ -43,6 +52,12 @@ else:
 _SPLIT_64 = frozenset({"PCG64", "PCG64DXSM", "Philox", "SFC64"})
 
 _F24 = np.float32(1.0 / 16777216.0)
+
+# PCG64's 128-bit LCG multiplier (NumPy's pcg64.h, PCG_DEFAULT_MULTIPLIER_HIGH / _LOW; the
+# PCG paper's default for 128-bit state, O'Neill 2014, pcg-random.org).
+_PCG64_MULT = (2549297995355413924 << 64) + 4865540595714422341
+_M64 = (1 << 64) - 1
+_M128 = (1 << 128) - 1
 
 
 @numba.njit(cache=True, inline="always")
@@ -110,6 +125,99 @@ def _ziggurat(words: np.ndarray, pos: int, out: np.ndarray, start: int, ki: np.n
     return i, p
 
 
+def _lcg_output(mult: int):
+    """An intrinsic ``(hi, lo, inc_hi, inc_lo) -> (hi, lo, output)``: the 128-bit state
+    ``(hi, lo)`` stepped by ``state * mult + inc`` (mod 2^128) and the XSL-RR output of the
+    new state, ``rotr64(hi ^ lo, hi >> 58)``, as NumPy's ``pcg64_next64`` makes them
+    (``mult``: PCG64's multiplier for one step, or its power for a jump). LLVM's 128-bit
+    integers (numba has none): the multiply is the CPU's 64 x 64 -> 128 one."""
+
+    @intrinsic
+    def lcg(typingctx, hi, lo, inc_hi, inc_lo):
+        u64 = types.uint64
+        sig = types.UniTuple(u64, 3)(u64, u64, u64, u64)
+
+        def codegen(context, builder, signature, args):
+            i64, i128 = ir.IntType(64), ir.IntType(128)
+            sixty4 = ir.Constant(i128, 64)
+
+            def wide(h, low):
+                return builder.or_(builder.shl(builder.zext(h, i128), sixty4),
+                                   builder.zext(low, i128))
+
+            state = builder.add(builder.mul(wide(args[0], args[1]), ir.Constant(i128, mult)),
+                                wide(args[2], args[3]))
+            new_hi = builder.trunc(builder.lshr(state, sixty4), i64)
+            new_lo = builder.trunc(state, i64)
+            xored = builder.xor(new_hi, new_lo)
+            rot = builder.lshr(new_hi, ir.Constant(i64, 58))
+            # rotate right by rot: (x >> rot) | (x << (-rot & 63)), one ror instruction
+            left = builder.and_(builder.neg(rot), ir.Constant(i64, 63))
+            out = builder.or_(builder.lshr(xored, rot), builder.shl(xored, left))
+            return context.make_tuple(builder, signature.return_type, [new_hi, new_lo, out])
+
+        return sig, codegen
+
+    return lcg
+
+
+_LANES = 4  # independent LCG chains _pcg64_fill interleaves
+_pcg64_next = _lcg_output(_PCG64_MULT)
+# Four steps at once: state_(n+4) = MULT^4 state_n + inc (MULT^3 + MULT^2 + MULT + 1).
+_pcg64_jump = _lcg_output(pow(_PCG64_MULT, _LANES, 1 << 128))
+
+
+@numba.njit(cache=True)
+def _pcg64_fill(st: np.ndarray, out: np.ndarray) -> None:
+    """``out`` ``(n,)`` uint64 filled with the next PCG64 outputs of the state
+    ``st = [state hi, state lo, inc hi, inc lo, jump inc hi, jump inc lo]`` (the last two
+    ``inc (MULT^3 + MULT^2 + MULT + 1)`` mod 2^128), whose state is advanced past them in
+    place: ``bit_generator.random_raw(n)``'s words and end state, without a call through the
+    bit generator's function pointer per word. The words are made by four chains, word
+    ``q`` by chain ``q % 4`` four steps on from word ``q - 4`` (the same integer
+    arithmetic as stepping four times, so the same words), which the CPU runs side by side
+    instead of waiting out each multiply of one chain."""
+    n = out.shape[0]
+    ihi = st[2]
+    ilo = st[3]
+    h3 = st[0]
+    l3 = st[1]
+    q = 0
+    if n >= 2 * _LANES:
+        h0, l0, out[0] = _pcg64_next(h3, l3, ihi, ilo)
+        h1, l1, out[1] = _pcg64_next(h0, l0, ihi, ilo)
+        h2, l2, out[2] = _pcg64_next(h1, l1, ihi, ilo)
+        h3, l3, out[3] = _pcg64_next(h2, l2, ihi, ilo)
+        jhi = st[4]
+        jlo = st[5]
+        q = _LANES
+        while q + _LANES <= n:
+            h0, l0, out[q] = _pcg64_jump(h0, l0, jhi, jlo)
+            h1, l1, out[q + 1] = _pcg64_jump(h1, l1, jhi, jlo)
+            h2, l2, out[q + 2] = _pcg64_jump(h2, l2, jhi, jlo)
+            h3, l3, out[q + 3] = _pcg64_jump(h3, l3, jhi, jlo)
+            q += _LANES
+    while q < n:  # chain 3 holds the state of word q - 1
+        h3, l3, out[q] = _pcg64_next(h3, l3, ihi, ilo)
+        q += 1
+    st[0] = h3
+    st[1] = l3
+
+
+def _pcg64_raw(state: dict, out: np.ndarray) -> None:
+    """``out`` ``(n,)`` uint64 (contiguous) filled with raw PCG64 outputs from the bit
+    generator ``state`` dict, whose ``state`` entry (``{"state": int, "inc": int}``) is
+    advanced past them in place: the words and end state of ``random_raw(n)``."""
+    pcg = state["state"]
+    s, inc = pcg["state"], pcg["inc"]
+    m = _PCG64_MULT
+    jump = (inc * (1 + m + m * m + m * m * m)) & _M128
+    st = np.array([s >> 64, s & _M64, inc >> 64, inc & _M64, jump >> 64, jump & _M64],
+                  dtype=np.uint64)
+    _pcg64_fill(st, out)
+    pcg["state"] = (int(st[0]) << 64) | int(st[1])
+
+
 def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     """``rng.standard_normal(shape, dtype=np.float32)``: the same values and the same
     generator state afterwards, drawn faster where the bit generator allows (module doc)."""
@@ -122,6 +230,9 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     flat = out.reshape(-1)
     n = flat.shape[0]
     ki, wi, fi, r_f, inv_r_f = _TABLES
+    # PCG64 (the default): its words made here, its state advanced in ``state`` (set back
+    # once at the end); the others' through their random_raw.
+    pcg = state["bit_generator"] == "PCG64"
     # A word NumPy has buffered comes first; then whole 64-bit outputs, as few as can be
     # needed (every value takes at least one word), topped up until all values are done.
     if state["has_uint32"]:
@@ -130,19 +241,27 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     else:
         raw = np.empty(0, dtype=np.uint64)
         pos = 0
-    done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f, inv_r_f)
+    done = 0
+    if raw.shape[0]:
+        done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f, inv_r_f)
     while done < n:
         # Words not yet used (the buffered half) come along into the next batch.
         keep = raw[pos >> 1:]
         pos &= 1
         need = (n - done) - (2 * keep.shape[0] - pos)
-        fresh = bitgen.random_raw(max(1, (need + 1) // 2))
-        raw = np.concatenate([keep, fresh]) if keep.shape[0] else fresh
+        m = max(1, (need + 1) // 2)
+        if pcg:  # made in place after the kept words (no copy of the batch)
+            raw = np.empty(keep.shape[0] + m, dtype=np.uint64)
+            raw[:keep.shape[0]] = keep
+            _pcg64_raw(state, raw[keep.shape[0]:])
+        else:
+            fresh = bitgen.random_raw(m)
+            raw = np.concatenate([keep, fresh]) if keep.shape[0] else fresh
         done, pos = _ziggurat(raw.view(np.uint32), pos, flat, done, ki, wi, fi, r_f,
                               inv_r_f)
     # NumPy buffers the high half of every output drawn for its next_uint32 (uinteger keeps
     # the last one even once used) and flags it pending while it is unused.
-    new = bitgen.state
+    new = state if pcg else bitgen.state
     new["has_uint32"] = int(pos < 2 * raw.shape[0])
     if raw.shape[0]:
         new["uinteger"] = int(raw[-1] >> np.uint64(32))

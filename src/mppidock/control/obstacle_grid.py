@@ -16,19 +16,23 @@ import numpy as np
 
 @numba.njit(cache=True)
 def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
-                     max_range, every, margin, gain, max_level, free_factor):
-    """One scan's evidence: the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped
-    at ``max_level``), then every cell a freeing ray passes through and no return hit keeps
-    ``free_factor`` of its evidence, each cell once per scan (the module docstring).
-    Returns the flat (C order) indices of the hit cells, in the order first hit.
+                     max_range, every, margin, gain, max_level, free_factor, decay=1.0):
+    """One scan's evidence: all evidence times ``decay`` (the fade since the last scan),
+    then the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped at ``max_level``),
+    then every cell a freeing ray passes through and no return hit keeps ``free_factor`` of
+    its evidence, each cell once per scan (the module docstring). Returns the flat (C order)
+    indices of the hit cells, in the order first hit.
 
     ``mark`` ``(nx, ny)`` uint8 is scratch, all 0 on entry and left so (1 hit, 2 freed
-    this scan while in use). The rays only mark cells; the freed cells' evidence is scaled
-    in one pass over the grid afterwards (a freed cell is never a hit cell of the same
-    scan, so its evidence is the same number there as when its ray reached it): the rays'
-    loop then reads the 1-byte marks alone, without a branch (measured: 1.6 -> 0.7 ms per
-    harbour scan; the same evidence grid bit for bit; listing the marked cells instead of
-    the pass over the grid put a branch back in the rays' loop and cost 1.3 ms more)."""
+    this scan while in use). The rays only mark cells; the fade and the freed cells'
+    factor are applied in one pass over the grid afterwards, without a branch (a hit cell's
+    evidence is faded where it is hit; the other cells are read by nothing before the pass,
+    so each is the same number ``E decay`` or ``(E decay) free_factor`` as when faded
+    first; ``x * 1.0`` is ``x``): the rays' loop then reads the 1-byte marks alone,
+    without a branch (measured: 1.6 -> 0.7 ms per harbour scan; the same evidence grid bit
+    for bit; listing the marked cells instead of the pass over the grid put a branch back
+    in the rays' loop and cost 1.3 ms more). A ray's samples on the grid are a prefix of
+    them (:func:`_ray_prefix`), marked without a bounds test."""
     nx, ny = E.shape
     Ef = E.ravel()
     Mf = mark.ravel()
@@ -50,7 +54,7 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
             c = i * ny + j
             if Mf[c] == 0:
                 Mf[c] = 1
-                Ef[c] = min(max_level, Ef[c] + gain)
+                Ef[c] = min(max_level, Ef[c] * decay + gain)
                 Vf[c] = True
                 hits[nh] = c
                 nh += 1
@@ -64,24 +68,60 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
         a = psi + angles[b]
         dx = math.cos(a)
         dy = math.sin(a)
-        n = int(length / h)
-        for m in range(n + 1):
-            t = m * h
-            if pow2:
-                i = int(math.floor((sx + t * dx - ox) * inv + 0.5))
-                j = int(math.floor((sy + t * dy - oy) * inv + 0.5))
-            else:
-                i = int(math.floor((sx + t * dx - ox) / h + 0.5))
-                j = int(math.floor((sy + t * dy - oy) / h + 0.5))
-            if i < 0 or j < 0 or i >= nx or j >= ny:
-                break
-            mark[i, j] |= 2 if mark[i, j] == 0 else 0
+        stop = _ray_prefix(sx, sy, int(length / h), h, dx, dy, ox, oy, inv, pow2, nx, ny)
+        for m in range(stop):
+            i, j = _ray_cell(sx, sy, m, h, dx, dy, ox, oy, inv, pow2)
+            c = i * ny + j
+            Mf[c] |= 2 if Mf[c] == 0 else 0
     for c in range(Ef.shape[0]):
-        if Mf[c] == 2:
-            Ef[c] *= free_factor
-            Vf[c] = True
-    Mf[:] = 0
+        mk = Mf[c]
+        e = Ef[c]
+        e = e if mk == 1 else e * decay
+        Ef[c] = e * free_factor if mk == 2 else e
+        Vf[c] = Vf[c] | (mk == 2)
+        Mf[c] = 0
     return hits[:nh].copy()
+
+
+@numba.njit(inline="always", cache=True)
+def _ray_cell(sx, sy, m, h, dx, dy, ox, oy, inv, pow2):
+    """The cell ``(i, j)`` of a ray's ``m``-th sample, ``(sx, sy) + m h (dx, dy)``."""
+    t = m * h
+    if pow2:
+        i = int(math.floor((sx + t * dx - ox) * inv + 0.5))
+        j = int(math.floor((sy + t * dy - oy) * inv + 0.5))
+    else:
+        i = int(math.floor((sx + t * dx - ox) / h + 0.5))
+        j = int(math.floor((sy + t * dy - oy) / h + 0.5))
+    return i, j
+
+
+@numba.njit(inline="always", cache=True)
+def _on_grid(sx, sy, m, h, dx, dy, ox, oy, inv, pow2, nx, ny):
+    """Whether a ray's ``m``-th sample lies on the ``(nx, ny)`` grid."""
+    i, j = _ray_cell(sx, sy, m, h, dx, dy, ox, oy, inv, pow2)
+    return 0 <= i < nx and 0 <= j < ny
+
+
+@numba.njit(cache=True)
+def _ray_prefix(sx, sy, n, h, dx, dy, ox, oy, inv, pow2, nx, ny):
+    """How many of a ray's samples ``0 .. n`` come before the first off the grid (the rays
+    stop there). Each of :func:`_ray_cell`'s operations rounds monotonically, so a cell
+    index is monotone in ``m`` and the samples on the grid are one run of them: all where
+    the first and the last are on it, else a prefix ended by bisection (none where the
+    first is off)."""
+    if not _on_grid(sx, sy, 0, h, dx, dy, ox, oy, inv, pow2, nx, ny):
+        return 0
+    if _on_grid(sx, sy, n, h, dx, dy, ox, oy, inv, pow2, nx, ny):
+        return n + 1
+    lo, hi = 0, n  # lo on the grid, hi off it
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _on_grid(sx, sy, mid, h, dx, dy, ox, oy, inv, pow2, nx, ny):
+            lo = mid
+        else:
+            hi = mid
+    return hi
 
 
 @numba.njit(cache=True)
@@ -312,3 +352,22 @@ def _neighbor_counts(px, py, query, radius):
                         c += 1
         out[qi] = c
     return out
+
+
+@numba.njit(cache=True)
+def _disc_test(px, py, x, y, r_near, r_shell):
+    """``(near, shell)`` for the points ``(px, py)``: ``r < r_near`` and the indices,
+    ascending, of those not near with ``r < r_shell``, where ``r = hypot(px - x, py - y)``
+    (numpy's ``np.hypot``: libm's ``hypot``, as numba's) (``obstacles.explained``'s disc and
+    the shell outside it)."""
+    n = px.shape[0]
+    near = np.empty(n, dtype=np.bool_)
+    shell = np.empty(n, dtype=np.int64)
+    m = 0
+    for k in range(n):
+        r = np.hypot(px[k] - x, py[k] - y)
+        near[k] = r < r_near
+        if not near[k] and r < r_shell:
+            shell[m] = k
+            m += 1
+    return near, shell[:m].copy()

@@ -32,6 +32,7 @@ import numpy as np
 from mppidock.config import AvoidConfig, DockConfig
 from mppidock.control.obstacle_grid import (
     _dense,
+    _disc_test,
     _distance_field,
     _distance_field_update,
     _occupied_among,
@@ -107,9 +108,6 @@ def explained(points: np.ndarray, dock_pose, dock: DockConfig, tol: float) -> np
     if dock_pose is None or pts.shape[0] == 0:
         return np.zeros(pts.shape[0], dtype=bool)
     c, s = math.cos(dock_pose[2]), math.sin(dock_pose[2])
-    dx, dy = pts[:, 0] - dock_pose[0], pts[:, 1] - dock_pose[1]
-    r = np.hypot(dx, dy)
-    near = r < dock_radius(dock) + tol
     # Every wall box lies within ``reach`` of the center, well inside the disc (its radius
     # takes the whole wall thickness beyond the corners, ``reach`` half of it): a point
     # outside the disc's tol band is then farther than tol from every wall box too, and only
@@ -117,10 +115,13 @@ def explained(points: np.ndarray, dock_pose, dock: DockConfig, tol: float) -> np
     # boxes' clearance; it is the same number for a point whichever others come with it.
     ht = dock.wall_thickness / 2
     reach = math.hypot(dock.depth / 2 + ht, dock.width / 2 + ht)
-    cand = np.flatnonzero(~near & (r < reach + tol + 1e-6))
+    # the disc and the shell in one compiled pass (np.hypot's numbers)
+    x0, y0 = float(dock_pose[0]), float(dock_pose[1])
+    near, cand = _disc_test(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]),
+                            x0, y0, dock_radius(dock) + tol, reach + tol + 1e-6)
     if cand.size == 0:
         return near
-    ldx, ldy = dx[cand], dy[cand]
+    ldx, ldy = pts[cand, 0] - x0, pts[cand, 1] - y0
     local = np.column_stack([c * ldx + s * ldy, -s * ldx + c * ldy])
     near[cand] = wall_clearance(local, dock) < tol
     return near
@@ -232,8 +233,9 @@ class ObstacleMap:
             self._place(float(pose[0]), float(pose[1]))
         dt = 0.0 if self._t_last is None else max(0.0, float(scan.stamp) - self._t_last)
         self._t_last = float(scan.stamp)
-        if dt > 0.0:
-            self.E *= 0.5 ** (dt / cfg.half_life_s)
+        # the evidence fades by this since the last scan, in _update_evidence's pass over
+        # the grid (nothing reads the grid before it)
+        decay = 0.5 ** (dt / cfg.half_life_s) if dt > 0.0 else 1.0
         from mppidock.control.mppi import dock_pose as pose_of
 
         dock_pose = pose_of(estimate)
@@ -257,7 +259,7 @@ class ObstacleMap:
                                 float(pose[0]), float(pose[1]), float(pose[2]),
                                 np.asarray(scan.angles, float), np.asarray(scan.ranges, float),
                                 float(scan.max_range), cfg.free_every, cfg.free_margin,
-                                cfg.hit_gain, cfg.max_level, cfg.free_factor)
+                                cfg.hit_gain, cfg.max_level, cfg.free_factor, decay)
         # The occupied cells: E >= occupied_level. The mask held exactly those before this
         # scan (the explained ones were zeroed), and only the hit cells gained evidence (the
         # decay and the freeing keep a fraction of at most 1, AvoidConfig), so only those

@@ -4,6 +4,7 @@ exports both names."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,7 @@ def dock_pose(dock) -> np.ndarray | None:
             return None
         c = np.asarray(dock.center, dtype=float).reshape(-1)
         pose = np.array([c[0], c[1], float(dock.theta)]) if c.shape == (2,) else c
-        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        if pose.shape != (3,) or not all(map(math.isfinite, pose.tolist())):
             raise ValueError(f"a {dock.status!r} dock estimate needs a finite center (2,) and "
                              f"theta, got center {c.tolist()} theta {dock.theta!r}")
         return pose
@@ -61,7 +62,7 @@ def dock_pose(dock) -> np.ndarray | None:
         raise TypeError(f"dock must be a DockEstimate, a world pose (x, y, yaw) or None, got "
                         f"{type(dock).__name__} {dock!r}")
     arr = np.asarray(dock, dtype=float).reshape(-1)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (3,) or not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"dock must be a DockEstimate or three finite numbers (x, y, yaw), "
                          f"got {arr.tolist()}")
     return arr
