@@ -189,9 +189,18 @@ class PerceptionConfig:
     # leaves a square berth's readings 90 deg apart within a few beams of each other, but
     # the true one is ahead on most scans of a view that shows its open face or wall ends
     # (docs/perception.md, "Ambiguous views and the tracker")
-    track_evidence_min: float = 5.0
+    # (faded count: 5 scans in a row count 1 + k + ... + k^4 = 4.62 with k = exp(-1/25), so
+    # 4.5 is "5 scans"; 5.0 needed 6). Scans on which no reading leads (a tie) do not count
+    track_evidence_min: float = 4.5
     track_evidence_share: float = 0.8
     track_evidence_scans: float = 25.0
+    # -, a reading leads a scan by scoring this fraction of the scan's best score above every
+    # other reading shown, at least one beam and at most tracker.LEAD_BEAMS (2). Chosen
+    # between the two measured views: from afar (best score 80-330) the true reading's
+    # one-beam lead is kept over the drive (0.3-1.2 %); up close (~730) a one-beam lead is
+    # the beams' rounding at the walls' ends (0.14 %); docs/perception.md, "Evidence across
+    # scans"
+    track_evidence_lead_ratio: float = 0.003
     # The tracker remembers scans taken this far apart (m, sensor travel) ...
     track_keyframe_spacing: float = 1.0
     # ... up to this many (the last ~15 m of the path; chosen): a reading that first appears
@@ -239,7 +248,7 @@ _ALLOW_ZERO = frozenset({"min_range", "corner_exclusion", "score_pose_tol",
                          "structure_margin", "structure_extend"})
 _FRACTIONS = frozenset({"score_cos_floor", "max_contra_ratio", "hypothesis_keep_ratio",
                         "dropout_floor", "spray_floor", "wall_through_ratio",
-                        "track_evidence_share"})
+                        "track_evidence_share", "track_evidence_lead_ratio"})
 # integer fields are >= 1 unless listed here
 _INT_MIN = {"ransac_score_points": 2, "line_min_inliers": 2, "paper_gmm_components": 2,
             "max_fit_points": 10, "max_score_beams": 10, "ransac_seed": 0, "paper_seed": 0}

@@ -75,8 +75,9 @@ class Mode:
     # beams): they see what it was read from and rule it out; a blind or empty scan does not
     refuting: int = 0
     # of the scans that showed it and another live reading (min_support supporting beams
-    # each, neither contradicted): how many (compared) and on how many it scored highest
-    # (top; uscore's score: support less weighted contradictions), each scan's weight
+    # each, neither contradicted) and on which one reading led (tracker._lead): how many
+    # (compared) and on how many it led (top; uscore's score: support less weighted
+    # contradictions), each scan's weight
     # fading by exp(-1 / track_evidence_scans) per such scan: the evidence that tells apart
     # readings a single scan cannot, from the recent views
     compared: float = 0.0

@@ -25,9 +25,10 @@ the one reported), and on every scan (robust chain):
 * a reading first seen later than the others (a wall seen edge-on contradicts nothing) is
   checked against remembered earlier scans (*keyframes*, ``track_keyframe_spacing`` apart)
   and not kept when they contradict it; nor is a pose once refuted: the dock does not move;
-* of the uncontradicted readings, the one the recent scans favour (it scored highest on
-  most of the two-wall views that showed it and another, ``track_evidence_*``) is the
-  primary; of those the scans cannot tell apart, the one whose
+* of the uncontradicted readings, the one the recent scans favour (it led most of the
+  two-wall views that showed it and another and on which one reading led, by a lead that
+  grows with the score up to ``LEAD_BEAMS``, ``track_evidence_*``) is the primary; of those
+  the scans cannot tell apart, the one whose
   berth is reached by the shortest path from the sensor (:func:`approach_length`, with
   ``track_nearest_hysteresis`` against flip-flopping): heading for it shows the truth
   soonest and costs least when it turns out wrong;
@@ -59,9 +60,11 @@ from mppidock.perception.prior import Prior
 
 _DEFAULT = PerceptionConfig()
 _MAX_REFUTED = 8  # refuted poses remembered (twice the modes kept alive)
-# beams: a reading leads a scan when it scores this much above every other reading shown
-# (a lead of one beam is the rounding of the beams to the walls' ends: from one spot above
-# the port wall the side-opening twin led the true reading by one beam on every scan)
+# beams: a reading leads a scan when it scores this much above every other reading shown,
+# or less on a scan whose best score is small (track_evidence_lead_ratio): up close a lead of
+# one beam is the rounding of the beams to the walls' ends (from one spot above the port
+# wall, best score ~730, the side-opening twin led the true reading by one beam on every
+# scan), from afar (best score 80-330) it is the true reading's, kept over the views
 LEAD_BEAMS = 2.0
 
 
@@ -248,11 +251,19 @@ class DockPerception:
                         shown.append((m, float(h.score)))
         if len(shown) > 1:  # the evidence between the readings (see _prefer_nearest)
             best = max(score for _, score in shown)
-            leaders = [m for m, score in shown if score > best - LEAD_BEAMS]
-            keep = math.exp(-1.0 / self.config.track_evidence_scans)
+            leaders = [m for m, score in shown if score > best - self._lead(best)]
+            if len(leaders) > 1:
+                return  # a tie tells the readings no more apart than a single scan does
+            keep = math.exp(-1.0 / cfg.track_evidence_scans)
             for m, _ in shown:
                 m.compared = m.compared * keep + 1.0
                 m.top = m.top * keep + (1.0 if leaders == [m] else 0.0)
+
+    def _lead(self, best: float) -> float:
+        """Beams by which a reading must score above every other one shown to lead a scan
+        whose best score is ``best``: ``track_evidence_lead_ratio`` of it, at least one beam
+        and at most ``LEAD_BEAMS``."""
+        return min(LEAD_BEAMS, max(1.0, self.config.track_evidence_lead_ratio * best))
 
     def _fuse(self, meas: DockEstimate, t: float) -> None:
         """Associate the readings with the modes and update them (or re-start the track
