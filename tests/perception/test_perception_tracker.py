@@ -190,13 +190,17 @@ def test_the_berth_on_the_same_drive_keeps_its_track():
     assert err(est[-1], DockConfig(x=0.0, y=0.0, yaw=0.0)) < 0.1
 
 
-def test_the_reading_the_scans_favour_is_held_over_the_nearer_one():
+@pytest.mark.parametrize("r0,b0", [(9.0, -math.pi + 13.5 * math.pi / 18),
+                                    (6.0, -math.pi + 21.5 * math.pi / 18)])
+def test_the_reading_the_scans_favour_is_held_over_the_nearer_one(r0, b0):
     """An arc behind the square berth toward its open face: every scan fits the true reading
     and one 90 deg from it, the true one a few beams ahead on nearly every scan (its open
     face and wall ends). The shortest-path rule alone held the other (its berth nearer)
     to the end, 90 deg off, though the detector alone picked the truth; the scans'
-    evidence now decides (docs/perception.md, "Ambiguous views and the tracker")."""
+    evidence now decides (docs/perception.md, "Ambiguous views and the tracker"). From 9 m
+    the lead is often one beam, and some scans tie: counted since a lead scales with the
+    score and ties add nothing ("Evidence across scans", issue 11)."""
     dock = DockConfig(x=0.0, y=0.0, yaw=0.0)
-    est, _ = _arc_drive(dock, 6.0, -math.pi + 21.5 * math.pi / 18, -1.0, 30, 0)
+    est, _ = _arc_drive(dock, r0, b0, -1.0 if b0 > 0 else 1.0, 30, 0)
     assert err(est[-1], dock) < 0.1
     assert angle_error(est[-1].theta, 0.0) < math.radians(2.0)
