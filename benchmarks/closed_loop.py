@@ -2,6 +2,11 @@
 
 Usage: python benchmarks/closed_loop.py [--scenario front] [--seeds 3] [--config default] [--cpu]
 
+Each episode is the one ``mppidock run --scenario S --seed N [--config C]`` runs (the spec is
+built by the same code, ``mppidock.commands.run.build_spec``), so ``--scenario harbour``
+measures the harbour family: a harbour and a start drawn from each seed (docs/evaluation.md).
+Targets printed beside the median: 15x for the harbour family (issue 12), 20x otherwise.
+
 ``--cpu``: also the real-time factor on the process's CPU time (``time.process_time``) of
 each whole ``run_episode`` call, its start-up included, after a 2 s warm-up episode that
 loads the compiled kernels; less sensitive to a shared machine's load than the wall time.
@@ -17,12 +22,24 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
 print("set NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 (one core)")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import statistics  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
-from mppidock.config import load_config  # noqa: E402
-from mppidock.sim.episode import EpisodeSpec, run_episode  # noqa: E402
-from mppidock.sim.scenarios import scenario_start  # noqa: E402
+from mppidock.cli import build_parser  # noqa: E402
+from mppidock.commands.run import build_spec  # noqa: E402
+from mppidock.sim.episode import run_episode  # noqa: E402
+
+
+def episode_spec(scenario: str, seed: int, config: str | None, oracle_dock: bool):
+    """The ``EpisodeSpec`` of ``mppidock run --scenario scenario --seed seed``."""
+    argv = ["run", "--scenario", scenario, "--seed", str(seed)]
+    if config is not None:
+        argv += ["--config", config]
+    if oracle_dock:
+        argv.append("--oracle-dock")
+    return build_spec(build_parser().parse_args(argv))
 
 
 def main() -> None:
@@ -34,23 +51,25 @@ def main() -> None:
     ap.add_argument("--cpu", action="store_true",
                     help="also the real-time factor on process CPU time (after a warm-up)")
     args = ap.parse_args()
-    cfg = load_config(args.config)
-    dock = tuple(cfg.dock.pose)
-    start = tuple(scenario_start(args.scenario, dock))
+    try:
+        if args.seeds < 1:
+            raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        specs = [episode_spec(args.scenario, seed, args.config, args.oracle_dock)
+                 for seed in range(args.seeds)]
+    except ValueError as exc:  # bad input: one line, exit 2, as mppidock's commands
+        print(f"closed_loop.py: {exc}", file=sys.stderr)
+        sys.exit(2)
+    target = 15 if args.scenario == "harbour" else 20
     rtfs = []
     cpu_rtfs = []
     if args.cpu:
-        run_episode(EpisodeSpec(config=cfg, start=start, dock=dock, seed=0,
-                                scenario=args.scenario, duration=2.0,
-                                oracle_dock=args.oracle_dock))
+        run_episode(dataclasses.replace(specs[0], duration=2.0))
     print(f"{'seed':>4} {'outcome':>9} {'sim_s':>7} {'wall_s':>7} {'RTF':>6} {'startup_s':>9} "
           f"{'percep ms/scan':>14} {'ctrl ms/step':>12} {'plant ms/step':>13}"
           + (f" {'cpu_s':>6} {'cpu RTF':>7}" if args.cpu else ""))
-    for seed in range(args.seeds):
+    for seed, spec in enumerate(specs):
         c0 = time.process_time()
-        m = run_episode(EpisodeSpec(config=cfg, start=start, dock=dock, seed=seed,
-                                    scenario=args.scenario,
-                                    oracle_dock=args.oracle_dock)).metrics
+        m = run_episode(spec).metrics
         cpu = time.process_time() - c0
         cpu_rtfs.append(m["sim_time_s"] / cpu)
         rtf = m["sim_time_s"] / m["wall_time_s"]
@@ -60,8 +79,8 @@ def main() -> None:
               f"{rtf:6.1f} {m['startup_s']:9.2f} {t['perception_per_scan']:14.2f} "
               f"{t['control_per_step']:12.2f} {t['plant_lidar_per_step']:13.2f}"
               + (f" {cpu:6.2f} {cpu_rtfs[-1]:7.1f}" if args.cpu else ""))
-    print(f"median real-time factor ({args.scenario}, config {cfg.name}): "
-          f"{statistics.median(rtfs):.1f}x (target >= 20x)")
+    print(f"median real-time factor ({args.scenario}, config {specs[0].config.name}): "
+          f"{statistics.median(rtfs):.1f}x (target >= {target}x)")
     if args.cpu:
         print(f"median real-time factor on CPU time: {statistics.median(cpu_rtfs):.1f}x")
     print(f"load average: {os.getloadavg()[0]:.2f}")
