@@ -326,3 +326,21 @@ def test_polygon_distance_of_rectangles_is_analytic(ra, rb, theta):
 def test_vessel_size_is_used():
     big = CollisionChecker(ORIGIN_WORLD, VesselParams(length=2.0, beam=1.0))
     assert big.clearance([0.0, 0.0, 0.0]) == pytest.approx(1.95 - 1.0)
+
+
+def test_entry_point_is_one_formula_for_world_and_estimates():
+    """The world's entry point and a dock estimate's are frames.entry_point_xy's numbers:
+    ``offset`` out through the open face (toward -x of the dock frame)."""
+    from mppidock.perception.estimate import entry_point
+    from mppidock.world.frames import entry_point_xy
+    from mppidock.world.geometry import World
+
+    for x, y, yaw in [(10.0, -5.0, 0.0), (-3.2, 7.7, 2.4), (0.0, 0.0, -math.pi)]:
+        dock = DockConfig(x=x, y=y, yaw=yaw)
+        ex, ey = entry_point_xy(x, y, yaw, dock.entry_offset)
+        assert math.hypot(ex - x, ey - y) == pytest.approx(dock.entry_offset)
+        # through the open face: the entry point lies at -entry_offset along the dock's +x
+        assert (ex - x) * math.cos(yaw) + (ey - y) * math.sin(yaw) == pytest.approx(
+            -dock.entry_offset)
+        assert World(dock=dock).entry_point().tolist() == [ex, ey]
+        assert entry_point(np.array([x, y]), yaw, dock.entry_offset).tolist() == [ex, ey]

@@ -35,6 +35,7 @@ from mppidock.vessel.model import (
     param_vector,
     rk4_single,
 )
+from mppidock.world.frames import entry_point_xy
 
 # The kernel's parallel loops run on numba's default "workqueue" threading layer, which
 # aborts the process when two threads launch parallel work at once: controllers used from
@@ -333,9 +334,8 @@ class MPPIController:
         cth, sth = math.cos(pose[2]), math.sin(pose[2])
         dock_vec = np.array([pose[0], pose[1], pose[2], cth, sth])
         d_goal = math.hypot(x0[0] - pose[0], x0[1] - pose[1])
-        off = self.dock.entry_offset
-        entrance_active = math.hypot(x0[0] - (pose[0] - off * cth),
-                                     x0[1] - (pose[1] - off * sth)) > cost.entrance_radius
+        ex, ey = entry_point_xy(pose[0], pose[1], pose[2], self.dock.entry_offset)
+        entrance_active = math.hypot(x0[0] - ex, x0[1] - ey) > cost.entrance_radius
         if searching:
             entrance_active = False  # a waypoint has no entrance
             self.phase = "search"

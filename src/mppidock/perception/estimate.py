@@ -16,6 +16,7 @@ import numpy as np
 
 from mppidock.config import DockConfig
 from mppidock.world.frames import (
+    entry_point_xy,
     rotation,
     transform_segments,
     wrap_angle,  # noqa: F401  (perception imports it from here)
@@ -31,8 +32,8 @@ FRAMES = ("world", "vessel")
 def entry_point(center: np.ndarray, theta: float, entry_offset: float) -> np.ndarray:
     """``(2,)`` entry point ``center + entry_offset [cos(theta + pi), sin(theta + pi)]``
     (paper "Entry Point Estimation")."""
-    return np.asarray(center, dtype=float) + entry_offset * np.array(
-        [math.cos(theta + math.pi), math.sin(theta + math.pi)])
+    c = np.asarray(center, dtype=float)
+    return np.array(entry_point_xy(float(c[0]), float(c[1]), float(theta), entry_offset))
 
 
 def _shape(a) -> tuple:

@@ -47,6 +47,15 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def entry_point_xy(x: float, y: float, yaw: float, offset: float) -> tuple[float, float]:
+    """The berth's entry point [m]: ``offset`` out from the dock center ``(x, y)`` through
+    its open face, ``(x, y) + offset (cos(yaw + pi), sin(yaw + pi))`` for a dock heading
+    ``yaw`` [rad] (the paper's "Entry Point Estimation"; docs/costs.md). The one formula
+    the world, the dock estimates and the controller's entrance test use."""
+    a = yaw + math.pi
+    return x + offset * math.cos(a), y + offset * math.sin(a)
+
+
 def rotation(yaw: float) -> np.ndarray:
     """``(2, 2)`` rotation matrix for ``yaw`` [rad]."""
     c, s = math.cos(yaw), math.sin(yaw)

@@ -18,6 +18,7 @@ import numpy as np
 from mppidock.config import DockConfig
 from mppidock.world.frames import (  # noqa: F401  (re-exported: geometry's public names)
     compose,
+    entry_point_xy,
     inverse_transform_points,
     relative,
     rotation,
@@ -216,6 +217,5 @@ class World:
     def entry_point(self) -> np.ndarray:
         """``(2,)`` world entry point: ``entry_offset`` out from the center (paper)."""
         d = self.dock
-        return np.array([d.x + d.entry_offset * math.cos(d.yaw + math.pi),
-                         d.y + d.entry_offset * math.sin(d.yaw + math.pi)])
+        return np.array(entry_point_xy(d.x, d.y, d.yaw, d.entry_offset))
 
