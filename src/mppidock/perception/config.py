@@ -94,6 +94,13 @@ class PerceptionConfig:
     width_tol: float = 0.4  # m, |separation - width| allowed for a side pair (chosen)
     length_tol: float = 0.6  # m, a wall may be this much longer than nominal (chosen)
     single_wall_min_length: float = 3.0  # m, a wall seen alone must show 3/4 of 4 m (chosen)
+    # walls of the U a reading must have fitted to be reported (1, 2 or 3). A reading with
+    # fewer (e.g. one wall of the berth's length seen from outside, which a wrong-size U's
+    # wall gives just as the berth's does, issue 11) is reported only when it confirms the
+    # pose the caller already holds (detect_dock's ``prefer``: the tracker's primary,
+    # started from a reading with this many walls); otherwise the scan gives ``none``.
+    # 1: every reading is reported. Measured, docs/perception.md, "Single-wall readings"
+    report_min_walls: int = 1
     corner_tol: float = 0.8  # m, back wall end to side wall line distance allowed (chosen)
     extent_prior_sigma: float = 0.3  # m, sigma of an along-wall position taken from extents
     # --- ray-consistency scoring of a hypothesis (model U cast along the scan's beams) ---
@@ -228,6 +235,9 @@ class PerceptionConfig:
             raise ValueError(f"score_block_weight must be >= 1, got {self.score_block_weight!r}")
         if self.noise_adapt_ratio < 1.0:
             raise ValueError(f"noise_adapt_ratio must be >= 1, got {self.noise_adapt_ratio!r}")
+        if self.report_min_walls > 3:
+            raise ValueError(f"report_min_walls must be 1, 2 or 3 (walls of the U), got "
+                             f"{self.report_min_walls!r}")
         if self.parallel_tol >= math.pi / 10:
             raise ValueError(f"parallel_tol must be below pi/10 rad (it is widened up to "
                              f"2.5 x), got {self.parallel_tol!r}")
