@@ -161,6 +161,10 @@ def walls_in_view(world: World, pose: np.ndarray, lidar: Lidar) -> int:
     return n
 
 
+# PerceptionConfig settings every run of this process uses (--report-min-walls)
+OPTIONS: dict = {}
+
+
 def nominal_only(dock: DockConfig) -> DockConfig:
     """The dimensions of ``dock`` with a deliberately wrong pose (perception must not read
     it)."""
@@ -168,7 +172,7 @@ def nominal_only(dock: DockConfig) -> DockConfig:
 
 
 def run_method(method: str, scans, cases, walls) -> list[Row]:
-    cfg = PerceptionConfig(method=method)
+    cfg = PerceptionConfig(method=method, **OPTIONS)
     rows = []
     detect_dock(scans[0], nominal_only(cases[0].dock), cfg)  # warm-up (JIT, imports)
     for scan, case, nw in zip(scans, cases, walls, strict=True):
@@ -257,7 +261,7 @@ COND_HEADER = (f"{'condition':<18s} {'n':>4s} {'detect%':>8s} {'full%':>6s} {'c_
 def run_conditions(n_cases: int, names: list[str]) -> None:
     """One row per harbour condition (benchmarks/harbour_scans.py); see --conditions."""
     nominal = nominal_only(DockConfig())
-    cfg = PerceptionConfig()
+    cfg = PerceptionConfig(**OPTIONS)
     warm = hs.make_case("clean", np.random.default_rng(0), DockConfig())
     detect_dock(_scan_obj(hs.scan_of(warm, hs.Sensor(), np.random.default_rng(0)), warm.pose),
                 nominal, cfg)
@@ -367,7 +371,7 @@ def run_tracked(n_drives: int, names: list[str]) -> None:
     """Drives of 25-40 scans at 5 Hz: the tracker's estimate after the last scan vs the
     detector alone on that scan (right = center within 0.5 m and heading within 10 deg)."""
     nominal = nominal_only(DockConfig())
-    cfg = PerceptionConfig()
+    cfg = PerceptionConfig(**OPTIONS)
     print("right = center within 0.5 m and heading within 10 deg after the drive's last scan; "
           "worse = drives where the detector alone is right and the tracker is not; "
           "worse_u = the same where the last scan is unambiguous (the detector lists no "
@@ -431,12 +435,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", type=int, default=200,
                         help="scans per condition / drives per tracked condition (default "
                              "200 / a quarter of it)")
+    parser.add_argument("--report-min-walls", type=int, default=None, metavar="N",
+                        help="PerceptionConfig.report_min_walls for every run (default: "
+                             "the configuration's, 1; docs/perception.md, \"Single-wall "
+                             "readings\")")
     args = parser.parse_args(argv)
+    OPTIONS.clear()
+    if args.report_min_walls is not None:
+        OPTIONS["report_min_walls"] = args.report_min_walls
+        try:  # a bad value fails here, before any scan
+            PerceptionConfig(**OPTIONS)
+        except ValueError as exc:
+            parser.error(str(exc))
     if args.conditions is not None or args.tracked is not None:
         if args.cases < 1:
             parser.error("--cases must be >= 1")
         print(f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']} "
-              f"OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']} (one core)")
+              f"OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']} (one core)"
+              + (f" {OPTIONS}" if OPTIONS else ""))
         for flag, value, known in (("--conditions", args.conditions, hs.CONDITIONS),
                                    ("--tracked", args.tracked, hs.TRACKED)):
             if value is None:
@@ -498,7 +514,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(fmt(m, fam, summarize(sub)))
     print()
     for m in methods:
-        cfg = PerceptionConfig(method=m)
+        cfg = PerceptionConfig(method=m, **OPTIONS)
         nominal = nominal_only(far)
         false = sum(detect_dock(s, nominal, cfg).status != "none" for s in c_scans)
         print(f"false detections {m:<7s}: {false}/{len(c_scans)} clutter-only scans "

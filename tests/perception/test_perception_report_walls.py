@@ -10,7 +10,7 @@ import pytest
 from _perception_helpers import nominal, view
 
 from mppidock.config import DockConfig
-from mppidock.perception import PerceptionConfig, detect_dock
+from mppidock.perception import DockPerception, PerceptionConfig, detect_dock
 
 BERTH = DockConfig(x=30.0, y=-12.0, yaw=0.9)
 U25 = dataclasses.replace(BERTH, width=2.5)  # a U 2.5 m wide, 4 m deep (issue 11)
@@ -67,3 +67,16 @@ def test_views_of_two_or_three_walls_are_read_as_before(local):
     assert b.status == a.status
     assert np.allclose(b.center, a.center) and b.theta == a.theta
     assert float(np.hypot(*(b.center - BERTH.pose[:2]))) < 0.5
+
+
+def test_the_tracker_starts_on_two_walls_and_keeps_the_track_on_single_wall_views():
+    per = DockPerception(nominal(BERTH), TWO)
+    assert per.update(view(BERTH, BEHIND, seed=0, stamp=0.0)).status == "none"
+    est = per.update(view(BERTH, (8.0, 6.0), seed=1, stamp=0.2))  # back + port side wall
+    assert est.status == "partial"
+    for k, local in enumerate([(10.0, 0.5), (10.0, 1.0), (10.0, -1.0)], start=2):
+        est = per.update(view(BERTH, local, seed=k, stamp=0.2 * k))
+        assert per.last_measurement.status == "partial"  # the single wall confirms the track
+        assert len(per.last_measurement.wall_labels) == 1
+        assert not est.stale
+        assert float(np.hypot(*(est.center - BERTH.pose[:2]))) < 0.1

@@ -99,7 +99,10 @@ class PerceptionConfig:
     # wall gives just as the berth's does, issue 11) is reported only when it confirms the
     # pose the caller already holds (detect_dock's ``prefer``: the tracker's primary,
     # started from a reading with this many walls); otherwise the scan gives ``none``.
-    # 1: every reading is reported. Measured, docs/perception.md, "Single-wall readings"
+    # 1: every reading is reported. Off (1) by default: with 2 the closed loop lost 4 of 20
+    # side starts (they begin their approach on a single-wall reading) and a single scan at
+    # 50 % dropout found the berth in 83.5 % of views instead of 98 % (docs/perception.md,
+    # "Single-wall readings: `report_min_walls`")
     report_min_walls: int = 1
     corner_tol: float = 0.8  # m, back wall end to side wall line distance allowed (chosen)
     extent_prior_sigma: float = 0.3  # m, sigma of an along-wall position taken from extents

@@ -75,7 +75,8 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
         A pose believed so far (the tracker's): when the scan is ambiguous (alternatives that
         score within ``hypothesis_keep_ratio`` of the best, with as many walls), the reading
         that matches it (within 0.5 m and 15 deg) is made the primary one. It never adds or
-        removes a reading (robust chain only).
+        removes a reading (robust chain only), but for ``config.report_min_walls > 1``: readings
+        of fewer walls are then reported only when one of them matches it.
     prepared : ScanContext, optional
         ``prepare_scan(scan, config)``, when the caller has it already.
     prior : Prior, optional
