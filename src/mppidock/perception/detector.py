@@ -75,7 +75,8 @@ def detect_dock(scan, dock: DockConfig, config: PerceptionConfig = _DEFAULT, *,
         A pose believed so far (the tracker's): when the scan is ambiguous (alternatives that
         score within ``hypothesis_keep_ratio`` of the best, with as many walls), the reading
         that matches it (within 0.5 m and 15 deg) is made the primary one. It never adds or
-        removes a reading (robust chain only).
+        removes a reading (robust chain only), but for ``config.report_min_walls > 1``: readings
+        of fewer walls are then reported only when one of them matches it.
     prepared : ScanContext, optional
         ``prepare_scan(scan, config)``, when the caller has it already.
     prior : Prior, optional
@@ -369,6 +370,8 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
                                  config)]
     if scored:  # a U of another width seen from inside: its walls are not the berth's
         scored = inside_wrong_us(scored, examined, ctx.structures, pts, ctx.dropout, dock, config)
+    if scored and config.report_min_walls > 1:
+        scored = _enough_walls(scored, config.report_min_walls, prefer)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -417,6 +420,20 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if berths:
         est = dataclasses.replace(est, berths=_berth_list(berths))
     return est
+
+
+def _enough_walls(scored: list, least: int, prefer=None) -> list:
+    """``scored`` without the readings fitted to fewer than ``least`` walls
+    (``PerceptionConfig.report_min_walls``), unless one of those matches ``prefer`` (the pose
+    the caller holds, ``same_reading``): then all are kept, so that the reading is reported
+    with the alternatives the scan leaves it, as without the option."""
+    few = [hl[0] for hl in scored if hl[0].n_walls < least]
+    if not few:
+        return scored
+    if prefer is not None and any(
+            same_reading(h.center, h.theta, prefer[:2], float(prefer[2])) for h in few):
+        return scored
+    return [hl for hl in scored if hl[0].n_walls >= least]
 
 
 def _berth_list(berths: list[Hypothesis]) -> tuple:
