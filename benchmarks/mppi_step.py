@@ -1,6 +1,7 @@
 """MPPI controller call timings on one core: full ``MPPIController.command`` and a breakdown.
 
-Run: ``.venv/bin/python benchmarks/mppi_step.py [--repeats N] [--integrator euler|rk4]``.
+Run: ``.venv/bin/python benchmarks/mppi_step.py [--repeats N] [--integrator euler|rk4]
+[--obstacles-only] [--cpu]``.
 Prints medians and p90s (and ns per sample-step for the K / T scaling, and the
 MPPIConfig.precision float32 row beside float64's); asserts nothing
 (speed lives here, not in the tests). Target (issue "MPPI"): one full call (noise, perturb,
@@ -75,18 +76,24 @@ def command_fn(ctl: MPPIController, x: np.ndarray, pose: np.ndarray) -> Callable
     return call
 
 
+# The clock of the interleaved rows: wall time, or with --cpu this thread's CPU time (steadier
+# on a shared machine, where a wall-clock call may wait for the core).
+CLOCK = {"now": time.perf_counter}
+
+
 def interleaved(calls: dict[str, Callable[[], object]], n: int) -> dict[str, np.ndarray]:
     """``n`` timings [ms] of each call, taken in turn, so that all see the same machine load
     (after 20 untimed calls each)."""
     for _ in range(20):
         for call in calls.values():
             call()
+    now = CLOCK["now"]
     times: dict[str, list[float]] = {name: [] for name in calls}
     for _ in range(n):
         for name, call in calls.items():
-            t0 = time.perf_counter()
+            t0 = now()
             call()
-            times[name].append(time.perf_counter() - t0)
+            times[name].append(now() - t0)
     return {name: np.array(t) * 1e3 for name, t in times.items()}
 
 
@@ -292,7 +299,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--integrator", choices=("euler", "rk4"), default="euler")
     parser.add_argument("--obstacles-only", action="store_true",
                         help="only the obstacle state's rows (with the no-obstacle row beside)")
+    parser.add_argument("--cpu", action="store_true",
+                        help="time the interleaved rows (the obstacle state's and the precision "
+                             "rows) by this thread's CPU time instead of wall time")
     args = parser.parse_args(argv)
+    if args.cpu:
+        CLOCK["now"] = time.thread_time
 
     print(f"set NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']} "
           f"OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']} before importing numpy/numba")
