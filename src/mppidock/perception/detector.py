@@ -19,7 +19,7 @@ from mppidock.perception.estimate import DockEstimate, entry_point, same_reading
 from mppidock.perception.linejoin import refit_near_parallel, step_parts
 from mppidock.perception.lines import Line, extract_lines, seeded_rng
 from mppidock.perception.noisefit import debiased_lines, refit_reading
-from mppidock.perception.prior import Prior
+from mppidock.perception.prior import Prior, enough_walls
 from mppidock.perception.quality import (
     adapted,
     estimate_dropout,
@@ -371,7 +371,7 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if scored:  # a U of another width seen from inside: its walls are not the berth's
         scored = inside_wrong_us(scored, examined, ctx.structures, pts, ctx.dropout, dock, config)
     if scored and config.report_min_walls > 1:
-        scored = _enough_walls(scored, config.report_min_walls, prefer)
+        scored = enough_walls(scored, config.report_min_walls, prefer)
     berths: list[Hypothesis] = []
     if prior is not None and scored:
         for h, _, _ in sorted(scored, key=lambda hl: (-hl[0].n_walls, -hl[0].score)):
@@ -420,20 +420,6 @@ def _detect_robust(scan, dock: DockConfig, config: PerceptionConfig, prefer=None
     if berths:
         est = dataclasses.replace(est, berths=_berth_list(berths))
     return est
-
-
-def _enough_walls(scored: list, least: int, prefer=None) -> list:
-    """``scored`` without the readings fitted to fewer than ``least`` walls
-    (``PerceptionConfig.report_min_walls``), unless one of those matches ``prefer`` (the pose
-    the caller holds, ``same_reading``): then all are kept, so that the reading is reported
-    with the alternatives the scan leaves it, as without the option."""
-    few = [hl[0] for hl in scored if hl[0].n_walls < least]
-    if not few:
-        return scored
-    if prefer is not None and any(
-            same_reading(h.center, h.theta, prefer[:2], float(prefer[2])) for h in few):
-        return scored
-    return [hl for hl in scored if hl[0].n_walls >= least]
 
 
 def _berth_list(berths: list[Hypothesis]) -> tuple:

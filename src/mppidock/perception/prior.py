@@ -1,6 +1,8 @@
 """A rough expected berth pose given by the caller (``DockPerception(prior=...)``, issue
 11's two-berth case): the gate that tells the berth wanted from other berths in view
-(docs/perception.md, "Quays, moored boats and several berths")."""
+(docs/perception.md, "Quays, moored boats and several berths"); and the pose the caller
+already holds (``detect_dock(prefer=...)``) as the one reason a reading of too few walls is
+still reported (``enough_walls``; docs/perception.md, "Single-wall readings")."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mppidock.perception.estimate import wrap_angle
+from mppidock.perception.estimate import same_reading, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -41,3 +43,18 @@ class Prior:
 
     def admits(self, center, theta: float) -> bool:
         return self.d2(center, theta) <= self.gate
+
+
+def enough_walls(scored: list, least: int, prefer=None) -> list:
+    """``scored`` (``detect_dock``'s ``(hypothesis, ...)`` tuples) without the readings fitted
+    to fewer than ``least`` walls (``PerceptionConfig.report_min_walls``), unless one of
+    those matches ``prefer`` (the pose the caller holds, ``same_reading``): then all are
+    kept, so that the reading is reported with the alternatives the scan leaves it, as
+    without the option."""
+    few = [hl[0] for hl in scored if hl[0].n_walls < least]
+    if not few:
+        return scored
+    if prefer is not None and any(
+            same_reading(h.center, h.theta, prefer[:2], float(prefer[2])) for h in few):
+        return scored
+    return [hl for hl in scored if hl[0].n_walls >= least]
