@@ -1,8 +1,9 @@
 """The compiled paths of the third speed round give the numpy paths' results exactly: a
 reading's score in one call (``uscore._score_counts``, the beams cast by
-``world.rays.ray_segment_from``), the scan's returns (``segmentation.scan_points``) and the
-joins / refits of two groups' lines tried only across them (the tracker's covariance
-clean-up on Python floats is checked in ``test_tracker_parts.py``)."""
+``world.rays.nearest_segment_from`` since round 4), the scan's returns
+(``segmentation.scan_points``) and the joins / refits of two groups' lines tried only across
+them (the tracker's covariance clean-up on Python floats is checked in
+``test_tracker_parts.py``)."""
 
 from types import SimpleNamespace
 

@@ -17,7 +17,7 @@ from mppidock.perception import wrongu
 from mppidock.perception.segmentation import column_extents
 from mppidock.perception.shape import _free_ends, _shortfall, _sorted_ends, _wall_returns
 from mppidock.perception.uscore_kernels import _mod_two_pi
-from mppidock.world.rays import nearest_segment_from, ray_segment_from, segment_terms
+from mppidock.world.rays import nearest_segment_from, segment_terms
 
 
 @numba.njit(cache=True)
@@ -121,6 +121,17 @@ def test_wrongu_pair_helpers_match_numpy():
         assert m == want_min or (math.isnan(m) and math.isnan(want_min))
         assert wrongu._argmax_abs((a, b)) == int(np.argmax(np.abs(d)))
         assert wrongu._argmin_abs((a, b)) == int(np.argmin(np.abs(d)))
+
+
+@numba.njit(cache=True, inline="always")
+def ray_segment_from(terms, j, dx, dy):  # pragma: no cover - compiled
+    """``world.rays.ray_segment`` of segment ``j`` from ``segment_terms``' ``terms``, as
+    the scoring cast it one segment at a time before this round."""
+    px, py, ex, ey = terms[j, 0], terms[j, 1], terms[j, 2], terms[j, 3]
+    den = dx * ey - dy * ex
+    if den == 0.0:
+        return -1.0, -1.0
+    return terms[j, 4] / den, (px * dy - py * dx) / den
 
 
 @numba.njit(cache=True)

@@ -41,24 +41,13 @@ def segment_terms(segs, ox: float, oy: float):
 
 
 @numba.njit(cache=True, inline="always")
-def ray_segment_from(terms, j: int, dx: float, dy: float):
-    """:func:`ray_segment` of segment ``j`` from :func:`segment_terms`' ``terms`` (the
-    same numbers: the same operations, the direction-free ones made once)."""
-    px, py, ex, ey = terms[j, 0], terms[j, 1], terms[j, 2], terms[j, 3]
-    den = dx * ey - dy * ex
-    if den == 0.0:
-        return -1.0, -1.0
-    return terms[j, 4] / den, (px * dy - py * dx) / den
-
-
-@numba.njit(cache=True, inline="always")
 def nearest_segment_from(terms, dx: float, dy: float):
     """The nearest hit of the ray along ``(dx, dy)`` on the segments of
     :func:`segment_terms`' ``terms``: ``(t, j, s)`` of the first ``j`` of least ``t`` among
-    those :func:`ray_segment_from` gives ``t >= 0`` and ``0 <= s <= 1``; ``(inf, -1, 0)``
-    where it hits none. The same numbers as that loop: ``s`` is divided out only for a
-    ``t`` that would be the nearest yet (the conditions are all tested, in another
-    order)."""
+    the segments :func:`ray_segment` hits (``t >= 0``, ``0 <= s <= 1``, the same operations
+    with the direction-free ones made once); ``(inf, -1, 0)`` where it hits none. ``s`` is
+    divided out only for a ``t`` that would be the nearest yet (the conditions are all
+    tested, in another order)."""
     best = np.inf
     bj = -1
     bs = 0.0
@@ -66,7 +55,7 @@ def nearest_segment_from(terms, dx: float, dy: float):
         px, py, ex, ey, num = terms[j, 0], terms[j, 1], terms[j, 2], terms[j, 3], terms[j, 4]
         den = dx * ey - dy * ex
         if den == 0.0:
-            continue  # parallel: ray_segment_from's (-1, -1), no hit
+            continue  # parallel: ray_segment's (-1, -1), no hit
         t = num / den
         if not (t >= 0.0 and t < best):
             continue
