@@ -54,6 +54,10 @@ def register(sub) -> None:
     p = sub.add_parser("eval", help="run a Monte Carlo evaluation campaign",
                        description=DESCRIPTION, epilog=EPILOG,
                        formatter_class=RawDisturbanceHelp)
+    p.add_argument("--config", action="append", type=nonempty, default=None, metavar="SPEC",
+                   help="configuration: a preset (default, paper, realistic) or a TOML file; "
+                        "repeat to compare several side by side on the same starts (default: "
+                        "default)")
     p.add_argument("--scenarios", default=None, metavar="LIST",
                    help="comma-separated start families from front, side, behind, "
                         "harbour, mission (default: front,side,behind)")
@@ -61,13 +65,11 @@ def register(sub) -> None:
                    help="episodes per configuration and scenario, >= 1 (default 20)")
     p.add_argument("--seed", type=int, default=None, metavar="S",
                    help="campaign seed, >= 0; episode seeds derive from it (default 0)")
-    p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="worker processes, >= 1 (default: all cores, os.cpu_count()); "
-                        "1 runs episodes in this process")
-    p.add_argument("--config", action="append", type=nonempty, default=None, metavar="SPEC",
-                   help="configuration: a preset (default, paper, realistic) or a TOML file; "
-                        "repeat to compare several side by side on the same starts (default: "
-                        "default)")
+    p.add_argument("--faults", default=None, metavar="NAME[,NAME...]",
+                   help="one campaign condition per named fault: every configuration runs "
+                        "again as CONFIG+NAME with that fault, drawn per episode from its "
+                        "seed (start time, thruster); the summary gets one row per fault "
+                        "and family (docs/faults.md); give it again with --resume")
     dock = p.add_mutually_exclusive_group()
     dock.add_argument("--dock", nargs=3, type=finite_float, default=None,
                       metavar=("X", "Y", "YAW"),
@@ -78,12 +80,6 @@ def register(sub) -> None:
                            "within 50 m of the origin, any yaw")
     p.add_argument("--duration", type=finite_float, default=None, metavar="S",
                    help="episode time limit [s] (default: the configuration's sim.duration)")
-    p.add_argument("--out", type=nonempty, default=None, metavar="DIR",
-                   help="campaign directory (default runs/eval-<timestamp>)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the interrupted campaign in --out DIR without re-running "
-                        "its finished episodes; options not given are taken from the "
-                        "campaign, options given must match it")
     p.add_argument("--oracle-dock", action="store_true", default=None,
                    help="ablation: the controller gets the true dock pose, not the perceived "
                         "one")
@@ -94,6 +90,12 @@ def register(sub) -> None:
     p.add_argument("--hold-after", type=finite_float, default=None, metavar="S",
                    help="keep simulating S seconds after a successful hold and report "
                         "left_berth (default 0)")
+    p.add_argument("--out", type=nonempty, default=None, metavar="DIR",
+                   help="campaign directory (default runs/eval-<timestamp>)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted campaign in --out DIR without re-running "
+                        "its finished episodes; options not given are taken from the "
+                        "campaign, options given must match it")
     p.add_argument("--record", action="store_true",
                    help="also record every episode run now as a ROS 2-typed MCAP file, "
                         "DIR/episodes/<config>_<family>_seed<seed>.mcap (docs/outputs.md; "
@@ -101,11 +103,9 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true",
                    help="no progress line on stderr (the summary table still goes to "
                         "stdout)")
-    p.add_argument("--faults", default=None, metavar="NAME[,NAME...]",
-                   help="one campaign condition per named fault: every configuration runs "
-                        "again as CONFIG+NAME with that fault, drawn per episode from its "
-                        "seed (start time, thruster); the summary gets one row per fault "
-                        "and family (docs/faults.md); give it again with --resume")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="worker processes, >= 1 (default: all cores, os.cpu_count()); "
+                        "1 runs episodes in this process")
     add_executor_flags(p)
     p.set_defaults(func=main, flag_names=FLAG_NAMES)
 

@@ -146,31 +146,33 @@ def register(sub) -> None:
                         "behind the berth, pilings in the approach), drawn from the episode "
                         "seed as the harbour scenario draws them (docs/evaluation.md)")
     add_disturbance_flags(p, "from the episode seed, as eval draws it for that seed")
-    p.add_argument("--out", type=nonempty, default=None,
-                   help="output folder (default runs/<timestamp>)")
-    p.add_argument("--animate", action="store_true",
-                   help="also write run.gif (2D top view with the scan, the dock estimate and "
-                        "the best rollouts)")
-    p.add_argument("--gif-speed", type=finite_float, default=5.0, metavar="X",
-                   help="run.gif plays X times faster than real time (default 5)")
-    p.add_argument("--record", type=nonempty, default=None, metavar="FILE",
-                   help="also record the episode as a ROS 2-typed MCAP file (.mcap; a "
-                        "relative name is resolved in --out); see docs/outputs.md")
-    p.add_argument("--gui", action="store_true",
-                   help="open the PyBullet GUI (needs --backend pybullet and a display)")
-    p.add_argument("--video", type=nonempty, default=None, metavar="FILE",
-                   help="record the PyBullet scene (.gif via Pillow, .mp4 with the video "
-                        "extra; a relative name is resolved in --out); needs --backend "
-                        "pybullet")
-    p.add_argument("--quiet", action="store_true",
-                   help="print only the metrics table (no progress, no compile notice)")
-    p.add_argument("--docks", type=nonempty, default=None, metavar="FILE",
-                   help="dock database TOML ([[docks]] id, pose, width, depth): run a docking "
-                        "request (stage, detect, approach, retry) to --dock-id; --dock is then "
-                        "where that berth really is; also writes events.jsonl "
-                        "(docs/procedure.md)")
-    p.add_argument("--dock-id", type=nonempty, default=None, metavar="ID",
-                   help="the berth of --docks to dock in (an id not in it: error_code 901)")
+    out = p.add_argument_group("outputs (docs/outputs.md)")
+    out.add_argument("--out", type=nonempty, default=None, metavar="DIR",
+                     help="output folder (default runs/<timestamp>)")
+    out.add_argument("--quiet", action="store_true",
+                     help="print only the metrics table (no progress, no compile notice)")
+    out.add_argument("--animate", action="store_true",
+                     help="also write run.gif (2D top view with the scan, the dock estimate "
+                          "and the best rollouts)")
+    out.add_argument("--gif-speed", type=finite_float, default=5.0, metavar="X",
+                     help="run.gif plays X times faster than real time (default 5)")
+    out.add_argument("--record", type=nonempty, default=None, metavar="FILE",
+                     help="also record the episode as a ROS 2-typed MCAP file (.mcap; a "
+                          "relative name is resolved in --out)")
+    out.add_argument("--gui", action="store_true",
+                     help="open the PyBullet GUI (needs --backend pybullet and a display)")
+    out.add_argument("--video", type=nonempty, default=None, metavar="FILE",
+                     help="record the PyBullet scene (needs --backend pybullet): .gif via "
+                          "Pillow, .mp4 with the video extra; a relative name is in --out")
+    request = p.add_argument_group("a docking request (docs/procedure.md)")
+    request.add_argument("--docks", type=nonempty, default=None, metavar="FILE",
+                         help="dock database TOML ([[docks]] id, pose, width, depth): run a "
+                              "docking request (stage, detect, approach, retry) to --dock-id; "
+                              "--dock is then where that berth really is; also writes "
+                              "events.jsonl")
+    request.add_argument("--dock-id", type=nonempty, default=None, metavar="ID",
+                         help="the berth of --docks to dock in (an id not in it: error_code "
+                              "901)")
     p.add_argument("--fault", action="append", default=None, metavar="NAME[@T]",
                    help="inject a named fault (repeatable), at T seconds or at a time drawn "
                         "from the episode seed: thruster-loss, thruster-stuck, "

@@ -51,29 +51,29 @@ def register(sub) -> None:
                    help="search-space TOML (required for a new study; docs/scaling.md)")
     p.add_argument("--out", type=nonempty, default=None, metavar="DIR",
                    help="study folder (default runs/tune-<timestamp>)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the study in --out DIR (its space, storage and seed)")
     p.add_argument("--trials", type=int, default=20, metavar="N",
                    help="trials the study holds when done, all sessions and machines "
                         "together (default 20)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="sampler seed (default 0); the campaign seed is the space's")
-    p.add_argument("--storage", type=nonempty, default=None, metavar="URL",
-                   help="Optuna storage: an RDB URL (sqlite:///study.db, postgresql://...) "
-                        "or journal:PATH (default: DIR/journal.log)")
-    p.add_argument("--study-name", type=nonempty, default=None, metavar="NAME",
-                   help="study name in the storage (default mppidock)")
+    p.add_argument("--startup-trials", type=int, default=5, metavar="K",
+                   help="random trials before the TPE sampler models the results "
+                        "(default 5; the base configuration, trial 0, counts)")
     p.add_argument("--pruner", choices=("bound", "none"), default="bound",
                    help="bound (default): stop a trial once it cannot beat the best "
                         "finished one; none: run every trial to the end")
     p.add_argument("--prune-after", type=int, default=None, metavar="K",
                    help="episodes a trial runs before it may be pruned (default: one per "
                         "family)")
-    p.add_argument("--startup-trials", type=int, default=5, metavar="K",
-                   help="random trials before the TPE sampler models the results "
-                        "(default 5; the base configuration, trial 0, counts)")
+    p.add_argument("--storage", type=nonempty, default=None, metavar="URL",
+                   help="Optuna storage: an RDB URL (sqlite:///study.db, postgresql://...) "
+                        "or journal:PATH (default: DIR/journal.log)")
+    p.add_argument("--study-name", type=nonempty, default=None, metavar="NAME",
+                   help="study name in the storage (default mppidock)")
     p.add_argument("--workers", type=int, default=1, metavar="W",
                    help="episodes of a trial at once (default 1: in this process)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the study in --out DIR (its space, storage and seed)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     add_executor_flags(p)
     p.set_defaults(func=main, flag_names=FLAG_NAMES)

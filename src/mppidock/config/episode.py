@@ -58,16 +58,22 @@ class Config:
     """Everything an episode needs; ``dock`` gives the nominal berth dimensions (perception
     and the world share them) and the default dock pose."""
 
+    # the configuration's name: the preset's, or the TOML file's (docs/outputs.md, config_name)
     name: str = "default"
+    # the controller's vessel model: hull, damping, thrusters (docs/model.md)
     vessel: VesselParams = dataclasses.field(default_factory=VesselParams)
+    # how the simulated plant differs: integrator, thruster lag, rate limit (docs/model.md)
     plant: PlantOptions = dataclasses.field(default_factory=PlantOptions)
-    dock: DockConfig = dataclasses.field(default_factory=DockConfig)
-    lidar: LidarConfig = dataclasses.field(default_factory=LidarConfig)
-    sim: SimConfig = dataclasses.field(default_factory=SimConfig)
+    dock: DockConfig = dataclasses.field(default_factory=DockConfig)  # the U (docs/model.md)
+    lidar: LidarConfig = dataclasses.field(default_factory=LidarConfig)  # docs/perception.md
+    sim: SimConfig = dataclasses.field(default_factory=SimConfig)  # timing (docs/outputs.md)
+    # dock detection and tracking (docs/perception.md)
     perception: Any = dataclasses.field(default_factory=_default_perception)
-    mppi: MPPIConfig = dataclasses.field(default_factory=MPPIConfig)
-    cost: CostConfig = dataclasses.field(default_factory=CostConfig)
+    mppi: MPPIConfig = dataclasses.field(default_factory=MPPIConfig)  # docs/mppi.md
+    cost: CostConfig = dataclasses.field(default_factory=CostConfig)  # docs/costs.md
+    # obstacles in the world, for the simulator and the metrics only (docs/model.md)
     world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
+    # LiDAR obstacle map, clearance, search (docs/costs.md, "Obstacles")
     avoid: AvoidConfig = dataclasses.field(default_factory=AvoidConfig)
     # own-ship navigation from sensors (docs/navigation.md; off: the true state is read)
     navigation: Any = dataclasses.field(default_factory=_default_navigation)

@@ -86,11 +86,11 @@ class PerceptionConfig:
     tls_sigma_floor: float = 0.02  # m, floor on a fit's residual sigma in the weights (chosen)
     # -, inflation of the TLS heading variance in the reported covariance (calibrated on the
     # benchmark sweep: uninflated, only 78% of heading errors fell within 2 sigma)
-    theta_var_scale: float = 2.5
+    theta_var_scale: float = 2.5  # -
     # --- U identification (nominal dims come from DockConfig) ---
     # rad, walls this close in direction are parallel (or perpendicular); widened to 3 sigma
     # of the fitted directions for short walls, at most 2.5 x
-    parallel_tol: float = math.radians(10.0)
+    parallel_tol: float = math.radians(10.0)  # rad
     width_tol: float = 0.4  # m, |separation - width| allowed for a side pair (chosen)
     length_tol: float = 0.6  # m, a wall may be this much longer than nominal (chosen)
     single_wall_min_length: float = 3.0  # m, a wall seen alone must show 3/4 of 4 m (chosen)
@@ -103,7 +103,7 @@ class PerceptionConfig:
     # side starts (they begin their approach on a single-wall reading) and a single scan at
     # 50 % dropout found the berth in 83.5 % of views instead of 98 % (docs/perception.md,
     # "Single-wall readings: `report_min_walls`")
-    report_min_walls: int = 1
+    report_min_walls: int = 1  # walls
     corner_tol: float = 0.8  # m, back wall end to side wall line distance allowed (chosen)
     extent_prior_sigma: float = 0.3  # m, sigma of an along-wall position taken from extents
     # --- ray-consistency scoring of a hypothesis (model U cast along the scan's beams) ---
@@ -113,63 +113,63 @@ class PerceptionConfig:
     score_end_margin: float = 0.3  # m, see-through within this of a wall end is not counted
     score_contra_weight: float = 2.0  # -, a see-through beam costs this many supports
     # m, the footprint checked for returns grows by this beyond the open face (chosen)
-    intrude_margin: float = 0.5
+    intrude_margin: float = 0.5  # m
     intrude_tol: float = 0.35  # m, returns this clear of all walls are intruders (3.5 sigma)
     # m, intruders this near the open-face line lie across the entrance ("blocked"; 3 sigma)
-    open_face_band: float = 0.3
+    open_face_band: float = 0.3  # m
     score_block_weight: float = 4.0  # -, a blocked return counts this many contradictions
     max_blocked: int = 10  # blocked returns that rule a reading out (chosen: 1/2 min_support)
     min_support: int = 20  # beams that must agree with the accepted hypothesis (chosen)
     # -, contradictions / (support + contradictions) allowed. Measured on the benchmark sweep:
     # true detections <= 0.02 (99th percentile 0.003), dock-like clutter >= 0.17
-    max_contra_ratio: float = 0.08
+    max_contra_ratio: float = 0.08  # -
     hypothesis_keep_ratio: float = 0.7  # -, alternatives scoring >= this x best are kept
     # --- long straight structures (quays, piers: longer than any wall of the U) ---
     # m, a structure this far inside the walls' inner faces is in the berth's open water
     # (chosen: 2.5 sigma_range, clear of a quay collinear with the back wall's inner face)
-    structure_margin: float = 0.25
+    structure_margin: float = 0.25  # m
     # m, returns of a structure this near the U's outline (outer faces) show it through the
     # berth (chosen: less than the least gap, 1 m, between a side wall and a boat moored
     # beside it in the harbour family, docs/evaluation.md)
-    structure_extend: float = 0.9
+    structure_extend: float = 0.9  # m
     # returns of a structure needed near the open water to rule a reading out (chosen)
-    structure_min_returns: int = 5
+    structure_min_returns: int = 5  # returns
     # m, an unbroken straight surface along a wall of the U that reaches this far beyond
     # the wall's ends (both together) rules the reading out: a U of another size (issue 11:
     # a U with its width or depth off by 1.5 m or more is not the berth; docs/perception.md,
     # "A wall of the U ends at its corners")
-    runon_min: float = 1.5
+    runon_min: float = 1.5  # m
     # a wall of the U seen through (returns beyond it; missing returns too where no dropout
     # is measured) on this many beams, more than wall_through_ratio of that wall's support
     # + see-through, rules the reading out: the nominal wall reaches past the real one's
     # end (chosen: half min_support; a tenth of the wall's evidence, where a U 1.5 m
     # narrower read on its corner gave 12-30 %; docs/perception.md, "A wall of the U ends
     # at its corners")
-    wall_through_min: int = 10
-    wall_through_ratio: float = 0.1
+    wall_through_min: int = 10  # beams
+    wall_through_ratio: float = 0.1  # -
     # --- measured sensor quality (docs/perception.md, "Noise and missing returns") ---
     # m, the range noise sigma the tolerances above are written for (the paper's sensor)
-    range_sigma: float = 0.1
+    range_sigma: float = 0.1  # m
     # -, the range noise is measured on every scan (robust spread of the residuals of local
     # line fits); once it exceeds range_sigma by this factor, every range tolerance (inlier
     # band, support band, intruder / open-face bands, corner exclusion) is scaled by
     # measured / range_sigma (chosen: 25 % above, well clear of the estimate's own scatter,
     # ~3 % on a dense scan, so a sensor as configured keeps the tolerances as written)
-    noise_adapt_ratio: float = 1.25
+    noise_adapt_ratio: float = 1.25  # -
     noise_min_samples: int = 50  # local fits needed to trust the measurement (chosen)
     # -, measured dropout (beams without a return between two returns of one surface) below
     # this is taken as none (chosen: isolated misses of a clean scan)
-    dropout_floor: float = 0.02
+    dropout_floor: float = 0.02  # -
     # beams between two returns of one surface needed to measure the dropout (chosen: a far
     # dock shows ~60 returns; a clean scan has no isolated misses to mistake for dropout)
-    dropout_min_samples: int = 15
+    dropout_min_samples: int = 15  # beams
     # -, when more than this fraction of the returns is isolated (no return of a similar range
     # within 2 beams: spray, rain), isolated returns are left out as unknown (chosen: clean
     # scans of the benchmark have at most 1 %; a piling 0.2 m across shows 4 beams at 30 m)
-    spray_floor: float = 0.02
+    spray_floor: float = 0.02  # -
     # -, a hypothesis' missing returns on predicted walls are excused up to this many times
     # what the measured dropout explains given its support, p / (1 - p) x support
-    dropout_excuse: float = 1.5
+    dropout_excuse: float = 1.5  # -
     # --- tracker (constant pose; the dock is static in the world frame) ---
     track_q_pos: float = 0.01  # m / sqrt(s), process noise of the center (chosen: static)
     track_q_theta: float = math.radians(0.2)  # rad / sqrt(s), process noise of the heading
@@ -177,21 +177,21 @@ class PerceptionConfig:
     track_reinit_after: int = 3  # consecutive gated-out full detections that re-start the track
     # readings kept alive by the tracker (the primary + alternatives, each re-scored on every
     # scan; chosen: the four headings of a U whose width equals its depth)
-    track_max_modes: int = 4
+    track_max_modes: int = 4  # readings
     # consecutive scans contradicting the tracked reading (see uscore.contradicted) after which
     # an uncontradicted alternative takes over / an alternative is dropped (chosen: 0.6 s at
     # 5 Hz, as track_reinit_after: one or two odd scans do not move the track)
-    track_switch_after: int = 3
+    track_switch_after: int = 3  # scans
     # Of readings the scans cannot tell apart, the primary is the one whose berth the vessel
     # reaches by the shortest path (see tracker.approach_length): its approach shows the
     # truth soonest and costs least if wrong. m, the U's outline grows by this for that path
     # (the hull's half diagonal, 0.56 m, rounded up)
-    track_approach_margin: float = 0.6
+    track_approach_margin: float = 0.6  # m
     # m, another reading takes over only when its path is this much shorter (hysteresis:
     # the choice does not flip back and forth as the vessel moves). Measured on 25 side + 25
     # behind starts (eval seed 0): 1.0 m and 2.0 m gave the same side times, 2.0 m docked
     # behind starts 4 s sooner on average (less switching between the two side readings)
-    track_nearest_hysteresis: float = 2.0
+    track_nearest_hysteresis: float = 2.0  # m
     # ... unless the scans tell them apart: a reading that scored highest on
     # track_evidence_share of the scans that showed it and another live reading (at least
     # track_evidence_min of them) is the primary, the scans' weight fading with a time
@@ -201,22 +201,22 @@ class PerceptionConfig:
     # (docs/perception.md, "Ambiguous views and the tracker")
     # (faded count: 5 scans in a row count 1 + k + ... + k^4 = 4.62 with k = exp(-1/25), so
     # 4.5 is "5 scans"; 5.0 needed 6). Scans on which no reading leads (a tie) do not count
-    track_evidence_min: float = 4.5
-    track_evidence_share: float = 0.8
-    track_evidence_scans: float = 25.0
+    track_evidence_min: float = 4.5  # scans (faded count)
+    track_evidence_share: float = 0.8  # -
+    track_evidence_scans: float = 25.0  # scans
     # -, a reading leads a scan by scoring this fraction of the scan's best score above every
     # other reading shown, at least one beam and at most tracker.LEAD_BEAMS (2). Chosen
     # between the two measured views: from afar (best score 80-330) the true reading's
     # one-beam lead is kept over the drive (0.3-1.2 %); up close (~730) a one-beam lead is
     # the beams' rounding at the walls' ends (0.14 %); docs/perception.md, "Evidence across
     # scans"
-    track_evidence_lead_ratio: float = 0.003
+    track_evidence_lead_ratio: float = 0.003  # -
     # The tracker remembers scans taken this far apart (m, sensor travel) ...
-    track_keyframe_spacing: float = 1.0
+    track_keyframe_spacing: float = 1.0  # m
     # ... up to this many (the last ~15 m of the path; chosen): a reading that first appears
     # later (a wall seen edge-on leaves it uncontradicted) is checked against them and not
     # kept if earlier views contradict it
-    track_keyframes: int = 15
+    track_keyframes: int = 15  # scans
     track_stale_after_s: float = 0.5  # s, an estimate older than this is stale (2.5 scans @ 5 Hz)
     track_quality_decay_s: float = 10.0  # s, quality decays as exp(-age / this)
     # --- the paper's chain (method="paper") ---

@@ -25,19 +25,6 @@ from mppidock.world.frames import wrap_angle_scalar
 from mppidock.world.geometry import World
 
 
-@numba.njit(cache=True)
-def _held_mean(cmd: np.ndarray, n: int) -> np.ndarray:
-    """Mean of ``cmd`` held over ``n`` sub-steps, summed sub-step by sub-step as the
-    lagged / rate-limited loop of :meth:`Simulator.step` sums them (the same numbers)."""
-    out = np.zeros(cmd.shape[0])
-    for _ in range(n):
-        for i in range(cmd.shape[0]):
-            out[i] += cmd[i]
-    for i in range(cmd.shape[0]):
-        out[i] /= n
-    return out
-
-
 @dataclass(frozen=True)
 class Observation:
     """What one simulator step returns.
@@ -64,6 +51,19 @@ class Observation:
     scan: Scan | None
     clearance: float
     collided: bool
+
+
+@numba.njit(cache=True)
+def _held_mean(cmd: np.ndarray, n: int) -> np.ndarray:
+    """Mean of ``cmd`` held over ``n`` sub-steps, summed sub-step by sub-step as the
+    lagged / rate-limited loop of :meth:`Simulator.step` sums them (the same numbers)."""
+    out = np.zeros(cmd.shape[0])
+    for _ in range(n):
+        for i in range(cmd.shape[0]):
+            out[i] += cmd[i]
+    for i in range(cmd.shape[0]):
+        out[i] /= n
+    return out
 
 
 class Simulator:
