@@ -5,7 +5,8 @@ Usage: python benchmarks/closed_loop.py [--scenario front] [--seeds 3] [--config
 Each episode is the one ``mppidock run --scenario S --seed N [--config C]`` runs (the spec is
 built by the same code, ``mppidock.commands.run.build_spec``), so ``--scenario harbour``
 measures the harbour family: a harbour and a start drawn from each seed (docs/evaluation.md).
-Targets printed beside the median: 15x for the harbour family (issue 12), 20x otherwise.
+Targets printed beside the median: 15x for the harbour family (issue 12), 60x otherwise
+(issue 17; the earlier 20x of the first speed issue is long met).
 
 ``--cpu``: also the real-time factor on the process's CPU time (``time.process_time``) of
 each whole ``run_episode`` call, its start-up included, after a 2 s warm-up episode that
@@ -59,7 +60,7 @@ def main() -> None:
     except ValueError as exc:  # bad input: one line, exit 2, as mppidock's commands
         print(f"closed_loop.py: {exc}", file=sys.stderr)
         sys.exit(2)
-    target = 15 if args.scenario == "harbour" else 20
+    target = 15 if args.scenario == "harbour" else 60
     rtfs = []
     cpu_rtfs = []
     if args.cpu:
