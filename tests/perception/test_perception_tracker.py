@@ -204,3 +204,36 @@ def test_the_reading_the_scans_favour_is_held_over_the_nearer_one(r0, b0):
     est, _ = _arc_drive(dock, r0, b0, -1.0 if b0 > 0 else 1.0, 30, 0)
     assert err(est[-1], dock) < 0.1
     assert angle_error(est[-1].theta, 0.0) < math.radians(2.0)
+
+
+def test_keeps_its_berth_over_a_nearer_false_u_elsewhere():
+    """A harbour campaign failure (eval --scenarios harbour, seed 0, #23): starting 17 m
+    south of the berth, beside a gap between two moored boats whose ends and the quay make a
+    narrower U. The berth was tracked from the second scan; the gap's reading, 20 m away and
+    nearer the vessel, scored more beams on most scans and took over (the vessel held in
+    front of the gap until the time limit). Readings of two places are not rivals: the
+    scans' evidence and the nearest-approach rule choose only among readings whose U
+    footprints overlap."""
+    from mppidock.config import LidarConfig, VesselParams
+    from mppidock.sim.simulator import Simulator
+    from mppidock.world.geometry import Box, Circle, World
+
+    dock = DockConfig()
+    obstacles = (Box(13.16, -5.0, math.pi / 2, 60.0, 2.0), Box(11.30, 0.28, 0.0, 1.24, 3.41),
+                 Box(11.05, -11.03, 0.0, 1.80, 4.78), Box(11.40, -17.97, 0.0, 1.01, 3.14),
+                 Box(11.10, -23.96, 0.0, 1.90, 3.50), Box(11.21, -28.22, 0.0, 1.82, 2.70),
+                 Circle(-3.99, 1.46, 0.34))
+    sim = Simulator(World(dock=dock, obstacles=obstacles), VesselParams(), LidarConfig(), 7)
+    tracker = DockPerception(dock)
+    way = np.array([[4.72, -21.53, 0.63], [4.94, -20.57, 1.19], [5.00, -19.06, 1.36],
+                    [5.37, -17.67, 1.01]])
+    seen_gap = False
+    for s in np.linspace(0.0, 3.0, 140):
+        i = min(int(s), 2)
+        sim.reset(way[i] + (s - i) * (way[i + 1] - way[i]))
+        est = tracker.update(sim._scan())
+        seen_gap |= any(float(np.hypot(m[0][0] - 12.2, m[0][1] + 24.26)) < 1.0
+                        for m in tracker.modes[1:])
+    assert est.status != "none"
+    assert float(np.hypot(*(est.center - dock.pose[:2]))) < 0.5  # still the berth
+    assert seen_gap  # the gap's reading was there, an alternative mode

@@ -98,3 +98,27 @@ def test_approach_outline_kept_per_dock_size_and_margin():
     assert lb > ls and lm > ls
     assert approach_length(o, c, 0.0, small, 0.6) == ls  # cached outline, same number
     assert approach_length((math.nan, 0.0), c, 0.0, small, 0.6) == math.inf
+
+
+def test_evidence_compares_rival_readings_only():
+    from mppidock.perception.modes import add_evidence
+
+    def mode(x, y):
+        return Mode(x=np.array([x, y, 0.0]), p=np.eye(3), last=None, t_update=0.0)
+
+    near_a, near_b, far = mode(0.0, 0.0), mode(3.0, 2.0), mode(20.0, 0.0)
+    keep = math.exp(-1.0 / 25.0)
+    # the far reading scores most, but it is no rival of the other two: between those two
+    # near_a leads; far is compared with nothing
+    add_evidence([(near_a, 300.0), (near_b, 290.0), (far, 500.0)], lambda best: 1.0, keep,
+                 5.9)
+    assert (near_a.compared, near_a.top) == (1.0, 1.0)
+    assert (near_b.compared, near_b.top) == (1.0, 0.0)
+    assert (far.compared, far.top) == (0.0, 0.0)
+    # all rivals: the rule as it was (one best, one leader, every reading compared)
+    add_evidence([(near_a, 300.0), (near_b, 301.5)], lambda best: 1.0, keep, 5.9)
+    assert (near_a.compared, near_a.top) == (keep + 1.0, keep)
+    assert (near_b.compared, near_b.top) == (keep + 1.0, 1.0)
+    # a tie within the lead adds nothing
+    add_evidence([(near_a, 300.0), (near_b, 300.5)], lambda best: 1.0, keep, 5.9)
+    assert (near_a.compared, near_a.top) == (keep + 1.0, keep)

@@ -4,6 +4,7 @@ Part of :mod:`mppidock.config` (import from there)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,12 @@ class DockConfig:
     def pose(self) -> np.ndarray:
         """``(3,)`` world pose ``[x, y, yaw]`` of the dock center."""
         return np.array([self.x, self.y, self.yaw])
+
+    @property
+    def circumradius(self) -> float:
+        """[m] the U's circumradius about its center (to the outer wall corners)."""
+        t = self.wall_thickness
+        return math.hypot(self.depth / 2 + t, self.width / 2 + t)
 
 
 @dataclass(frozen=True)

@@ -93,8 +93,7 @@ def hull_obstacle_distance(states, field: ObstacleField, hull: np.ndarray) -> np
 
 def dock_radius(dock: DockConfig) -> float:
     """[m] the nominal U's circumradius about its center (to the outer wall corners)."""
-    t = dock.wall_thickness
-    return math.hypot(dock.depth / 2 + t, dock.width / 2 + t)
+    return dock.circumradius
 
 
 def explained(points: np.ndarray, dock_pose, dock: DockConfig, tol: float) -> np.ndarray:

@@ -86,6 +86,11 @@ class Mode:
     def same(self, other: Mode) -> bool:
         return self.same_pose(other.x)
 
+    def rival(self, other: Mode, reach: float) -> bool:
+        """Whether ``other`` reads the same structure: its center nearer than ``reach`` [m]
+        (two circumradii of the U: the two footprints overlap)."""
+        return math.hypot(other.x[0] - self.x[0], other.x[1] - self.x[1]) < reach
+
     def same_pose(self, x: np.ndarray) -> bool:
         return same_reading(self.x, float(self.x[2]), x, float(x[2]))
 
@@ -104,4 +109,26 @@ class Mode:
         self.confirmed = self.confirmed or unambiguous
 
 
-__all__ = ["Mode", "sanitize"]
+def add_evidence(shown, lead, keep: float, reach: float) -> None:
+    """One scan's evidence between the readings it shows: ``shown`` its ``(mode, score)``
+    pairs (docs/perception.md, "Evidence across scans"). Each reading is compared with its
+    rivals (:meth:`Mode.rival` within ``reach``) only: readings of two places (a berth and a
+    gap between moored boats 20 m nearer) are both consistent with the scan, and the nearer
+    one scores more beams for being nearer, not for being right. Among a reading and its
+    rivals the one whose score leads every other by ``lead(best)`` beams leads the scan; a
+    tie tells them no more apart than a single scan does and adds nothing. Otherwise the
+    reading's ``compared`` count gains one and its ``top`` count one if it led, both faded
+    by ``keep`` first."""
+    for m, _ in shown:
+        rivals = [(k, score) for k, score in shown if k is m or m.rival(k, reach)]
+        if len(rivals) < 2:
+            continue
+        best = max(score for _, score in rivals)
+        leaders = [k for k, score in rivals if score > best - lead(best)]
+        if len(leaders) > 1:
+            continue
+        m.compared = m.compared * keep + 1.0
+        m.top = m.top * keep + (1.0 if leaders == [m] else 0.0)
+
+
+__all__ = ["Mode", "add_evidence", "sanitize"]

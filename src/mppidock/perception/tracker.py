@@ -55,7 +55,7 @@ from mppidock.perception.approach import approach_length
 from mppidock.perception.config import PerceptionConfig
 from mppidock.perception.detector import detect_dock, pose_contradicted, prepare_scan
 from mppidock.perception.estimate import DockEstimate, entry_point
-from mppidock.perception.modes import Mode, sanitize, wrap_scalar
+from mppidock.perception.modes import Mode, add_evidence, sanitize, wrap_scalar
 from mppidock.perception.prior import Prior
 
 _DEFAULT = PerceptionConfig()
@@ -249,15 +249,9 @@ class DockPerception:
                     m.consistent += 1
                     if int(np.count_nonzero(h.wall_support >= cfg.min_support // 2)) >= 2:
                         shown.append((m, float(h.score)))
-        if len(shown) > 1:  # the evidence between the readings (see _prefer_nearest)
-            best = max(score for _, score in shown)
-            leaders = [m for m, score in shown if score > best - self._lead(best)]
-            if len(leaders) > 1:
-                return  # a tie tells the readings no more apart than a single scan does
-            keep = math.exp(-1.0 / cfg.track_evidence_scans)
-            for m, _ in shown:
-                m.compared = m.compared * keep + 1.0
-                m.top = m.top * keep + (1.0 if leaders == [m] else 0.0)
+        if len(shown) > 1:  # the evidence between rival readings (see _prefer_nearest)
+            add_evidence(shown, self._lead, math.exp(-1.0 / cfg.track_evidence_scans),
+                         2.0 * self.dock.circumradius)
 
     def _lead(self, best: float) -> float:
         """Beams by which a reading must score above every other one shown to lead a scan
@@ -398,7 +392,10 @@ class DockPerception:
         prim = self._modes[0]
         if prim.strikes or len(self._modes) < 2 or not np.all(np.isfinite(origin)):
             return
-        cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0]
+        # only a rival reading of the primary's structure (the berth elsewhere is not
+        # preferred for scoring more beams from nearer, nor for a shorter approach)
+        cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0
+                 and m.rival(prim, 2.0 * self.dock.circumradius)]
         better = [m for m in cands if self._favoured(m)]
         if better:  # the scans tell the readings apart (even one fused unambiguously)
             self._promote(max(better, key=lambda m: m.top / m.compared))
@@ -410,9 +407,9 @@ class DockPerception:
             self._promote(cands[best])
 
     def _favoured(self, m: Mode) -> bool:
-        """Whether the recent scans favour ``m`` over the other live readings: it scored
-        highest on ``track_evidence_share`` of the (faded) scans that compared it with
-        another, over at least ``track_evidence_min`` (faded) such scans."""
+        """Whether the recent scans favour ``m`` over its rivals (:meth:`Mode.rival`): it
+        scored highest on ``track_evidence_share`` of the (faded) scans that compared it
+        with another, over at least ``track_evidence_min`` (faded) such scans."""
         cfg = self.config
         return m.compared >= cfg.track_evidence_min and m.top >= cfg.track_evidence_share * \
             m.compared
