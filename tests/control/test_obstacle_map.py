@@ -363,3 +363,33 @@ def test_the_compiled_evidence_update_is_the_cell_by_cell_one():
         # the hit cells: those that gained evidence, each once
         assert np.unique(hits).size == hits.size
         assert np.array_equal(np.sort(hits), np.flatnonzero(E > E0))
+
+
+def test_the_blank_map_shortcut_gives_the_same_grids():
+    """``blank`` (every evidence value 0, as in empty water): with no hit the rays mark
+    ``seen`` directly and the pass over the grid is skipped; with a hit the scan takes the
+    full update. Both leave the grids the cell-by-cell update leaves."""
+    from mppidock.control.obstacle_grid import _update_evidence
+
+    rng = np.random.default_rng(5)
+    n_beams = 720
+    angles = -math.pi + 2 * math.pi * np.arange(n_beams) / n_beams
+    for with_hits, decay in ((False, 1.0), (False, 0.97), (True, 0.97)):
+        E = np.full((90, 80), 0.0)
+        seen = rng.random(E.shape) < 0.3
+        ranges = rng.uniform(0.2, 14.0, n_beams)
+        ranges[rng.random(n_beams) < 0.3] = np.inf
+        sx, sy, psi = 10.3, 12.1, 0.7
+        ok = np.isfinite(ranges) & with_hits
+        hx = sx + ranges[ok] * np.cos(psi + angles[ok])
+        hy = sy + ranges[ok] * np.sin(psi + angles[ok])
+        args = (0.1, -0.2, 0.25, 3, hx, hy, sx, sy, psi, angles, ranges, 15.0, 3, 0.5, 1.0,
+                5.0, 0.7, decay)
+        Ew, seen_w = E.copy(), seen.copy()
+        _evidence_reference(Ew, seen_w, *args)
+        mark = np.zeros(E.shape, dtype=np.uint8)
+        hits = _update_evidence(E, mark, seen, *args, True)
+        assert np.array_equal(E, Ew) and np.array_equal(seen, seen_w)
+        assert not mark.any()
+        assert (hits.size > 0) == with_hits
+        assert seen.sum() > seen_w.size * 0.3  # the rays did mark cells

@@ -16,7 +16,8 @@ import numpy as np
 
 @numba.njit(cache=True)
 def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
-                     max_range, every, margin, gain, max_level, free_factor, decay=1.0):
+                     max_range, every, margin, gain, max_level, free_factor, decay=1.0,
+                     blank=False):
     """One scan's evidence: all evidence times ``decay`` (the fade since the last scan),
     then the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped at ``max_level``),
     then every cell a freeing ray passes through and no return hit keeps ``free_factor`` of
@@ -34,7 +35,12 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
     in the rays' loop and cost 1.3 ms more). A ray's samples on the grid are a prefix of
     them (:func:`_ray_prefix`), marked without a bounds test. Each ray's cells are computed
     in one loop, which vectorises, and marked in a second (measured on harbour scans: 1.1 ->
-    0.57 ms per call; the same grids and hits bit for bit)."""
+    0.57 ms per call; the same grids and hits bit for bit).
+
+    ``blank``: the caller knows every evidence value is 0 on entry (no return has ever been
+    a hit: empty water). With no hit in this scan either, fading and freeing leave every
+    value 0 (0 times a finite factor), so the rays mark ``seen`` directly and the pass over
+    the grid is skipped: the same grids."""
     nx, ny = E.shape
     Ef = E.ravel()
     Mf = mark.ravel()
@@ -61,6 +67,7 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
                 Vf[c] = True
                 hits[nh] = c
                 nh += 1
+    direct = blank and nh == 0  # nothing to fade or free: only seen changes
     for b in range(0, angles.shape[0], every):
         r = ranges[b]
         if not math.isfinite(r):
@@ -79,9 +86,15 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
         for m in range(stop):
             i, j = _ray_cell(sx, sy, m, h, dx, dy, ox, oy, inv, pow2)
             cells[m] = i * ny + j
+        if direct:
+            for m in range(stop):
+                Vf[cells[m]] = True
+            continue
         for m in range(stop):
             c = cells[m]
             Mf[c] |= 2 if Mf[c] == 0 else 0
+    if direct:
+        return hits[:0].copy()
     for c in range(Ef.shape[0]):
         mk = Mf[c]
         e = Ef[c]

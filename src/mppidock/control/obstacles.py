@@ -164,6 +164,7 @@ class ObstacleMap:
         n = int(round(2 * cfg.half_extent / cfg.cell)) + 1
         # np.full, not np.zeros: every page written now (docs/costs.md, "Speed round 5")
         self.E = np.full((n, n), 0.0)
+        self._blank = True  # every evidence value 0 (no hit yet): _update_evidence's shortcut
         self._mark = np.zeros((n, n), dtype=np.uint8)
         self.x0 = x - cfg.half_extent
         self.y0 = y - cfg.half_extent
@@ -258,7 +259,9 @@ class ObstacleMap:
                                 float(pose[0]), float(pose[1]), float(pose[2]),
                                 np.asarray(scan.angles, float), np.asarray(scan.ranges, float),
                                 float(scan.max_range), cfg.free_every, cfg.free_margin,
-                                cfg.hit_gain, cfg.max_level, cfg.free_factor, decay)
+                                cfg.hit_gain, cfg.max_level, cfg.free_factor, decay,
+                                self._blank)
+        self._blank = self._blank and hits.size == 0
         # The occupied cells: E >= occupied_level. The mask held exactly those before this
         # scan (the explained ones were zeroed), and only the hit cells gained evidence (the
         # decay and the freeing keep a fraction of at most 1, AvoidConfig), so only those
