@@ -208,12 +208,12 @@ def test_the_reading_the_scans_favour_is_held_over_the_nearer_one(r0, b0):
 
 def test_keeps_its_berth_over_a_nearer_false_u_elsewhere():
     """A harbour campaign failure (eval --scenarios harbour, seed 0, #23): starting 17 m
-    south of the berth, beside a gap between two moored boats whose ends and the quay make a
-    narrower U. The berth was tracked from the second scan; the gap's reading, 20 m away and
-    nearer the vessel, scored more beams on most scans and took over (the vessel held in
-    front of the gap until the time limit). Readings of two places are not rivals: the
-    scans' evidence and the nearest-approach rule choose only among readings whose U
-    footprints overlap."""
+    south of the berth, beside a moored boat whose side and end read as two walls of a U
+    (the rest of it inside the quay). The berth was tracked from the second scan; the
+    boat's reading, 20 m away and nearer the vessel, scored more beams on most scans and
+    took over (the vessel held in front of the boat until the time limit). Readings of two
+    places are not rivals: the scans' evidence and the nearest-approach rule choose only
+    among readings whose U footprints overlap."""
     from mppidock.config import LidarConfig, VesselParams
     from mppidock.sim.simulator import Simulator
     from mppidock.world.geometry import Box, Circle, World
@@ -227,13 +227,13 @@ def test_keeps_its_berth_over_a_nearer_false_u_elsewhere():
     tracker = DockPerception(dock)
     way = np.array([[4.72, -21.53, 0.63], [4.94, -20.57, 1.19], [5.00, -19.06, 1.36],
                     [5.37, -17.67, 1.01]])
-    seen_gap = False
+    seen_boat = False
     for s in np.linspace(0.0, 3.0, 140):
         i = min(int(s), 2)
         sim.reset(way[i] + (s - i) * (way[i + 1] - way[i]))
         est = tracker.update(sim._scan())
-        seen_gap |= any(float(np.hypot(m[0][0] - 12.2, m[0][1] + 24.26)) < 1.0
+        seen_boat |= any(float(np.hypot(m[0][0] - 12.2, m[0][1] + 24.26)) < 1.0
                         for m in tracker.modes[1:])
     assert est.status != "none"
     assert float(np.hypot(*(est.center - dock.pose[:2]))) < 0.5  # still the berth
-    assert seen_gap  # the gap's reading was there, an alternative mode
+    assert seen_boat  # the boat's reading was there, an alternative mode

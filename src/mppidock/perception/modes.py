@@ -113,7 +113,7 @@ def add_evidence(shown, lead, keep: float, reach: float) -> None:
     """One scan's evidence between the readings it shows: ``shown`` its ``(mode, score)``
     pairs (docs/perception.md, "Evidence across scans"). Each reading is compared with its
     rivals (:meth:`Mode.rival` within ``reach``) only: readings of two places (a berth and a
-    gap between moored boats 20 m nearer) are both consistent with the scan, and the nearer
+    moored boat 20 m nearer read as a U) are both consistent with the scan, and the nearer
     one scores more beams for being nearer, not for being right. Among a reading and its
     rivals the one whose score leads every other by ``lead(best)`` beams leads the scan; a
     tie tells them no more apart than a single scan does and adds nothing. Otherwise the
