@@ -231,7 +231,6 @@ def test_the_inflation_stamp_is_the_distance_transform_threshold():
 
 def test_explained_is_the_disc_or_wall_band_test_point_for_point():
     from mppidock.control.field import wall_clearance
-    from mppidock.control.obstacles import dock_radius
 
     rng = np.random.default_rng(11)
     for t in (0.1, 0.3, 1e-9):
@@ -242,7 +241,7 @@ def test_explained_is_the_disc_or_wall_band_test_point_for_point():
             c, s = math.cos(pose[2]), math.sin(pose[2])
             dx, dy = pts[:, 0] - pose[0], pts[:, 1] - pose[1]
             local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
-            want = (np.hypot(dx, dy) < dock_radius(dock) + tol) | (
+            want = (np.hypot(dx, dy) < dock.circumradius + tol) | (
                 wall_clearance(local, dock) < tol)
             got = explained(pts, pose, dock, tol)
             assert np.array_equal(got, want) and 0 < got.sum() < got.size

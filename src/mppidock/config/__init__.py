@@ -69,6 +69,7 @@ from mppidock.config.vessel import (  # noqa: F401
 from mppidock.config.world import (  # noqa: F401
     DockConfig,
     WorldConfig,
+    u_circumradius,
 )
 from mppidock.control.terms import COST_TERM_NAMES  # noqa: F401 (re-exported)
 

@@ -13,6 +13,13 @@ from mppidock import bounds
 from mppidock.config.checks import _check_finite, _check_positive
 
 
+def u_circumradius(width: float, depth: float, wall_thickness: float) -> float:
+    """[m] the circumradius of a U of ``width`` x ``depth`` [m] (wall center lines) and walls
+    ``wall_thickness`` [m] thick, about its center: to the outer wall corners."""
+    t = wall_thickness
+    return math.hypot(depth / 2 + t, width / 2 + t)
+
+
 @dataclass(frozen=True)
 class DockConfig:
     """U-shaped berth (paper "Physical Environment"; mppidock's default berth, dock frame:
@@ -53,8 +60,7 @@ class DockConfig:
     @property
     def circumradius(self) -> float:
         """[m] the U's circumradius about its center (to the outer wall corners)."""
-        t = self.wall_thickness
-        return math.hypot(self.depth / 2 + t, self.width / 2 + t)
+        return u_circumradius(self.width, self.depth, self.wall_thickness)
 
 
 @dataclass(frozen=True)

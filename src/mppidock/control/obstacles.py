@@ -91,16 +91,12 @@ def hull_obstacle_distance(states, field: ObstacleField, hull: np.ndarray) -> np
     return best
 
 
-def dock_radius(dock: DockConfig) -> float:
-    """[m] the nominal U's circumradius about its center (to the outer wall corners)."""
-    return dock.circumradius
-
-
 def explained(points: np.ndarray, dock_pose, dock: DockConfig, tol: float) -> np.ndarray:
     """``(N,)`` bool: world ``points`` the berth estimated at ``dock_pose`` explains: within
     ``tol`` [m] of its nominal wall boxes, or of the disc the U fills about the estimated
-    center (:func:`dock_radius`: whatever its orientation, so a partial estimate turned the
-    wrong way still explains its own walls). ``None``: nothing is explained."""
+    center (:attr:`DockConfig.circumradius`: whatever its orientation, so a partial
+    estimate turned the wrong way still explains its own walls). ``None``: nothing is
+    explained."""
     from mppidock.control.field import wall_clearance
 
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -117,7 +113,7 @@ def explained(points: np.ndarray, dock_pose, dock: DockConfig, tol: float) -> np
     # the disc and the shell in one compiled pass (np.hypot's numbers)
     x0, y0 = float(dock_pose[0]), float(dock_pose[1])
     near, cand = _disc_test(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]),
-                            x0, y0, dock_radius(dock) + tol, reach + tol + 1e-6)
+                            x0, y0, dock.circumradius + tol, reach + tol + 1e-6)
     if cand.size == 0:
         return near
     ldx, ldy = pts[cand, 0] - x0, pts[cand, 1] - y0

@@ -90,6 +90,8 @@ class DockPerception:
                  prior=None, prior_sigma=None) -> None:
         self.dock = dock
         self.config = config
+        # [m] readings whose centers lie nearer are rivals (Mode.rival): the footprints overlap
+        self._reach = 2.0 * dock.circumradius
         self._q_rate: tuple = (None, None)  # (config, process noise per second) for _q
         self.prior: Prior | None = None
         if prior is not None:
@@ -251,7 +253,7 @@ class DockPerception:
                         shown.append((m, float(h.score)))
         if len(shown) > 1:  # the evidence between rival readings (see _prefer_nearest)
             add_evidence(shown, self._lead, math.exp(-1.0 / cfg.track_evidence_scans),
-                         2.0 * self.dock.circumradius)
+                         self._reach)
 
     def _lead(self, best: float) -> float:
         """Beams by which a reading must score above every other one shown to lead a scan
@@ -395,7 +397,7 @@ class DockPerception:
         # only a rival reading of the primary's structure (the berth elsewhere is not
         # preferred for scoring more beams from nearer, nor for a shorter approach)
         cands = [m for m in self._modes[1:] if m.strikes == 0 and m.consistent > 0
-                 and m.rival(prim, 2.0 * self.dock.circumradius)]
+                 and m.rival(prim, self._reach)]
         better = [m for m in cands if self._favoured(m)]
         if better:  # the scans tell the readings apart (even one fused unambiguously)
             self._promote(max(better, key=lambda m: m.top / m.compared))

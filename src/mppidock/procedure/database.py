@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mppidock.config import DockConfig
+from mppidock.config import DockConfig, u_circumradius
 from mppidock.errors import ParameterError
 
 KEYS = ("id", "pose", "width", "depth", "staging_distance")
@@ -201,8 +201,7 @@ def parse_docks(data, source: str = "docks", base: DockConfig | None = None) -> 
 
 def berth_radius(b: Berth, base: DockConfig) -> float:
     """[m] the circumradius of berth ``b``'s walls about its center."""
-    t = base.wall_thickness
-    return math.hypot(b.depth / 2 + t, b.width / 2 + t)
+    return u_circumradius(b.width, b.depth, base.wall_thickness)
 
 
 def _check_separation(berths, source: str, base: DockConfig) -> None:
