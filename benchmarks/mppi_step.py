@@ -3,7 +3,8 @@
 Run: ``.venv/bin/python benchmarks/mppi_step.py [--repeats N] [--integrator euler|rk4]
 [--obstacles-only] [--cpu]``.
 Prints medians and p90s (and ns per sample-step for the K / T scaling, and the
-MPPIConfig.precision float32 row beside float64's); asserts nothing
+MPPIConfig.precision float32 row beside float64's, and the paper preset's controller at its
+own K = 500, T = 30); asserts nothing
 (speed lives here, not in the tests). Target (issue "MPPI"): one full call (noise, perturb,
 rollouts + costs, weights, average) <= 2 ms at K = 1024, T = 50 on one core (issue 17:
 <= 0.65 ms in the approach state, <= 0.95 ms at a wall end); with a non-empty obstacle map
@@ -293,6 +294,39 @@ def obstacle_rows(args, vessel, dock, cost) -> None:
     report("  cost-to-go around the obstacles (at most every 2 s)", fld, fld90)
 
 
+def paper_rows(args) -> None:
+    """The paper preset's controller (``mppidock config --config paper``: K = 500, T = 30,
+    white noise, the cost terms as printed) at the two states: the full call, and
+    ``rollout_costs`` alone (its heading error takes kernel.atan2_vec, docs/costs.md "Speed
+    round 9")."""
+    from mppidock.config import paper_config
+
+    cfg = paper_config()
+    m = cfg.mppi
+    print(f"\n== paper preset (K={m.samples} T={m.horizon}, formulation "
+          f"{cfg.cost.formulation}, noise_knots {m.noise_knots})")
+    integ = K.INTEG_EULER if m.integrator == "euler" else K.INTEG_RK4
+    for label, (x, y, speed) in STATES.items():
+        ctl = MPPIController(cfg.vessel, m, cfg.cost, cfg.dock, np.random.default_rng(1))
+        state = dock_state(cfg.dock, x, y, speed)
+        call = command_fn(ctl, state, cfg.dock.pose)
+        for _ in range(20):
+            call()
+        med, p90 = timeit(call, args.repeats)
+        report(f"  command, {label}", med, p90,
+               f"   {med * 1e6 / (m.samples * m.horizon):5.1f} ns/sample-step")
+        pose = cfg.dock.pose
+        dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
+        ctl.disturbance = np.zeros(5)
+        med, p90 = timeit(lambda: K.rollout_costs(
+            state, ctl._applied, ctl._last_action, ctl._p, ctl.disturbance, m.dt, integ,
+            dock_vec, ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull,
+            ctl.field.walls, ctl._costs, ctl._terms, ctl._traj, False, np.zeros((2, 2)),
+            np.zeros(5), False), args.repeats)
+        report("    rollout_costs", med, p90,
+               f"   {med * 1e6 / (m.samples * m.horizon):5.1f} ns/sample-step")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=100, help="timed calls per size")
@@ -328,6 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     for label, (x, y, speed) in STATES.items():
         run_state(label, dock_state(dock, x, y, speed), args, vessel, dock, cost)
+    paper_rows(args)
     obstacle_rows(args, vessel, dock, cost)
     try:
         print(f"\nload average at the end: {os.getloadavg()}")

@@ -67,8 +67,8 @@ def evaluate(cost: CostConfig, x, y, heading=0.0, u=0.0, v=0.0, r=0.0, *, pose=P
     terms = np.zeros((K.N_TERMS, 1))
     cp, sp = math.cos(psi), math.sin(psi)
     if cost.formulation == "paper":
-        total, _ = K.stage_paper(0, wx, wy, psi, cp, sp, u, v, r, dock, field.data,
-                                 field.meta(), W, Q, terms)
+        total, _ = K.stage_paper(0, wx, wy, cp, sp, u, v, r, dock, field.data, field.meta(),
+                                 W, Q, terms)
     else:
         total, _ = K.stage_geodesic(0, wx, wy, cp, sp, u, v, r, dock, field.data, field.meta(),
                                     W, Q, terms)

@@ -1,8 +1,9 @@
 """The compiled paths of the sixth speed round against the code they replace: the kept
 rollouts' selection (kernel.lowest against np.argsort), their thrust copied out by
 kernel.weighted_sequence (its sums against the previous loop, compiled alike) and rolled
-out together (kernel.rollout_poses against one sample at a time), and PCG64's words made
-in numba (noise._pcg64_raw against the bit generator's random_raw)."""
+out together (kernel.rollout_poses against one sample at a time), PCG64's words made in
+numba (noise._pcg64_raw against the bit generator's random_raw), and the branch-free atan2
+of the paper formulation's heading error (kernel.atan2_vec against math.atan2)."""
 
 from __future__ import annotations
 
@@ -95,3 +96,43 @@ def test_pcg64_words_and_state_as_random_raw(seed):
         noise._pcg64_raw(state, got)
         np.testing.assert_array_equal(got, want)
         assert state == bitgen.state
+
+
+@numba.njit(**K.JIT)
+def _atan2_rows(y, x, out):
+    """kernel.atan2_vec over arrays, compiled with the rollouts' flags (the loop vectorises
+    as the paper formulation's stage loop does)."""
+    for q in range(y.shape[0]):
+        out[q] = K.atan2_vec(y[q], x[q])
+
+
+def _atan2_error(y, x):
+    """Largest error of kernel.atan2_vec against math.atan2, in ulp of the result."""
+    out = np.empty_like(y)
+    _atan2_rows(y, x, out)
+    ref = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
+    ulp = np.spacing(np.maximum(np.abs(ref), np.finfo(float).tiny))
+    return float(np.max(np.abs(out - ref) / ulp)), out, ref
+
+
+def test_atan2_vec_is_math_atan2_to_a_few_ulp():
+    """The paper formulation's heading error (kernel.stage_paper) takes its atan2 from
+    kernel.atan2_vec: within 4 ulp of math.atan2 all round the circle, at every scale, and
+    on the axes and octant edges; 0 at the origin."""
+    rng = np.random.default_rng(7)
+    ang = rng.uniform(-math.pi, math.pi, 200_000)
+    rad = 10.0 ** rng.uniform(-6, 3, ang.size)
+    y, x = rad * np.sin(ang), rad * np.cos(ang)
+    err, _, _ = _atan2_error(y, x)
+    assert err <= 4.0, err
+    # the edges: axes, diagonals, the reduction's switch at tan = 0.66, tiny and huge
+    t = np.array([0.0, 0.66, np.nextafter(0.66, 1.0), 1.0, 1e-12, 1e12])
+    ey = np.concatenate([t, -t, t, -t, np.ones(6), -np.ones(6), [1.0, -1.0, 0.0, 0.0]])
+    ex = np.concatenate([np.ones(6), np.ones(6), -np.ones(6), -np.ones(6), t, t,
+                         [0.0, 0.0, 1.0, -1.0]])
+    ey[ey == 0.0] = 0.0  # no -0: atan2_vec(-0, x < 0) is pi, math.atan2's -pi (see there)
+    err, out, ref = _atan2_error(ey, ex)
+    assert err <= 4.0, (err, out - ref)
+    out = np.empty(1)
+    _atan2_rows(np.zeros(1), np.zeros(1), out)
+    assert out[0] == 0.0

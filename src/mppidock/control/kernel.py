@@ -27,7 +27,6 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 from mppidock.control.field import C_CLEAR, C_CTG, C_DIRX, C_DIRY
 from mppidock.control.terms import N_Q, N_TERMS, Q_INDEX, TERM_INDEX
 from mppidock.vessel.model import fossen_rhs_jit
-from mppidock.world.frames import wrap_angle_jit
 
 # Cost terms: rows of the per-term breakdown, entries of W (mppidock.control.terms.TERMS).
 T_GOAL = TERM_INDEX["dock_goal"]
@@ -105,6 +104,39 @@ def rotate(c: float, s: float, dpsi: float):
     sd = dpsi * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (
         1.0 - x2 / 110.0 * (1.0 - x2 / 156.0))))))
     return c * cd - s * sd, s * cd + c * sd
+
+
+# Cephes' atan (S. L. Moshier, Cephes Math Library 2.8, atan.c): the rational approximation
+# atan(t) = t + t z P(z) / Q(z), z = t^2, on 0 <= t <= 0.66, and atan(t) = pi/4 +
+# atan((t - 1) / (t + 1)) above; peak relative error 1.8e-16 on its range (its notes).
+_ATAN_P = (-8.750608600031904122785e-1, -1.615753718733365076637e1,
+           -7.500855792314704667340e1, -1.228866684490136173410e2,
+           -6.485021904942025371773e1)
+_ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+           4.853903996359136964868e2, 1.945506571482613964425e2)
+_PIO2_LO = 6.123233995736765886130e-17  # pi / 2 - float(pi / 2) (Cephes' MOREBITS)
+
+
+@numba.njit(inline="always", **JIT)
+def atan2_vec(y: float, x: float) -> float:
+    """``math.atan2(y, x)`` [rad] in ``[-pi, pi]`` to a few ulp, branch-free so that a loop
+    over samples vectorises (``math.atan2`` is a libm call, one sample at a time): Cephes'
+    ``atan`` of ``min(|x|, |y|) / max(|x|, |y|)``, then the octant. 0 at ``(0, 0)``; at
+    ``y = -0``, ``x < 0`` it gives ``pi`` (``math.atan2``: ``-pi``, the same angle)."""
+    ax = abs(x)
+    ay = abs(y)
+    t = min(ax, ay) / max(max(ax, ay), 1e-300)
+    big = t > 0.66
+    r = (t - 1.0) / (t + 1.0) if big else t
+    z = r * r
+    p = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
+    q = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z + (
+        _ATAN_Q[4])
+    a = r + r * (z * p / q)
+    a = (math.pi / 4 + (a + 0.5 * _PIO2_LO)) if big else a
+    a = ((math.pi / 2 - a) + _PIO2_LO) if ay > ax else a
+    a = ((math.pi - a) + 2.0 * _PIO2_LO) if x < 0.0 else a
+    return -a if y < 0.0 else a
 
 
 @numba.njit(inline="always", **JIT)
@@ -226,10 +258,16 @@ def stage_geodesic(k: int, x: float, y: float, cp: float, sp: float, u: float, v
 
 
 @numba.njit(inline="always", **JIT)
-def stage_paper(k: int, x: float, y: float, psi: float, cp: float, sp: float, u: float,
-                v: float, r: float, dock: np.ndarray, data: np.ndarray, meta: np.ndarray,
-                W: np.ndarray, Q: np.ndarray, terms: np.ndarray):
-    """The paper's stage cost as printed (straight-line distances, hard switch at d_th)."""
+def stage_paper(k: int, x: float, y: float, cp: float, sp: float, u: float, v: float,
+                r: float, dock: np.ndarray, data: np.ndarray, meta: np.ndarray, W: np.ndarray,
+                Q: np.ndarray, terms: np.ndarray):
+    """The paper's stage cost as printed (straight-line distances, hard switch at d_th).
+
+    The heading error, the heading ``psi`` less the bearing ``b`` to the dock center
+    beyond ``d_th`` (less the dock's heading within), wrapped into ``[-pi, pi]``, is the
+    angle ``atan2(sin(psi - b), cos(psi - b))``, whose two arguments are the cross and dot
+    products of the heading ``(cp, sp)`` with the bearing (with the dock's heading: ``sph,
+    cph``): one :func:`atan2_vec`, no wrap, no branch, so the loop over samples vectorises."""
     px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
     clr, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CLEAR)
     clr += extra
@@ -237,15 +275,16 @@ def stage_paper(k: int, x: float, y: float, psi: float, cp: float, sp: float, u:
     c = W[T_GOAL] * de
     terms[T_GOAL, k] += c
     total = c
-    if de > Q[Q_DTH]:
-        err = wrap_angle_jit(psi - math.atan2(dock[1] - y, dock[0] - x))
-        c = W[T_HEADING] * err * err
-        terms[T_HEADING, k] += c
-    else:
-        err = wrap_angle_jit(psi - dock[2])
-        c = W[T_ORIENT] * err * err
-        terms[T_ORIENT, k] += c
-    total += c
+    far = de > Q[Q_DTH]
+    bx = dock[0] - x
+    by = dock[1] - y
+    err = atan2_vec(sp * bx - cp * by if far else sph, cp * bx + sp * by if far else cph)
+    e2 = err * err
+    ch = W[T_HEADING] * e2 if far else 0.0
+    co = 0.0 if far else W[T_ORIENT] * e2
+    terms[T_HEADING, k] += ch
+    terms[T_ORIENT, k] += co
+    total += ch + co
     total += _common_terms(k, de, px, py, cph, u, v, r, Q[Q_VMAX], W, Q, terms)
     return total, clr
 
@@ -879,8 +918,8 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                     CLR[k] = clr
             else:
                 for k in range(k0, k1):
-                    cost, clr = stage_paper(k, X[k], Y[k], P[k], C[k], S[k], Uu[k], Vv[k],
-                                            R[k], dock, data, meta, W, Q, terms)
+                    cost, clr = stage_paper(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
+                                            dock, data, meta, W, Q, terms)
                     costs[k] += cost
                     CLR[k] = clr
             # Hull-point clearance (exact, to the perceived wall boxes) of the samples whose

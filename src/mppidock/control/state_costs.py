@@ -50,8 +50,8 @@ def _state_costs(states: np.ndarray, thrust: np.ndarray, prev_thrust: np.ndarray
         px, py, _, _ = K._dock_frame(x, y, cp, sp, dock)
         Q = q_on if math.hypot(px + entry_offset, py) > entrance_radius else q_off
         if paper:
-            K.stage_paper(k, x, y, psi, cp, sp, states[k, 3], states[k, 4], states[k, 5],
-                          dock, data, meta, W, Q, terms)
+            K.stage_paper(k, x, y, cp, sp, states[k, 3], states[k, 4], states[k, 5], dock,
+                          data, meta, W, Q, terms)
         else:
             K.stage_geodesic(k, x, y, cp, sp, states[k, 3], states[k, 4], states[k, 5],
                              dock, data, meta, W, Q, terms)
