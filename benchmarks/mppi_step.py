@@ -305,26 +305,30 @@ def paper_rows(args) -> None:
     m = cfg.mppi
     print(f"\n== paper preset (K={m.samples} T={m.horizon}, formulation "
           f"{cfg.cost.formulation}, noise_knots {m.noise_knots})")
-    integ = K.INTEG_EULER if m.integrator == "euler" else K.INTEG_RK4
     for label, (x, y, speed) in STATES.items():
-        ctl = MPPIController(cfg.vessel, m, cfg.cost, cfg.dock, np.random.default_rng(1))
-        state = dock_state(cfg.dock, x, y, speed)
-        call = command_fn(ctl, state, cfg.dock.pose)
-        for _ in range(20):
-            call()
-        med, p90 = timeit(call, args.repeats)
-        report(f"  command, {label}", med, p90,
-               f"   {med * 1e6 / (m.samples * m.horizon):5.1f} ns/sample-step")
-        pose = cfg.dock.pose
-        dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
-        ctl.disturbance = np.zeros(5)
-        med, p90 = timeit(lambda: K.rollout_costs(
-            state, ctl._applied, ctl._last_action, ctl._p, ctl.disturbance, m.dt, integ,
-            dock_vec, ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull,
-            ctl.field.walls, ctl._costs, ctl._terms, ctl._traj, False, np.zeros((2, 2)),
-            np.zeros(5), False), args.repeats)
-        report("    rollout_costs", med, p90,
-               f"   {med * 1e6 / (m.samples * m.horizon):5.1f} ns/sample-step")
+        paper_state(args, cfg, label, dock_state(cfg.dock, x, y, speed))
+
+
+def paper_state(args, cfg, label: str, state: np.ndarray) -> None:
+    """:func:`paper_rows` at one state."""
+    m = cfg.mppi
+    ctl = MPPIController(cfg.vessel, m, cfg.cost, cfg.dock, np.random.default_rng(1))
+    call = command_fn(ctl, state, cfg.dock.pose)
+    for _ in range(20):
+        call()
+    per = 1e6 / (m.samples * m.horizon)  # ms -> ns per sample-step
+    med, p90 = timeit(call, args.repeats)
+    report(f"  command, {label}", med, p90, f"   {med * per:5.1f} ns/sample-step")
+    pose = cfg.dock.pose
+    dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
+    integ = K.INTEG_EULER if m.integrator == "euler" else K.INTEG_RK4
+    ctl.disturbance = np.zeros(5)
+    med, p90 = timeit(lambda: K.rollout_costs(
+        state, ctl._applied, ctl._last_action, ctl._p, ctl.disturbance, m.dt, integ,
+        dock_vec, ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull, ctl.field.walls,
+        ctl._costs, ctl._terms, ctl._traj, False, np.zeros((2, 2)), np.zeros(5), False),
+        args.repeats)
+    report("    rollout_costs", med, p90, f"   {med * per:5.1f} ns/sample-step")
 
 
 def main(argv: list[str] | None = None) -> int:
