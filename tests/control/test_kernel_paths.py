@@ -2,7 +2,7 @@
 rollouts' selection (kernel.lowest against np.argsort), their thrust copied out by
 kernel.weighted_sequence (its sums against the previous loop, compiled alike) and rolled
 out together (kernel.rollout_poses against one sample at a time), PCG64's words made in
-numba (noise._pcg64_raw against the bit generator's random_raw), and the branch-free atan2
+numba (noise._pcg64_fill against the bit generator's random_raw), and the branch-free atan2
 of the paper formulation's heading error (kernel.atan2_vec against math.atan2)."""
 
 from __future__ import annotations
@@ -93,7 +93,9 @@ def test_pcg64_words_and_state_as_random_raw(seed):
     for n in [0, 1, 3, 4, 7, 8, 9, 15, 16, 17, 20480, 20481]:
         want = bitgen.random_raw(n)
         got = np.empty(n, dtype=np.uint64)
-        noise._pcg64_raw(state, got)
+        st = noise._pcg64_vector(state["state"])
+        noise._pcg64_fill(st, got)
+        noise._pcg64_store(state["state"], st)
         np.testing.assert_array_equal(got, want)
         assert state == bitgen.state
 

@@ -204,17 +204,54 @@ def _pcg64_fill(st: np.ndarray, out: np.ndarray) -> None:
     st[1] = l3
 
 
-def _pcg64_raw(state: dict, out: np.ndarray) -> None:
-    """``out`` ``(n,)`` uint64 (contiguous) filled with raw PCG64 outputs from the bit
-    generator ``state`` dict, whose ``state`` entry (``{"state": int, "inc": int}``) is
-    advanced past them in place: the words and end state of ``random_raw(n)``."""
-    pcg = state["state"]
+@numba.njit(cache=True)
+def _pcg64_normals(st: np.ndarray, flat: np.ndarray, buffered: np.uint64, has_buffered: bool,
+                   ki: np.ndarray, wi: np.ndarray, fi: np.ndarray, r_f: np.float32,
+                   inv_r_f: np.float32):
+    """:func:`standard_normal_f32`'s rounds for PCG64, compiled (one call instead of a
+    few Python rounds of three calls each): ``flat`` filled from the state ``st`` (as
+    :func:`_pcg64_fill` takes it, advanced in place), NumPy's buffered high half word
+    ``buffered`` first when ``has_buffered``. Returns ``(pending, last high word, outputs
+    drawn + buffered)``: whether a drawn word is left unused (NumPy's ``has_uint32``) and
+    the high half of the last 64-bit output (its ``uinteger``)."""
+    n = flat.shape[0]
+    done = 0
+    pos = 0
+    raw = np.empty(1 if has_buffered else 0, dtype=np.uint64)
+    if has_buffered:
+        raw[0] = buffered << np.uint64(32)
+        pos = 1
+        done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f, inv_r_f)
+    while done < n:
+        # Words not yet used (the buffered half) come along into the next batch; then whole
+        # 64-bit outputs, as few as can be needed (every value takes at least one word).
+        first = pos >> 1
+        nkeep = raw.shape[0] - first
+        pos &= 1
+        need = (n - done) - (2 * nkeep - pos)
+        m = max(1, (need + 1) // 2)
+        batch = np.empty(nkeep + m, dtype=np.uint64)
+        batch[:nkeep] = raw[first:]
+        _pcg64_fill(st, batch[nkeep:])
+        raw = batch
+        done, pos = _ziggurat(raw.view(np.uint32), pos, flat, done, ki, wi, fi, r_f, inv_r_f)
+    nraw = raw.shape[0]
+    last = raw[nraw - 1] >> np.uint64(32) if nraw else np.uint64(0)
+    return pos < 2 * nraw, last, nraw
+
+
+def _pcg64_vector(pcg: dict) -> np.ndarray:
+    """The PCG64 state dict ``pcg`` (``bit_generator.state["state"]``: ``{"state": int,
+    "inc": int}``) as :func:`_pcg64_fill` takes it."""
     s, inc = pcg["state"], pcg["inc"]
     m = _PCG64_MULT
     jump = (inc * (1 + m + m * m + m * m * m)) & _M128
-    st = np.array([s >> 64, s & _M64, inc >> 64, inc & _M64, jump >> 64, jump & _M64],
-                  dtype=np.uint64)
-    _pcg64_fill(st, out)
+    return np.array([s >> 64, s & _M64, inc >> 64, inc & _M64, jump >> 64, jump & _M64],
+                    dtype=np.uint64)
+
+
+def _pcg64_store(pcg: dict, st: np.ndarray) -> None:
+    """The state ``st`` advanced by :func:`_pcg64_fill` written back into ``pcg``."""
     pcg["state"] = (int(st[0]) << 64) | int(st[1])
 
 
@@ -230,42 +267,43 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     flat = out.reshape(-1)
     n = flat.shape[0]
     ki, wi, fi, r_f, inv_r_f = _TABLES
-    # PCG64 (the default): its words made here, its state advanced in ``state`` (set back
-    # once at the end); the others' through their random_raw.
-    pcg = state["bit_generator"] == "PCG64"
-    # A word NumPy has buffered comes first; then whole 64-bit outputs, as few as can be
-    # needed (every value takes at least one word), topped up until all values are done.
-    if state["has_uint32"]:
-        raw = np.array([np.uint64(state["uinteger"]) << np.uint64(32)], dtype=np.uint64)
-        pos = 1
-    else:
-        raw = np.empty(0, dtype=np.uint64)
-        pos = 0
-    done = 0
-    if raw.shape[0]:
-        done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f, inv_r_f)
-    while done < n:
-        # Words not yet used (the buffered half) come along into the next batch.
-        keep = raw[pos >> 1:]
-        pos &= 1
-        need = (n - done) - (2 * keep.shape[0] - pos)
-        m = max(1, (need + 1) // 2)
-        if pcg:  # made in place after the kept words (no copy of the batch)
-            raw = np.empty(keep.shape[0] + m, dtype=np.uint64)
-            raw[:keep.shape[0]] = keep
-            _pcg64_raw(state, raw[keep.shape[0]:])
+    if state["bit_generator"] == "PCG64":  # the default: its words and rounds compiled
+        st = _pcg64_vector(state["state"])
+        pending, last, nraw = _pcg64_normals(
+            st, flat, np.uint64(state["uinteger"] if state["has_uint32"] else 0),
+            bool(state["has_uint32"]), ki, wi, fi, r_f, inv_r_f)
+        _pcg64_store(state["state"], st)
+    else:  # the other split-64 generators: their words through random_raw, the same rounds
+        # A word NumPy has buffered comes first; then whole 64-bit outputs, as few as can
+        # be needed (every value takes at least one word), topped up until all are done.
+        if state["has_uint32"]:
+            raw = np.array([np.uint64(state["uinteger"]) << np.uint64(32)], dtype=np.uint64)
+            pos = 1
+            done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f,
+                                  inv_r_f)
         else:
-            fresh = bitgen.random_raw(m)
+            raw = np.empty(0, dtype=np.uint64)
+            pos = 0
+            done = 0
+        while done < n:
+            # Words not yet used (the buffered half) come along into the next batch.
+            keep = raw[pos >> 1:]
+            pos &= 1
+            need = (n - done) - (2 * keep.shape[0] - pos)
+            fresh = bitgen.random_raw(max(1, (need + 1) // 2))
             raw = np.concatenate([keep, fresh]) if keep.shape[0] else fresh
-        done, pos = _ziggurat(raw.view(np.uint32), pos, flat, done, ki, wi, fi, r_f,
-                              inv_r_f)
+            done, pos = _ziggurat(raw.view(np.uint32), pos, flat, done, ki, wi, fi, r_f,
+                                  inv_r_f)
+        state = bitgen.state
+        nraw = raw.shape[0]
+        pending = pos < 2 * nraw
+        last = raw[-1] >> np.uint64(32) if nraw else 0
     # NumPy buffers the high half of every output drawn for its next_uint32 (uinteger keeps
     # the last one even once used) and flags it pending while it is unused.
-    new = state if pcg else bitgen.state
-    new["has_uint32"] = int(pos < 2 * raw.shape[0])
-    if raw.shape[0]:
-        new["uinteger"] = int(raw[-1] >> np.uint64(32))
-    bitgen.state = new
+    state["has_uint32"] = int(pending)
+    if nraw:
+        state["uinteger"] = int(last)
+    bitgen.state = state
     return out
 
 
