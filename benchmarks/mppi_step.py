@@ -77,6 +77,20 @@ def command_fn(ctl: MPPIController, x: np.ndarray, pose: np.ndarray) -> Callable
     return call
 
 
+def rollout_fn(ctl: MPPIController, x: np.ndarray, pose, dt: float,
+               integrator: str) -> Callable[[], object]:
+    """``kernel.rollout_costs`` alone on ``ctl``'s buffers (its last call's thrust), from
+    ``x`` with the dock at ``pose``, no obstacle map, no poses kept (the observer's
+    estimate zeroed, as in :func:`command_fn`)."""
+    dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
+    integ = K.INTEG_EULER if integrator == "euler" else K.INTEG_RK4
+    ctl.disturbance = np.zeros(5)
+    return lambda: K.rollout_costs(
+        x, ctl._applied, ctl._last_action, ctl._p, ctl.disturbance, dt, integ, dock_vec,
+        ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull, ctl.field.walls, ctl._costs,
+        ctl._terms, ctl._traj, False, np.zeros((2, 2)), np.zeros(5), False)
+
+
 # The clock of the interleaved rows: wall time, or with --cpu this thread's CPU time (steadier
 # on a shared machine, where a wall-clock call may wait for the core).
 CLOCK = {"now": time.perf_counter}
@@ -182,14 +196,7 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
                                             vessel.thrust_max, cfg.null_sample,
                                             cfg.zero_sample, ctl._applied, ctl._ctrl,
                                             ctl._last_action, math.inf), n)
-    pose = dock.pose
-    dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
-    integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4
-    ctl.disturbance = np.zeros(5)
-    roll, roll90 = timeit(lambda: K.rollout_costs(
-        x, ctl._applied, ctl._last_action, ctl._p, ctl.disturbance, cfg.dt, integ, dock_vec,
-        ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull, ctl.field.walls, ctl._costs,
-        ctl._terms, ctl._traj, False, np.zeros((2, 2)), np.zeros(5), False), n)
+    roll, roll90 = timeit(rollout_fn(ctl, x, dock.pose, cfg.dt, cfg.integrator), n)
     call()  # restore the controller's own buffers
     costs = ctl._costs.copy()
     weights = np.empty_like(costs)
@@ -319,15 +326,8 @@ def paper_state(args, cfg, label: str, state: np.ndarray) -> None:
     per = 1e6 / (m.samples * m.horizon)  # ms -> ns per sample-step
     med, p90 = timeit(call, args.repeats)
     report(f"  command, {label}", med, p90, f"   {med * per:5.1f} ns/sample-step")
-    pose = cfg.dock.pose
-    dock_vec = np.array([pose[0], pose[1], pose[2], math.cos(pose[2]), math.sin(pose[2])])
-    integ = K.INTEG_EULER if m.integrator == "euler" else K.INTEG_RK4
-    ctl.disturbance = np.zeros(5)
-    med, p90 = timeit(lambda: K.rollout_costs(
-        state, ctl._applied, ctl._last_action, ctl._p, ctl.disturbance, m.dt, integ,
-        dock_vec, ctl.field.data, ctl._meta, ctl._W, ctl._q_on, ctl._hull, ctl.field.walls,
-        ctl._costs, ctl._terms, ctl._traj, False, np.zeros((2, 2)), np.zeros(5), False),
-        args.repeats)
+    med, p90 = timeit(rollout_fn(ctl, state, cfg.dock.pose, m.dt, m.integrator),
+                      args.repeats)
     report("    rollout_costs", med, p90, f"   {med * per:5.1f} ns/sample-step")
 
 

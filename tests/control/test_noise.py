@@ -12,7 +12,7 @@ from mppidock.control import noise
 from mppidock.control.noise import standard_normal_f32
 
 BIT_GENERATORS = [np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64,
-                  np.random.MT19937]  # the last one through NumPy's own call
+                  np.random.MT19937]  # all but PCG64 through NumPy's own call
 
 
 def same_state(a, b) -> bool:

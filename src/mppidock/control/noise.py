@@ -3,17 +3,18 @@ in 40% of the time.
 
 NumPy draws float32 normals one at a time through the bit generator's ``next_uint32``
 function pointer and its float32 ziggurat (Marsaglia and Tsang). :func:`standard_normal_f32`
-draws the same 32-bit words in bulk (``bit_generator.random_raw``: each 64-bit output is the
-low, then the high half) and runs the same ziggurat, with NumPy's own tables, in a numba
-loop. The numbers are identical, and the generator is left exactly where NumPy would leave
-it (no word drawn beyond those NumPy would draw; a pending half word is handed back through
-the ``has_uint32`` / ``uinteger`` state NumPy keeps for it), so any later draw from the same
-generator is unchanged too.
+draws the same 32-bit words in bulk (those of ``bit_generator.random_raw``: each 64-bit
+output is the low, then the high half) and runs the same ziggurat, with NumPy's own
+tables, in a numba loop. The numbers are identical, and the generator is left exactly where
+NumPy would leave it (no word drawn beyond those NumPy would draw; a pending half word is
+handed back through the ``has_uint32`` / ``uinteger`` state NumPy keeps for it), so any
+later draw from the same generator is unchanged too.
 
-This holds for the bit generators whose ``next_uint32`` splits ``next_uint64`` that way and
-keeps the half word in their state (PCG64, the default, PCG64DXSM, Philox, SFC64). Any other
-(MT19937), a big-endian machine and a missing table module fall back to NumPy's own call,
-which gives the same numbers at NumPy's speed. The tests check the equality and the generator state.
+This is done for PCG64, the default bit generator (the controller's): its ``next_uint32``
+splits ``next_uint64`` that way and keeps the half word in its state. Any other bit generator,
+a big-endian machine and a missing table module fall back to NumPy's own call, which gives
+the same numbers at NumPy's speed. The tests check the equality and the generator state for
+several bit generators.
 
 PCG64's words are made here too (:func:`_pcg64_fill`: its 128-bit LCG step and XSL-RR
 output, O'Neill's PCG64 as NumPy's ``pcg64.h`` writes it, in four interleaved chains), not
@@ -48,8 +49,6 @@ else:
                np.ascontiguousarray(_zig.fi_float, dtype=np.float32),
                np.float32(_zig.ziggurat_nor_r_f), np.float32(_zig.ziggurat_nor_inv_r_f))
 
-# Bit generators whose next_uint32 is the low half of next_uint64, then the buffered high.
-_SPLIT_64 = frozenset({"PCG64", "PCG64DXSM", "Philox", "SFC64"})
 
 _F24 = np.float32(1.0 / 16777216.0)
 
@@ -260,44 +259,16 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     generator state afterwards, drawn faster where the bit generator allows (module doc)."""
     bitgen = rng.bit_generator
     state = bitgen.state
-    if (_TABLES is None or state.get("bit_generator") not in _SPLIT_64
-            or sys.byteorder != "little"):
+    if _TABLES is None or state.get("bit_generator") != "PCG64" or sys.byteorder != "little":
         return rng.standard_normal(shape, dtype=np.float32)
     out = np.empty(shape, dtype=np.float32)
-    flat = out.reshape(-1)
-    n = flat.shape[0]
     ki, wi, fi, r_f, inv_r_f = _TABLES
-    if state["bit_generator"] == "PCG64":  # the default: its words and rounds compiled
-        st = _pcg64_vector(state["state"])
-        pending, last, nraw = _pcg64_normals(
-            st, flat, np.uint64(state["uinteger"] if state["has_uint32"] else 0),
-            bool(state["has_uint32"]), ki, wi, fi, r_f, inv_r_f)
-        _pcg64_store(state["state"], st)
-    else:  # the other split-64 generators: their words through random_raw, the same rounds
-        # A word NumPy has buffered comes first; then whole 64-bit outputs, as few as can
-        # be needed (every value takes at least one word), topped up until all are done.
-        if state["has_uint32"]:
-            raw = np.array([np.uint64(state["uinteger"]) << np.uint64(32)], dtype=np.uint64)
-            pos = 1
-            done, pos = _ziggurat(raw.view(np.uint32), pos, flat, 0, ki, wi, fi, r_f,
-                                  inv_r_f)
-        else:
-            raw = np.empty(0, dtype=np.uint64)
-            pos = 0
-            done = 0
-        while done < n:
-            # Words not yet used (the buffered half) come along into the next batch.
-            keep = raw[pos >> 1:]
-            pos &= 1
-            need = (n - done) - (2 * keep.shape[0] - pos)
-            fresh = bitgen.random_raw(max(1, (need + 1) // 2))
-            raw = np.concatenate([keep, fresh]) if keep.shape[0] else fresh
-            done, pos = _ziggurat(raw.view(np.uint32), pos, flat, done, ki, wi, fi, r_f,
-                                  inv_r_f)
-        state = bitgen.state
-        nraw = raw.shape[0]
-        pending = pos < 2 * nraw
-        last = raw[-1] >> np.uint64(32) if nraw else 0
+    # its words made and its rounds run compiled, its state advanced in ``state``
+    st = _pcg64_vector(state["state"])
+    pending, last, nraw = _pcg64_normals(
+        st, out.reshape(-1), np.uint64(state["uinteger"] if state["has_uint32"] else 0),
+        bool(state["has_uint32"]), ki, wi, fi, r_f, inv_r_f)
+    _pcg64_store(state["state"], st)
     # NumPy buffers the high half of every output drawn for its next_uint32 (uinteger keeps
     # the last one even once used) and flags it pending while it is unused.
     state["has_uint32"] = int(pending)
