@@ -392,3 +392,50 @@ def test_the_blank_map_shortcut_gives_the_same_grids():
         assert not mark.any()
         assert (hits.size > 0) == with_hits
         assert seen.sum() > seen_w.size * 0.3  # the rays did mark cells
+
+
+def test_the_deferred_seen_cells_are_those_marked_scan_by_scan(monkeypatch):
+    """Empty-water scans' ``seen`` cells are marked when ``seen`` is read (ObstacleMap.seen):
+    the same grid as marking every scan as it comes (``_MAX_DEFERRED = 1``), whether read
+    after a few scans, after the kept scans overflowed, across a move of the grid, or after
+    scans with hits (which mark their own cells at once)."""
+    import mppidock.control.obstacles as obstacles
+
+    empty = World(dock=DOCK)
+    boat = World(dock=DOCK, obstacles=(Box(4.0, -5.0, 0.0, 2.0, 1.0),))
+    feed = ([s for k in range(3) for s in scans(empty, (-6.0 + 2.5 * k, -8.0 + k, 0.3 * k), 2,
+                                                seed=k)]
+            + scans(boat, (0.0, -5.0, 0.0), 3) + scans(empty, (-3.0, 2.0, 1.0), 2, seed=5))
+
+    def run(limit, read_at=(), move_at=None):
+        monkeypatch.setattr(obstacles, "_MAX_DEFERRED", limit)
+        omap = ObstacleMap(AvoidConfig(), DOCK)
+        grids = []
+        for q, scan in enumerate(feed):
+            omap.update(scan, TRUE)
+            if q == move_at:
+                omap.recenter(float(scan.pose[0]) + 3.3, float(scan.pose[1]) - 1.2)
+            if q in read_at:
+                grids.append(omap.seen.copy())
+        grids.append(omap.seen.copy())
+        return grids, omap
+
+    base, _ = run(1, read_at=(1, 4))
+    assert base[0].sum() < base[1].sum() < base[2].sum()  # the moving scans add cells
+    for limit in (3, 1000):
+        got, omap = run(limit, read_at=(1, 4))
+        assert all(np.array_equal(a, b) for a, b in zip(got, base, strict=True))
+        assert not omap._deferred  # read: nothing left to mark
+    moved, _ = run(1, move_at=3)
+    for limit in (2, 1000):
+        got, _ = run(limit, move_at=3)
+        assert np.array_equal(got[-1], moved[-1])
+    # scans are kept while no one reads seen: one scan in, its rays not yet marked
+    monkeypatch.setattr(obstacles, "_MAX_DEFERRED", 1)
+    ref = ObstacleMap(AvoidConfig(), DOCK)
+    ref.update(feed[0], TRUE)
+    monkeypatch.setattr(obstacles, "_MAX_DEFERRED", 1000)
+    omap = ObstacleMap(AvoidConfig(), DOCK)
+    omap.update(feed[0], TRUE)
+    assert len(omap._deferred) == 1 and not omap._seen.any()
+    assert ref._seen.any() and np.array_equal(omap.seen, ref._seen)

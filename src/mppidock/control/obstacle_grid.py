@@ -17,7 +17,7 @@ import numpy as np
 @numba.njit(cache=True)
 def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angles, ranges,
                      max_range, every, margin, gain, max_level, free_factor, decay=1.0,
-                     blank=False):
+                     blank=False, defer_seen=False):
     """One scan's evidence: all evidence times ``decay`` (the fade since the last scan),
     then the hit cells of the returns ``(hx, hy)`` gain ``gain`` (capped at ``max_level``),
     then every cell a freeing ray passes through and no return hit keeps ``free_factor`` of
@@ -39,8 +39,11 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
 
     ``blank``: the caller knows every evidence value is 0 on entry (no return has ever been
     a hit: empty water). With no hit in this scan either, fading and freeing leave every
-    value 0 (0 times a finite factor), so the rays mark ``seen`` directly and the pass over
-    the grid is skipped: the same grids."""
+    value 0 (0 times a finite factor), so only ``seen`` changes: the rays mark it directly
+    (:func:`mark_seen`) and the pass over the grid is skipped: the same grids. With
+    ``defer_seen`` as well, not even ``seen`` is marked: the caller (which sees that case
+    as ``blank`` with no hit returned) marks it later with :func:`mark_seen` from the
+    same scan, before anything reads it."""
     nx, ny = E.shape
     Ef = E.ravel()
     Mf = mark.ravel()
@@ -50,7 +53,6 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
     inv = 1.0 / h
     pow2 = math.frexp(h)[0] == 0.5
     hits = np.empty(hx.shape[0], dtype=np.int64)
-    cells = np.empty(int(max_range / h) + 2, dtype=np.int64)  # one ray's cells
     nh = 0
     for q in range(hx.shape[0]):
         if pow2:
@@ -67,34 +69,17 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
                 Vf[c] = True
                 hits[nh] = c
                 nh += 1
-    direct = blank and nh == 0  # nothing to fade or free: only seen changes
+    if blank and nh == 0:  # nothing to fade or free: only seen changes
+        if not defer_seen:
+            mark_seen(seen, ox, oy, h, sx, sy, psi, angles, ranges, max_range, every, margin)
+        return hits[:0].copy()
+    cells = np.empty(int(max_range / h) + 2, dtype=np.int64)  # one ray's cells
     for b in range(0, angles.shape[0], every):
-        r = ranges[b]
-        if not math.isfinite(r):
-            r = max_range
-        length = r - margin
-        if length <= 0.0:
-            continue
-        a = psi + angles[b]
-        dx = math.cos(a)
-        dy = math.sin(a)
-        stop = _ray_prefix(sx, sy, int(length / h), h, dx, dy, ox, oy, inv, pow2, nx, ny)
-        if stop > cells.shape[0]:  # (a range beyond max_range)
-            cells = np.empty(stop, dtype=np.int64)
-        # the ray's cells first, then their marks: the first loop vectorises (the same
-        # operations on the same numbers), the marking's stores stay scalar
-        for m in range(stop):
-            i, j = _ray_cell(sx, sy, m, h, dx, dy, ox, oy, inv, pow2)
-            cells[m] = i * ny + j
-        if direct:
-            for m in range(stop):
-                Vf[cells[m]] = True
-            continue
+        stop, cells = _ray_cells(cells, ox, oy, h, inv, pow2, nx, ny, sx, sy, psi, angles[b],
+                                 ranges[b], max_range, margin)
         for m in range(stop):
             c = cells[m]
             Mf[c] |= 2 if Mf[c] == 0 else 0
-    if direct:
-        return hits[:0].copy()
     for c in range(Ef.shape[0]):
         mk = Mf[c]
         e = Ef[c]
@@ -103,6 +88,50 @@ def _update_evidence(E, mark, seen, ox, oy, h, border, hx, hy, sx, sy, psi, angl
         Vf[c] = Vf[c] | (mk == 2)
         Mf[c] = 0
     return hits[:nh].copy()
+
+
+@numba.njit(inline="always", cache=True)
+def _ray_cells(cells, ox, oy, h, inv, pow2, nx, ny, sx, sy, psi, angle, r, max_range,
+               margin):
+    """The flat indices of a freeing ray's cells on the grid, ``(stop, cells)``: the ray
+    at ``psi + angle`` from ``(sx, sy)`` with range ``r`` (no return: ``max_range``) up to
+    ``margin`` short of it, its cells ``cells[:stop]`` (``cells`` grown when too short).
+    The cells are computed in one loop, which vectorises (the same operations on the same
+    numbers); the callers mark them in a second, whose stores stay scalar."""
+    if not math.isfinite(r):
+        r = max_range
+    length = r - margin
+    if length <= 0.0:
+        return 0, cells
+    a = psi + angle
+    dx = math.cos(a)
+    dy = math.sin(a)
+    stop = _ray_prefix(sx, sy, int(length / h), h, dx, dy, ox, oy, inv, pow2, nx, ny)
+    if stop > cells.shape[0]:  # (a range beyond max_range)
+        cells = np.empty(stop, dtype=np.int64)
+    for m in range(stop):
+        i, j = _ray_cell(sx, sy, m, h, dx, dy, ox, oy, inv, pow2)
+        cells[m] = i * ny + j
+    return stop, cells
+
+
+@numba.njit(cache=True)
+def mark_seen(seen, ox, oy, h, sx, sy, psi, angles, ranges, max_range, every, margin):
+    """Mark in ``seen`` every cell that the freeing rays of one scan cross (the rays of
+    :func:`_update_evidence`: every ``every``-th beam, up to ``margin`` short of its
+    return or out to ``max_range``). ``seen`` only ever gains cells this way, so scans may
+    be marked in any order, and later than they came (:class:`~mppidock.control.obstacles.
+    ObstacleMap` defers them while nothing reads ``seen``)."""
+    nx, ny = seen.shape
+    Vf = seen.ravel()
+    inv = 1.0 / h
+    pow2 = math.frexp(h)[0] == 0.5
+    cells = np.empty(int(max_range / h) + 2, dtype=np.int64)
+    for b in range(0, angles.shape[0], every):
+        stop, cells = _ray_cells(cells, ox, oy, h, inv, pow2, nx, ny, sx, sy, psi, angles[b],
+                                 ranges[b], max_range, margin)
+        for m in range(stop):
+            Vf[cells[m]] = True
 
 
 @numba.njit(inline="always", cache=True)

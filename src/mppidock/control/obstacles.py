@@ -38,11 +38,15 @@ from mppidock.control.obstacle_grid import (
     _occupied_among,
     _sorted_diff,
     _update_evidence,
+    mark_seen,
 )
 from mppidock.perception.quality import isolated, local_residuals, sigma_from_residuals
 
 # the most removed cells for which ObstacleMap._publish updates the distance field in place
 _MAX_REMOVED_INCREMENTAL = 64
+# the most empty-water scans whose ``seen`` cells ObstacleMap defers (9.6 kB each at 3600
+# beams, every third a freeing ray): more are marked then, as a read would
+_MAX_DEFERRED = 1024
 
 
 @dataclass(frozen=True)
@@ -147,8 +151,49 @@ class ObstacleMap:
         self.mask: np.ndarray | None = None  # obstacle cells (bool grid)
         self._occ = np.zeros(0, dtype=np.int64)  # their flat indices, sorted
         self.version = 0  # bumps whenever the obstacle cells change
-        self.seen: np.ndarray | None = None
+        self._seen: np.ndarray | None = None
+        self._deferred: list = []  # empty-water scans not yet marked in seen (see seen)
         self.last_scan = None
+
+    @property
+    def seen(self) -> np.ndarray | None:
+        """``(nx, ny)`` bool: the cells a freeing ray has crossed or a return has hit
+        (read by the search, :mod:`mppidock.control.search`); ``None`` before the first
+        scan.
+
+        A scan in empty water (no return ever a hit, none in this scan: the map's other
+        grids stay all 0) changes only these cells, and nothing but the search reads them,
+        so the map keeps such scans' freeing rays (:data:`_MAX_DEFERRED` at most) and marks
+        them here, when read, with :func:`~mppidock.control.obstacle_grid.mark_seen`:
+        ``seen`` only gains cells, so the grid is the one marking each scan as it came
+        gives (docs/costs.md, "Speed round 10"). An episode that docks without a search
+        never marks them."""
+        if self._deferred:
+            self._mark_deferred()
+        return self._seen
+
+    def _defer_seen(self, scan, pose: np.ndarray) -> None:
+        """Keep ``scan``'s freeing rays (every ``free_every``-th beam) for :attr:`seen`."""
+        every = self.config.free_every
+        angles = np.asarray(scan.angles, float)[::every]
+        max_range = float(scan.max_range)
+        if self._deferred and (max_range != self._deferred_range
+                               or not np.array_equal(angles, self._deferred_angles)):
+            self._mark_deferred()  # (the kept scans share their beams and range)
+        if not self._deferred:
+            self._deferred_angles = angles.copy()
+            self._deferred_range = max_range
+        self._deferred.append((float(pose[0]), float(pose[1]), float(pose[2]),
+                               np.asarray(scan.ranges, float)[::every].copy()))
+        if len(self._deferred) >= _MAX_DEFERRED:
+            self._mark_deferred()
+
+    def _mark_deferred(self) -> None:
+        cfg = self.config
+        for sx, sy, psi, ranges in self._deferred:
+            mark_seen(self._seen, self.x0, self.y0, cfg.cell, sx, sy, psi,
+                      self._deferred_angles, ranges, self._deferred_range, 1, cfg.free_margin)
+        self._deferred = []
 
     @property
     def occupied(self) -> bool:
@@ -166,7 +211,8 @@ class ObstacleMap:
         self.y0 = y - cfg.half_extent
         self.mask = np.zeros((n, n), dtype=bool)
         self._occ = np.zeros(0, dtype=np.int64)
-        self.seen = np.zeros((n, n), dtype=bool)  # cells a ray has crossed or hit (search)
+        self._seen = np.zeros((n, n), dtype=bool)  # cells a ray has crossed or hit (search)
+        self._deferred = []
         self._border = int(math.ceil(cfg.field_cap / cfg.cell)) + 1
 
     def recenter(self, x: float, y: float) -> bool:
@@ -195,7 +241,7 @@ class ObstacleMap:
             return out
 
         self.E = shifted(self.E, 0.0)
-        self.seen = shifted(self.seen, False)
+        self._seen = shifted(self.seen, False)  # (the deferred scans marked first)
         b = self._border
         a = self.E
         a[:b, :] = 0.0
@@ -250,13 +296,16 @@ class ObstacleMap:
             keep[q[~dense]] = False
         pts = np.ascontiguousarray(pts[keep])
         self.last_scan = scan
-        hits = _update_evidence(self.E, self._mark, self.seen, self.x0, self.y0, cfg.cell,
+        # an empty-water scan's seen cells are deferred (see seen)
+        hits = _update_evidence(self.E, self._mark, self._seen, self.x0, self.y0, cfg.cell,
                                 self._border, pts[:, 0].copy(), pts[:, 1].copy(),
                                 float(pose[0]), float(pose[1]), float(pose[2]),
                                 np.asarray(scan.angles, float), np.asarray(scan.ranges, float),
                                 float(scan.max_range), cfg.free_every, cfg.free_margin,
                                 cfg.hit_gain, cfg.max_level, cfg.free_factor, decay,
-                                self._blank)
+                                self._blank, True)
+        if self._blank and hits.size == 0:
+            self._defer_seen(scan, pose)
         self._blank = self._blank and hits.size == 0
         # The occupied cells: E >= occupied_level. The mask held exactly those before this
         # scan (the explained ones were zeroed), and only the hit cells gained evidence (the
