@@ -81,3 +81,30 @@ def test_group_left_berth_and_empty():
     assert empty["episodes"] == 0 and empty["success_rate"] is None
     assert empty["success_ci95"] is None and empty["position_error_m"]["median"] is None
     assert not any(isinstance(v, float) and math.isnan(v) for v in empty.values())
+
+
+def _table(groups_by_config):
+    from mppidock.evaluation.report import summary_table
+
+    summary = {"campaign": {"scenarios": ["front"], "configs": list(groups_by_config)},
+               "results": {name: {"front": {**summarize_group(recs), "planned": len(recs)}}
+                           for name, recs in groups_by_config.items()}}
+    lines = summary_table(summary).splitlines()
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = {r[1]: r for r in ([c.strip() for c in ln.strip("|").split("|")]
+                              for ln in lines[2:])}
+    return head, rows
+
+
+def test_summary_table_shows_aborted_episodes_when_there_are_any():
+    head, rows = _table({"a": [_rec("docked"), _rec("aborted"), _rec("aborted"),
+                               _rec("collided"), _rec("timeout")],
+                         "b": [_rec("docked"), _rec("docked")]})
+    assert head[head.index("timeout") + 1] == "aborted"
+    assert all(len(r) == len(head) for r in rows.values())
+    col = {k: head.index(k) for k in ("collided", "timeout", "aborted", "error")}
+    assert [rows["a"][col[k]] for k in col] == ["1", "1", "2", "0"]
+    assert [rows["b"][col[k]] for k in col] == ["0", "0", "0", "0"]
+    # without an abort the table keeps its columns
+    head, rows = _table({"a": [_rec("docked"), _rec("timeout")]})
+    assert "aborted" not in head and len(rows["a"]) == len(head)

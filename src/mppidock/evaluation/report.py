@@ -93,7 +93,9 @@ def success_cells(g: dict) -> tuple[str, str]:
 
 def summary_table(summary: dict) -> str:
     """Markdown table, one row per (scenario, configuration), configurations side by side
-    within each scenario (``all`` pools the scenarios)."""
+    within each scenario (``all`` pools the scenarios). An ``aborted`` column follows
+    ``timeout`` when any episode was aborted, ``left berth`` and the obstacle clearance
+    come last when any episode reports them."""
     camp = summary["campaign"]
     scenarios = list(camp["scenarios"]) + (["all"] if len(camp["scenarios"]) > 1 else [])
     results = summary["results"]
@@ -109,6 +111,12 @@ def summary_table(summary: dict) -> str:
             f"zone speed p95 [m/s] (<= {ZONE_SPEED_LIMIT:g})"]
     has_obstacles = any("min_obstacle_clearance_m" in g for per in results.values()
                         for g in per.values())
+    # aborted episodes (a fault or a procedure gave up: docs/faults.md) get their own
+    # column, after timeout, in a campaign that has any; so a row's outcomes always add up
+    has_aborted = any(g["outcomes"].get("aborted", 0) for per in results.values()
+                      for g in per.values())
+    if has_aborted:
+        head.insert(head.index("timeout") + 1, "aborted")
     if has_left:
         head.append("left berth")
     if has_obstacles:
@@ -133,6 +141,8 @@ def summary_table(summary: dict) -> str:
                      for k in ("thrust_rate_mean_n", "thrust_tv_n_per_s", "thrust_hf_share",
                                "impulse_ns")),
                    _num(zone["p95"], 3) + (f" ({100 * frac:.0f}%)" if frac is not None else "")]
+            if has_aborted:
+                row.insert(head.index("aborted"), str(g["outcomes"].get("aborted", 0)))
             if has_left:
                 lb = g.get("left_berth")
                 row.append(f"{lb['count']}/{lb['n']}" if lb else "-")
