@@ -153,6 +153,9 @@ class ObstacleMap:
         self.version = 0  # bumps whenever the obstacle cells change
         self._seen: np.ndarray | None = None
         self._deferred: list = []  # empty-water scans not yet marked in seen (see seen)
+        # the beams (every free_every-th angle) and max_range the deferred scans share
+        self._deferred_angles = np.zeros(0)
+        self._deferred_range = 0.0
         self.last_scan = None
 
     @property

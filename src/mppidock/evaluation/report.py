@@ -141,7 +141,7 @@ def summary_table(summary: dict) -> str:
                      for k in ("thrust_rate_mean_n", "thrust_tv_n_per_s", "thrust_hf_share",
                                "impulse_ns")),
                    _num(zone["p95"], 3) + (f" ({100 * frac:.0f}%)" if frac is not None else "")]
-            if has_aborted:
+            if has_aborted:  # (before the columns appended below)
                 row.insert(head.index("aborted"), str(g["outcomes"].get("aborted", 0)))
             if has_left:
                 lb = g.get("left_berth")
