@@ -91,6 +91,13 @@ def _slow_value(words: np.ndarray, p: int, r: np.uint32, x: np.float32, fi: np.n
     return x, p + 1, ok
 
 
+@numba.njit(cache=True, inline="always")
+def _sign(r: np.uint32) -> np.float32:
+    """+-1 from bit 8 of word ``r``, without a branch (a random one, mispredicted half the
+    time, took half the loop's time): times +-1 is exactly the negation."""
+    return np.float32(1.0) - np.float32(2.0) * np.float32((r >> np.uint32(8)) & np.uint32(1))
+
+
 @numba.njit(cache=True)
 def _ziggurat(words: np.ndarray, pos: int, out: np.ndarray, start: int, ki: np.ndarray,
               wi: np.ndarray, fi: np.ndarray, r_f: np.float32, inv_r_f: np.float32):
@@ -99,28 +106,41 @@ def _ziggurat(words: np.ndarray, pos: int, out: np.ndarray, start: int, ki: np.n
     when a value would need a word past the end. Returns ``(next out index, next word)``:
     the words of an unfinished value are not consumed."""
     n_words = words.shape[0]
+    n_out = out.shape[0]
     i = start
     p = pos
-    while i < out.shape[0]:
+    while i < n_out:
         if p >= n_words:
             return i, p
+        # The run of words up to the next one off the fast path (98.5 % of words take it),
+        # in a loop of its own: one test per word and none of the rare branches' bookkeeping
+        # (a draw 5-6 % faster than with one loop for both, docs/costs.md "Speed round 11").
+        m = min(n_out - i, n_words - p)
+        q = 0
+        while q < m:
+            r = words[p + q]
+            idx = r & np.uint32(0xFF)
+            rabs = (r >> np.uint32(9)) & np.uint32(0x007FFFFF)
+            if rabs >= ki[idx]:  # the wedges and the tail: below
+                break
+            out[i + q] = np.float32(rabs) * wi[idx] * _sign(r)
+            q += 1
+        i += q
+        p += q
+        if q == m:
+            continue
         first = p
         r = words[p]
         p += 1
         idx = r & np.uint32(0xFF)
         rabs = (r >> np.uint32(9)) & np.uint32(0x007FFFFF)
-        # The sign from bit 8, without a branch (a random one, mispredicted half the time,
-        # took half the loop's time): times +-1 is exactly the negation.
-        sign = np.float32(1.0) - np.float32(2.0) * np.float32((r >> np.uint32(8)) & np.uint32(1))
-        x = np.float32(rabs) * wi[idx] * sign
-        if rabs >= ki[idx]:  # 1.5% of words: the wedges and the tail
-            x, p, ok = _slow_value(words, p, r, x, fi, r_f, inv_r_f)
-            if p < 0:
-                return i, first
-            if not ok:  # rejected: this value starts again at the next word
-                continue
-        out[i] = x
-        i += 1
+        x, p, ok = _slow_value(words, p, r, np.float32(rabs) * wi[idx] * _sign(r), fi, r_f,
+                               inv_r_f)
+        if p < 0:
+            return i, first
+        if ok:  # else rejected: this value starts again at the next word
+            out[i] = x
+            i += 1
     return i, p
 
 
