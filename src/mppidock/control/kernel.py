@@ -766,9 +766,12 @@ def _advance(k: int, X, Y, P, C, S, Uu, Vv, R, a0: float, a1: float, a2: float, 
     return x, y
 
 
-# Samples per block of rollout_costs: a block's state, per-term sums and scratch stay in the
-# first-level cache for the whole horizon.
-BLOCK = 64
+# Samples per block of rollout_costs: a block's state and per-term sums stay in the
+# first-level cache for the whole horizon. 128 rather than 64: the obstacle_clear step's
+# dozen short loops a step cost less per sample over longer lists (a call with the obstacle
+# map ~8 % faster, at a wall end ~4 %, the same results: docs/costs.md "Speed round 11");
+# 1024 / 128 = 8 blocks still share out over MPPIConfig.threads.
+BLOCK = 128
 
 
 @numba.njit(parallel=True, **JIT)
