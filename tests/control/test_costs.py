@@ -68,10 +68,10 @@ def evaluate(cost: CostConfig, x, y, heading=0.0, u=0.0, v=0.0, r=0.0, *, pose=P
     cp, sp = math.cos(psi), math.sin(psi)
     if cost.formulation == "paper":
         total, _ = K.stage_paper(0, wx, wy, cp, sp, u, v, r, dock, field.data, field.meta(),
-                                 W, Q, terms)
+                                 W, Q, terms, K._wall_tuple(field.walls))
     else:
         total, _ = K.stage_geodesic(0, wx, wy, cp, sp, u, v, r, dock, field.data, field.meta(),
-                                    W, Q, terms)
+                                    W, Q, terms, K._wall_tuple(field.walls))
     K.clearance_cost(0, wx, wy, cp, sp, dock, field.walls, W, Q, hull_points(VESSEL), terms)
     K.terminal_cost(0, wx, wy, cp, sp, dock, field.data, field.meta(), W, Q, terms)
     out = {n: float(terms[i, 0]) for i, n in enumerate(COST_TERM_NAMES)}

@@ -191,11 +191,11 @@ def test_every_term_is_weighted_in_some_configuration():
 
 
 def test_hull_clearance_is_not_skipped_just_outside_the_gate():
-    # Regression: rollout_costs looks at the hull points only where the center's clearance is
-    # below hull radius + d_warn (+ an h / 4 margin). Without the margin, this state (center
-    # clearance 1.05955 m, just above 0.55902 + 0.5) was skipped although a hull point sits
-    # 0.49946 m from the starboard wall's corner, inside d_warn: the paper's level 5
-    # (x w 2 = 10) was lost.
+    # Regression: rollout_costs looks at the hull points only where the center is within
+    # reach of a wall. When that was read from the grid's bilinear clearance without a
+    # margin, this state (grid clearance 1.05955 m, just above 0.55902 + 0.5) was skipped
+    # although a hull point sits 0.49946 m from the starboard wall's corner, inside d_warn:
+    # the paper's level 5 (x w 2 = 10) was lost. (The gate now takes the exact distance.)
     cost = COSTS["paper"]
     vessel = VesselParams()
     field = build_field(DOCK, cost)
@@ -221,25 +221,31 @@ def test_hull_clearance_is_not_skipped_just_outside_the_gate():
                 assert terms[K.T_CLEARANCE, 0] == pytest.approx(10.0)  # 2.0 * level 5
 
 
-def test_hull_clearance_gate_margin_covers_the_field():
-    # The gate is exact if no pose has its center's clearance above hull radius + d_warn +
-    # h / 4 while a hull point is inside d_warn, i.e. if the bilinear clearance never drops
-    # faster than 1 m/m by more than h / 4 over the hull. Checked on random poses around the
-    # berth (the worst excess measured is ~2 mm).
+def test_hull_clearance_gate_is_exact():
+    # The kernel skips a sample's hull points when its center's _walls_g (d |d| of the exact
+    # distance to the nearest wall box) is at least (reach + d_warn + 1e-6)^2, reach the
+    # farthest hull point from the center: every hull point is then beyond d_warn (the
+    # distance is 1-Lipschitz), so the skip loses no clearance cost. Checked on random poses
+    # around the berth, with the kernel's own functions, and with poses just outside it.
     cost, vessel = COSTS["geodesic"], VesselParams()
     field = build_field(DOCK, cost)
+    B = K._wall_tuple(field.walls)
+    hull = hull_points(vessel)
+    reach = float(np.max(np.hypot(hull[:, 0], hull[:, 1])))
+    thr = (reach + cost.d_warn + 1e-6) ** 2
     rng = np.random.default_rng(10)
-    n = 300_000
+    n = 100_000
     X = np.zeros((n, 6))
     X[:, 0] = rng.uniform(-4.5, 4.5, n)
     X[:, 1] = rng.uniform(-4.5, 4.5, n)
     X[:, 2] = rng.uniform(-math.pi, math.pi, n)
-    center = field.lookup(X[:, :2])[:, C_CLEAR]
+    g = np.array([K._walls_g(x, y, B) for x, y in X[:, :2]])
     dmin = hull_clearance(X, (0.0, 0.0, 0.0), DOCK, vessel)
-    hull_r = math.hypot(vessel.length / 2, vessel.beam / 2)
-    excess = center - dmin - hull_r
-    assert excess.max() < field.h / 4
-    assert not np.any((center >= hull_r + cost.d_warn + field.h / 4) & (dmin < cost.d_warn))
+    skipped = g >= thr
+    assert 0.2 < skipped.mean() < 0.9  # both kinds of pose are there
+    assert not np.any(skipped & (dmin < cost.d_warn))
+    # the closest any skipped pose comes: within a few cm of d_warn (the bound is tight)
+    assert dmin[skipped].min() < cost.d_warn + 0.05
 
 
 # --- perturb ------------------------------------------------------------------------------
@@ -426,14 +432,15 @@ def test_near_wall_samples_costed_one_by_one_or_all_together_agree():
     costs, terms, traj = run_kernel(x0, applied, p, np.zeros(5), "euler", DOCK.pose, field,
                                     cost, vessel, False)
     # How many centers are within reach at each step (the kernel's own test, recomputed).
-    q = settings_vector(cost, DOCK, vessel, False)
-    reach = q[K.Q_HULL_R] + q[K.Q_DWARN] + 0.25 * field.h
+    hull = hull_points(vessel)
+    thr = (float(np.max(np.hypot(hull[:, 0], hull[:, 1]))) + cost.d_warn + 1e-6) ** 2
+    B = K._wall_tuple(field.walls)
     c, s = math.cos(DOCK.yaw), math.sin(DOCK.yaw)
     near = []
     for t in range(1, TS + 1):
         dx, dy = traj[0, t] - DOCK.x, traj[1, t] - DOCK.y
         local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
-        near.append(int((field.lookup(local)[:, C_CLEAR] < reach).sum()))
+        near.append(sum(K._walls_g(px, py, B) < thr for px, py in local))
     assert any(0 < m and 8 * m < KS for m in near), near  # one by one
     assert any(8 * m >= KS for m in near), near  # all together
     assert terms[K.T_CLEARANCE].max() > 0  # and the clearance term does cost something

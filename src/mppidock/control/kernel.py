@@ -24,7 +24,7 @@ import numba
 import numpy as np
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from mppidock.control.field import C_CLEAR, C_CTG, C_DIRX, C_DIRY
+from mppidock.control.field import C_CTG, C_DIRX, C_DIRY
 from mppidock.control.terms import N_Q, N_TERMS, Q_INDEX, TERM_INDEX
 from mppidock.vessel.model import fossen_rhs_jit
 
@@ -66,9 +66,6 @@ Q_HOLD_R = Q_INDEX["hold_radius"]
 Q_PAPER = Q_INDEX["paper"]
 Q_PAPER_SPEED = Q_INDEX["paper_speed"]
 Q_HULL_R = Q_INDEX["hull_radius"]
-
-# The near-wall gate's margin, in grid cells: see rollout_costs (a bound, not a setting).
-GATE_MARGIN_CELLS = 0.25
 
 INTEG_EULER = 0
 INTEG_RK4 = 1
@@ -223,17 +220,18 @@ def _dock_frame(x: float, y: float, cp: float, sp: float, dock: np.ndarray):
 @numba.njit(inline="always", **JIT)
 def stage_geodesic(k: int, x: float, y: float, cp: float, sp: float, u: float, v: float,
                    r: float, dock: np.ndarray, data: np.ndarray, meta: np.ndarray,
-                   W: np.ndarray, Q: np.ndarray, terms: np.ndarray):
+                   W: np.ndarray, Q: np.ndarray, terms: np.ndarray, B):
     """mppidock's stage cost of sample ``k``'s state; adds into ``terms[:, k]``.
 
     ``cp, sp`` are ``cos(psi), sin(psi)``; ``dock = [cx, cy, theta, cos theta, sin theta]``
-    (estimated, world frame). Returns ``(cost, clearance of the hull center)``; the
-    hull-point clearance terms are costed in :func:`rollout_costs`.
+    (estimated, world frame); ``B`` the wall boxes (:func:`_wall_tuple`). Returns ``(cost,
+    g)``, ``g`` the hull center's :func:`_walls_g` (``d |d|`` of its signed distance to the
+    nearest wall box), which :func:`rollout_costs` gates the hull-point clearance terms on.
     """
     px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
     g, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CTG)
     g += extra
-    clr = _corner_mix(data, i, j, tx, ty, C_CLEAR) + extra
+    gw = _walls_g(px, py, B)
     dirx = _corner_mix(data, i, j, tx, ty, C_DIRX)
     diry = _corner_mix(data, i, j, tx, ty, C_DIRY)
     de = math.sqrt(px * px + py * py)
@@ -254,23 +252,24 @@ def stage_geodesic(k: int, x: float, y: float, cp: float, sp: float, u: float, v
     vlim = Q[Q_VMAX] + (Q[Q_VFAR] - Q[Q_VMAX]) * smoothstep(
         (de - Q[Q_ZONE] - Q[Q_RAMP_OFFSET]) / Q[Q_RAMP_LENGTH])
     total += _common_terms(k, de, px, py, cph, u, v, r, vlim, W, Q, terms)
-    return total, clr
+    return total, gw
 
 
 @numba.njit(inline="always", **JIT)
 def stage_paper(k: int, x: float, y: float, cp: float, sp: float, u: float, v: float,
                 r: float, dock: np.ndarray, data: np.ndarray, meta: np.ndarray, W: np.ndarray,
-                Q: np.ndarray, terms: np.ndarray):
+                Q: np.ndarray, terms: np.ndarray, B):
     """The paper's stage cost as printed (straight-line distances, hard switch at d_th).
 
     The heading error, the heading ``psi`` less the bearing ``b`` to the dock center
     beyond ``d_th`` (less the dock's heading within), wrapped into ``[-pi, pi]``, is the
     angle ``atan2(sin(psi - b), cos(psi - b))``, whose two arguments are the cross and dot
     products of the heading ``(cp, sp)`` with the bearing (with the dock's heading: ``sph,
-    cph``): one :func:`atan2_vec`, no wrap, no branch, so the loop over samples vectorises."""
+    cph``): one :func:`atan2_vec`, no wrap, no branch, so the loop over samples vectorises.
+    Returns ``(cost, g)`` as :func:`stage_geodesic` (it reads no grid: ``data``, ``meta``
+    are there for the common signature)."""
     px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
-    clr, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CLEAR)
-    clr += extra
+    gw = _walls_g(px, py, B)
     de = math.sqrt(px * px + py * py)
     c = W[T_GOAL] * de
     terms[T_GOAL, k] += c
@@ -286,7 +285,7 @@ def stage_paper(k: int, x: float, y: float, cp: float, sp: float, u: float, v: f
     terms[T_ORIENT, k] += co
     total += ch + co
     total += _common_terms(k, de, px, py, cph, u, v, r, Q[Q_VMAX], W, Q, terms)
-    return total, clr
+    return total, gw
 
 
 @numba.njit(inline="always", **JIT)
@@ -815,7 +814,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     Uu = np.empty(K)
     Vv = np.empty(K)
     R = np.empty(K)
-    CLR = np.empty(K)
+    GW = np.empty(K)  # the centers' _walls_g (the stage costs'), for the near-wall gate
     c0 = math.cos(x0[2])
     s0 = math.sin(x0[2])
     # Weights and settings as tuples: SSA values the compiler keeps in registers, instead
@@ -853,20 +852,14 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     LX, LY, LC, LS = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
     # LB needs cap >= d_warn (off the grid a point reads cap): else it is never trusted.
     lb_skip = Q[Q_DWARN] + OBS_MARGIN if ocap >= Q[Q_DWARN] + OBS_MARGIN else math.inf
-    # A step skips the hull clearance when every center's clearance (bilinear, from the
-    # grid) is at least Q_HULL_R + d_warn + h / 4 (GATE_MARGIN_CELLS h): a hull point is
-    # at most Q_HULL_R from its center and the true distance is 1-Lipschitz, so each
-    # point's exact clearance is then >= d_warn + h / 4 minus the grid's overestimate at
-    # the center, which is at most h^2 / (4 rho) where the distance is convex (rho >= 1 m
-    # from the nearest wall corner at such a center: 2.5 mm) and none at its ridges (an
-    # underestimate there). So every skipped point is beyond d_warn, where its level is 0.
-    near_wall = Q[Q_HULL_R] + Q[Q_DWARN] + GATE_MARGIN_CELLS * meta[2]
-    # A near sample's hull points are costed against the wall boxes within reach of them
-    # only: a box whose distance from the center is at least the hull's reach (its farthest
-    # point from the center) + d_warn has every point beyond d_warn (the distance is
+    # A sample's hull points are costed against the wall boxes within reach of them only:
+    # a box whose distance from the center is at least the hull's reach (its farthest point
+    # from the center) + d_warn has every point beyond d_warn (the distance is
     # 1-Lipschitz), so it cannot change a clearance below d_warn, and beyond d_warn the
     # level is 0 whichever box is nearest. (A micrometre of margin covers the rounding of
-    # the distances and of the carried (cos, sin), whose norm stays within 1e-9 of 1.)
+    # the distances and of the carried (cos, sin), whose norm stays within 1e-9 of 1.) A
+    # sample with no box within reach (its center's exact _walls_g, from the stage cost, at
+    # least thr) has every hull point beyond d_warn, level 0: the step skips it (the gate).
     reach = 0.0
     for hp in range(H):
         reach = max(reach, math.sqrt(hull[hp, 0] * hull[hp, 0] + hull[hp, 1] * hull[hp, 1]))
@@ -915,21 +908,21 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                          applied[2, t, k], applied[3, t, k], p, w, dt, h2, s6, integrator)
             if not paper:
                 for k in range(k0, k1):
-                    cost, clr = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k],
-                                               R[k], dock, data, meta, W, Q, terms)
+                    cost, gw = stage_geodesic(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k],
+                                               R[k], dock, data, meta, W, Q, terms, B)
                     costs[k] += cost
-                    CLR[k] = clr
+                    GW[k] = gw
             else:
                 for k in range(k0, k1):
-                    cost, clr = stage_paper(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
-                                            dock, data, meta, W, Q, terms)
+                    cost, gw = stage_paper(k, X[k], Y[k], C[k], S[k], Uu[k], Vv[k], R[k],
+                                            dock, data, meta, W, Q, terms, B)
                     costs[k] += cost
-                    CLR[k] = clr
+                    GW[k] = gw
             # Hull-point clearance (exact, to the perceived wall boxes) of the samples whose
             # center is within reach of a wall; every other sample's is >= d_warn, level 0.
             m = 0
             for k in range(k0, k1):
-                if CLR[k] < near_wall:
+                if GW[k] < thr:
                     NEAR[k0 + np.uint64(m)] = k
                     m += 1
             if 0 < m and 8 * m < nb:  # a few: one by one

@@ -51,10 +51,10 @@ def _state_costs(states: np.ndarray, thrust: np.ndarray, prev_thrust: np.ndarray
         Q = q_on if math.hypot(px + entry_offset, py) > entrance_radius else q_off
         if paper:
             K.stage_paper(k, x, y, cp, sp, states[k, 3], states[k, 4], states[k, 5], dock,
-                          data, meta, W, Q, terms)
+                          data, meta, W, Q, terms, B)
         else:
             K.stage_geodesic(k, x, y, cp, sp, states[k, 3], states[k, 4], states[k, 5],
-                             dock, data, meta, W, Q, terms)
+                             dock, data, meta, W, Q, terms, B)
         K._state_clearance_cost(k, x, y, cp, sp, dock, hull, B, W, Q, terms)
         if w_rate != 0.0:
             acc = 0.0
