@@ -230,9 +230,7 @@ def test_hull_clearance_gate_is_exact():
     cost, vessel = COSTS["geodesic"], VesselParams()
     field = build_field(DOCK, cost)
     B = K._wall_tuple(field.walls)
-    hull = hull_points(vessel)
-    reach = float(np.max(np.hypot(hull[:, 0], hull[:, 1])))
-    thr = (reach + cost.d_warn + 1e-6) ** 2
+    _, thr = K.near_wall_gate(hull_points(vessel), cost.d_warn)
     rng = np.random.default_rng(10)
     n = 100_000
     X = np.zeros((n, 6))
@@ -432,8 +430,7 @@ def test_near_wall_samples_costed_one_by_one_or_all_together_agree():
     costs, terms, traj = run_kernel(x0, applied, p, np.zeros(5), "euler", DOCK.pose, field,
                                     cost, vessel, False)
     # How many centers are within reach at each step (the kernel's own test, recomputed).
-    hull = hull_points(vessel)
-    thr = (float(np.max(np.hypot(hull[:, 0], hull[:, 1]))) + cost.d_warn + 1e-6) ** 2
+    _, thr = K.near_wall_gate(hull_points(vessel), cost.d_warn)
     B = K._wall_tuple(field.walls)
     c, s = math.cos(DOCK.yaw), math.sin(DOCK.yaw)
     near = []

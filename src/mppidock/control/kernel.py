@@ -400,6 +400,21 @@ def _box_min_rows(G, NPX, NPY, NC, NS, hull: np.ndarray, k0, k1, mx: float, my: 
 
 
 @numba.njit(inline="always", **JIT)
+def near_wall_gate(hull: np.ndarray, d_warn: float):
+    """``(reach, thr)``: the hull's reach (its farthest point ``hull`` ``(H, 2)`` from the
+    center [m]) and the threshold on a center's :func:`_walls_g` below which a wall box is
+    within reach, ``(reach + d_warn + 1 um)^2``. A box at or beyond it has every hull point
+    beyond ``d_warn`` (the distance is 1-Lipschitz; the micrometre covers rounding), where
+    the clearance level is 0: :func:`rollout_costs` costs a sample's hull points against the
+    boxes within reach only, and skips a sample with none."""
+    reach = 0.0
+    for hp in range(hull.shape[0]):
+        reach = max(reach, math.sqrt(hull[hp, 0] * hull[hp, 0] + hull[hp, 1] * hull[hp, 1]))
+    thr = reach + d_warn + 1e-6
+    return reach, thr * thr
+
+
+@numba.njit(inline="always", **JIT)
 def _clearance_level(dmin: float, Q) -> float:
     """The clearance term's level for the hull's least clearance ``dmin`` [m] to the
     perceived walls: the paper's piecewise levels or their continuous version."""
@@ -860,11 +875,7 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     # the distances and of the carried (cos, sin), whose norm stays within 1e-9 of 1.) A
     # sample with no box within reach (its center's exact _walls_g, from the stage cost, at
     # least thr) has every hull point beyond d_warn, level 0: the step skips it (the gate).
-    reach = 0.0
-    for hp in range(H):
-        reach = max(reach, math.sqrt(hull[hp, 0] * hull[hp, 0] + hull[hp, 1] * hull[hp, 1]))
-    thr = reach + Q[Q_DWARN] + 1e-6
-    thr = thr * thr
+    reach, thr = near_wall_gate(hull, Q[Q_DWARN])
     lip_reach = OBS_LIPSCHITZ * reach  # the obstacle_clear step's bound
     paper = Q[Q_PAPER] > 0.5
     costs[:] = 0.0
