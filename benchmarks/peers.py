@@ -55,7 +55,7 @@ from mppi_step import STATES, command_fn, dock_state  # noqa: E402
 
 from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams  # noqa: E402
 from mppidock.control.evaluate import stage_costs, terminal_costs  # noqa: E402
-from mppidock.control.field import C_CTG, C_DIRX, C_DIRY, CostField, build_field  # noqa: E402
+from mppidock.control.field import FLAT_GRADIENT, CostField, build_field  # noqa: E402
 from mppidock.control.mppi import MPPIController  # noqa: E402
 from mppidock.control.terms import TERM_INDEX, hull_points, weight_vector  # noqa: E402
 from mppidock.vessel.model import (  # noqa: E402
@@ -111,8 +111,8 @@ class TorchModel:
         self.cost, self.dock = cost, dock
         self.W = weight_vector(cost)
         self.data = torch.tensor(field.data, dtype=DT)
-        self.nx, self.ny = field.data.shape[:2]
-        self.flat = self.data.reshape(-1, 4)
+        self.nx, self.ny = field.data.shape
+        self.flat = self.data.reshape(-1)
         self.x0, self.y0, self.h = field.x0, field.y0, field.h
         self.walls = [tuple(float(v) for v in row) for row in field.walls]
         self.hull = [tuple(float(v) for v in row) for row in hull_points(vessel)]
@@ -146,19 +146,25 @@ class TorchModel:
                 _wrap(x[:, 2] - self.pose[2]))
 
     def _lookup(self, px, py):
-        """:meth:`CostField.lookup` (bilinear, clamped, off-grid distance added to ctg)."""
+        """:meth:`CostField.lookup` (bilinear, clamped, off-grid distance added to ctg; the
+        descent direction against the bilinear gradient of the cell)."""
         fx, fy = (px - self.x0) / self.h, (py - self.y0) / self.h
         cx = fx.clamp(0.0, self.nx - 1.000001)
         cy = fy.clamp(0.0, self.ny - 1.000001)
         extra = torch.hypot((fx - cx) * self.h, (fy - cy) * self.h)
         i = torch.nan_to_num(cx).long().clamp(max=self.nx - 2)
         j = torch.nan_to_num(cy).long().clamp(max=self.ny - 2)
-        tx, ty = (cx - i)[:, None], (cy - j)[:, None]
+        tx, ty = cx - i, cy - j
         k = i * self.ny + j
         d = self.flat
-        out = ((1.0 - tx) * (1.0 - ty) * d[k] + tx * (1.0 - ty) * d[k + self.ny]
-               + (1.0 - tx) * ty * d[k + 1] + tx * ty * d[k + self.ny + 1])
-        return out[:, C_CTG] + extra, out[:, C_DIRX], out[:, C_DIRY]
+        c00, c10, c01, c11 = d[k], d[k + self.ny], d[k + 1], d[k + self.ny + 1]
+        g = ((1.0 - tx) * (1.0 - ty) * c00 + tx * (1.0 - ty) * c10
+             + (1.0 - tx) * ty * c01 + tx * ty * c11) + extra
+        gx = (1.0 - ty) * (c10 - c00) + ty * (c11 - c01)
+        gy = (1.0 - tx) * (c01 - c00) + tx * (c11 - c10)
+        norm = torch.sqrt(gx * gx + gy * gy)
+        inv = torch.where(norm > FLAT_GRADIENT * self.h, -1.0 / norm, torch.zeros_like(norm))
+        return g, gx * inv, gy * inv
 
     def _dmin(self, px, py, hd):
         c, s = torch.cos(hd), torch.sin(hd)

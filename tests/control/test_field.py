@@ -1,4 +1,4 @@
-"""Cost field: geodesic cost-to-go, its descent direction and the wall clearance channel."""
+"""Cost field: geodesic cost-to-go, its descent direction and the exact wall clearance."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from mppidock.config import CostConfig, DockConfig
 from mppidock.control import kernel as K
-from mppidock.control.field import C_CLEAR, C_CTG, C_DIRX, C_DIRY, build_field, wall_clearance
+from mppidock.control.field import C_CTG, C_DIRX, C_DIRY, build_field, wall_clearance
 
 DOCK = DockConfig()
 COST = CostConfig()
@@ -93,7 +93,7 @@ def test_descent_direction_behind_the_dock_leads_around_not_through(field):
     assert s[C_DIRX] < -0.9
 
 
-# --- clearance channel --------------------------------------------------------------------
+# --- wall clearance -----------------------------------------------------------------------
 
 def test_wall_clearance_is_the_exact_box_distance():
     rng = np.random.default_rng(5)
@@ -109,69 +109,68 @@ def test_wall_clearance_is_the_exact_box_distance():
     assert wall_clearance(np.array([[0.0, 2.0]]), DOCK)[0] == pytest.approx(-0.05)
 
 
-def test_clearance_channel_matches_the_analytic_box_distance(field):
-    rng = np.random.default_rng(6)
-    pts = rng.uniform(-5.0, 5.0, (100000, 2))
-    nearest, second, corner = box_distance(pts)
-    got = field.lookup(pts)[:, C_CLEAR]
-    err = np.abs(got - nearest)
-    # Where the distance is smooth (one wall clearly nearest, not at a box corner) the
-    # bilinear samples are within 1 cm (7 mm measured).
-    smooth = (second - nearest > 0.15) & (corner > 0.15)
-    assert smooth.mean() > 0.6
-    assert err[smooth].max() < 0.01
-    # Everywhere outside the walls and a cell away from their corners, including the ridges
-    # where the nearest wall switches (a kink: at most h/4 = 2.5 cm for bilinear samples of
-    # min(a, b) with perpendicular gradients); at a corner and inside a wall the sign change
-    # meets the kink (h sqrt(2) / 4 = 3.5 cm bound).
-    outside = (nearest > 0.0) & (corner > H)
-    assert err[outside].max() < H / 4 + 0.002
-    assert err.max() < H * 2**0.5 / 4
-
-
-def test_field_lookup_equals_the_kernels_bilinear_including_off_grid(field):
+def test_field_lookup_equals_the_kernels_reading_including_off_grid(field):
     rng = np.random.default_rng(7)
     # Half the points off the 20 m grid (up to 30 m out), where the clamp + extra rule holds.
     pts = rng.uniform(-30.0, 30.0, (3000, 2))
     got = field.lookup(pts)
+    assert got.shape == (3000, 3)
     assert np.mean(np.abs(pts).max(axis=1) > 20.0) > 0.3
     meta = field.meta()
-    for ch in (C_CTG, C_DIRX, C_DIRY, C_CLEAR):
-        kernel = np.empty(len(pts))
-        for n, (px, py) in enumerate(pts):
-            val, extra, *_ = K._bilinear(field.data, meta[0], meta[1], meta[2], px, py, ch)
-            # the kernel adds the off-grid distance to the cost-to-go and the clearance
-            kernel[n] = val + extra if ch in (C_CTG, C_CLEAR) else val
-        np.testing.assert_allclose(got[:, ch], kernel, rtol=0, atol=1e-12)
+    kernel = np.array([K.ctg_descent(field.data, meta[0], meta[1], meta[2], px, py)
+                       for px, py in pts])
+    np.testing.assert_allclose(got, kernel, rtol=0, atol=1e-12)
     # On a grid node the lookup is the node's value; half a cell across, the mean of two.
     i, j = 150, 230
     node = np.array([[field.x0 + i * H, field.y0 + j * H]])
-    np.testing.assert_allclose(field.lookup(node)[0], field.data[i, j], atol=1e-12)
+    assert field.lookup(node)[0, C_CTG] == pytest.approx(field.data[i, j], abs=1e-12)
     mid = node + [[H / 2, 0.0]]
-    np.testing.assert_allclose(field.lookup(mid)[0],
-                               (field.data[i, j] + field.data[i + 1, j]) / 2, atol=1e-12)
+    assert field.lookup(mid)[0, C_CTG] == pytest.approx(
+        (field.data[i, j] + field.data[i + 1, j]) / 2, abs=1e-12)
     # Off the grid the cost-to-go keeps growing like the distance: at (40, 0) vs (30, 0)
     # it is 10 m more (the extra rule: value at the clamped point plus the distance to it).
     g = field.lookup(np.array([[30.0, 0.0], [40.0, 0.0]]))[:, C_CTG]
     assert g[1] - g[0] == pytest.approx(10.0, abs=1e-9)
 
 
-def _numpy_channels(ctg, free, ii, jj, dist, floor, clear, h):
-    """The numpy expressions the compiled fill_unreached and field_channels replaced."""
-    g = np.maximum(np.where(free, ctg, ctg[ii, jj] + 2.0 * dist) + h, floor)
-    dx, dy = np.gradient(g, h, h)
-    norm = np.hypot(dx, dy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dirx = np.where(norm > 1e-9, -dx / norm, 0.0)
-        diry = np.where(norm > 1e-9, -dy / norm, 0.0)
-    return np.stack([g, dirx, diry, clear], axis=-1)
+def test_descent_direction_is_minus_the_bilinear_gradient(field):
+    # The direction is the unit vector against the gradient of the bilinear cost-to-go:
+    # central differences of the lookup itself (a step well inside one cell) agree with it
+    # wherever the cost-to-go is smooth, and it is a unit vector (or 0 on a flat cell).
+    rng = np.random.default_rng(9)
+    pts = rng.uniform(-19.0, 19.0, (4000, 2))
+    # keep points at least 1e-3 cells from their cell's edges: the steps stay in the cell
+    frac = (pts - [field.x0, field.y0]) / H % 1.0
+    pts = pts[np.all((frac > 0.01) & (frac < 0.99), axis=1)]
+    e = 1e-4 * H
+    s = field.lookup(pts)
+    gx = (field.lookup(pts + [e, 0.0])[:, C_CTG] - field.lookup(pts - [e, 0.0])[:, C_CTG]) / 2
+    gy = (field.lookup(pts + [0.0, e])[:, C_CTG] - field.lookup(pts - [0.0, e])[:, C_CTG]) / 2
+    norm = np.hypot(gx, gy)
+    ok = norm > 1e-3 * e
+    assert ok.mean() > 0.99
+    np.testing.assert_allclose(s[ok, C_DIRX], -gx[ok] / norm[ok], atol=1e-6)
+    np.testing.assert_allclose(s[ok, C_DIRY], -gy[ok] / norm[ok], atol=1e-6)
+    np.testing.assert_allclose(np.hypot(s[:, C_DIRX], s[:, C_DIRY]), 1.0, atol=1e-12)
+    # A flat cell has no direction: (0, 0), not a division by zero.
+    from mppidock.control.field import CostField
+
+    flat = CostField(data=np.full((5, 4), 2.0), x0=0.0, y0=0.0, h=0.5, walls=field.walls)
+    out = flat.lookup(np.array([[0.7, 0.3], [1.9, 1.4]]))
+    assert np.array_equal(out[:, 1:], np.zeros((2, 2)))
+    assert np.array_equal(out[:, C_CTG], [2.0, 2.0])
 
 
-def test_the_compiled_field_channels_are_the_numpy_ones():
+def _numpy_fill(ctg, free, ii, jj, dist, floor, h):
+    """The numpy expression the compiled fill_unreached replaced."""
+    return np.maximum(np.where(free, ctg, ctg[ii, jj] + 2.0 * dist) + h, floor)
+
+
+def test_the_compiled_fill_is_the_numpy_one():
     import skfmm
     from scipy import ndimage
 
-    from mppidock.control.field import _grid, field_channels, fill_unreached
+    from mppidock.control.field import _grid, fill_unreached
 
     rng = np.random.default_rng(8)
     h, half = 0.25, 10.0
@@ -183,8 +182,6 @@ def test_the_compiled_field_channels_are_the_numpy_ones():
                            np.nan)
         free = np.isfinite(ctg)
         dist, (ii, jj) = ndimage.distance_transform_edt(~free, sampling=h, return_indices=True)
-        got = field_channels(fill_unreached(ctg, free, ii, jj, dist, radius, h), clear, h)
-        want = _numpy_channels(ctg, free, ii, jj, dist, radius, clear, h)
+        got = fill_unreached(ctg, free, ii, jj, dist, radius, h)
+        want = _numpy_fill(ctg, free, ii, jj, dist, radius, h)
         assert got.flags.c_contiguous and np.array_equal(got, want)
-    flat = np.full((5, 4), 2.0)  # no gradient anywhere: direction 0
-    assert np.array_equal(field_channels(flat, flat, 0.5)[..., 1:3], np.zeros((5, 4, 2)))

@@ -25,7 +25,7 @@ import reference as ref  # noqa: E402
 from mppidock.config import CostConfig, DockConfig, VesselParams  # noqa: E402
 from mppidock.control import kernel as K  # noqa: E402
 from mppidock.control.evaluate import hull_clearance  # noqa: E402
-from mppidock.control.field import C_CLEAR, build_field, wall_clearance  # noqa: E402
+from mppidock.control.field import C_CTG, build_field, wall_clearance  # noqa: E402
 from mppidock.control.obstacle_grid import _distance_field  # noqa: E402
 from mppidock.control.obstacles import ObstacleField  # noqa: E402
 from mppidock.control.terms import (  # noqa: E402
@@ -63,14 +63,17 @@ COSTS = {
 }
 
 # Dock-frame starts (x, y, heading, u, v, r) chosen to exercise every term.
+# No start on a grid line (the field's cells are 0.1 m): the descent direction jumps across
+# a cell edge, and a sample that keeps its start's line (the zero-thrust one, a pure surge
+# along an axis) reads from one cell or the other by the last bit of the kernel's arithmetic.
 STARTS = {
     "far off the grid": (-23.0, 6.0, 0.4, 0.9, 0.1, 0.1),  # beyond the 20 m half extent
-    "open water": (-9.0, -3.0, 0.2, 0.6, 0.0, -0.1),
-    "at the port wall": (0.0, 1.5, 0.0, 0.0, 0.4, 0.0),  # sliding into it: clearance, collision
-    "at a wall end": (-2.3, -2.0, 0.3, 0.3, 0.0, 0.2),
-    "inside the berth": (0.2, 0.1, 0.1, 0.1, 0.0, 0.0),  # arrival, hold, goal orientation
-    "behind the back wall": (3.4, 0.2, math.pi, 0.3, 0.0, 0.0),
-    "at the entry point": (-2.0, 0.2, 0.0, 0.2, 0.0, 0.0),
+    "open water": (-9.013, -3.027, 0.2, 0.6, 0.0, -0.1),
+    "at the port wall": (0.013, 1.507, 0.0, 0.0, 0.4, 0.0),  # sliding into it: clearance, collision
+    "at a wall end": (-2.313, -2.007, 0.3, 0.3, 0.0, 0.2),
+    "inside the berth": (0.213, 0.107, 0.1, 0.1, 0.0, 0.0),  # arrival, hold, goal orientation
+    "behind the back wall": (3.413, 0.207, math.pi, 0.3, 0.0, 0.0),
+    "at the entry point": (-2.013, 0.207, 0.0, 0.2, 0.0, 0.0),
 }
 
 
@@ -195,12 +198,11 @@ def test_hull_clearance_is_not_skipped_just_outside_the_gate():
     # reach of a wall. When that was read from the grid's bilinear clearance without a
     # margin, this state (grid clearance 1.05955 m, just above 0.55902 + 0.5) was skipped
     # although a hull point sits 0.49946 m from the starboard wall's corner, inside d_warn:
-    # the paper's level 5 (x w 2 = 10) was lost. (The gate now takes the exact distance.)
+    # the paper's level 5 (x w 2 = 10) was lost. (The gate now takes the exact distance,
+    # 1.05844 m here, and the grid holds the cost-to-go only.)
     cost = COSTS["paper"]
     vessel = VesselParams()
-    field = build_field(DOCK, cost)
     base = np.array([3.102548, -2.161529, -2.788188, 0.0, 0.0, 0.0])
-    assert field.lookup(base[None, :2])[0, C_CLEAR] > math.hypot(0.5, 0.25) + cost.d_warn
     assert hull_clearance(base[None], (0.0, 0.0, 0.0), DOCK, vessel)[0] < cost.d_warn
     zero = np.zeros((4, 1, 1))  # at rest, no thrust: the state after the step is x0 itself
     rng = np.random.default_rng(8)
@@ -404,7 +406,7 @@ def test_non_finite_start_reads_no_memory_outside_the_field():
                                  "euler", np.zeros(3), field, cost, vessel, True)
         assert not np.any(np.isfinite(costs))
         s = field.lookup(np.array([[bad, 0.0]]))[0]
-        assert not np.isfinite(s[0]) and not np.isfinite(s[3])  # cost-to-go, clearance
+        assert not np.isfinite(s[C_CTG])
 
 
 @settings(max_examples=200, deadline=None)

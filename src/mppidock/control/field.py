@@ -1,21 +1,22 @@
-"""Cost fields in the (estimated) dock frame: geodesic cost-to-go, its descent direction and
-the signed clearance to the walls, sampled on one grid for the compiled kernel.
+"""Cost fields in the (estimated) dock frame: the geodesic cost-to-go, sampled on one grid
+for the compiled kernel, and its descent direction.
 
 The perceived dock is the nominal U (dimensions from the configuration) placed at the
-estimated pose. Expressed in that estimated dock frame, the fields depend only on the nominal
-geometry and the cost settings, so they are computed once (fast marching, scikit-fmm) and
+estimated pose. Expressed in that estimated dock frame, the field depends only on the nominal
+geometry and the cost settings, so it is computed once (fast marching, scikit-fmm) and
 cached; when the estimate moves, only the world -> dock transform handed to the kernel changes.
 
-Grid layout: ``data[i, j, c]`` at dock-frame point ``(x0 + i h, y0 + j h)`` with channels
-``C_CTG`` (geodesic distance to the berth center [m], walls inflated), ``C_DIRX``/``C_DIRY``
-(unit descent direction of the cost-to-go, dock frame) and ``C_CLEAR`` (signed distance to the
-nearest wall box [m], not inflated; negative inside a wall).
+Grid layout: ``data[i, j]`` the cost-to-go [m] (geodesic distance to the berth center, walls
+inflated) at dock-frame point ``(x0 + i h, y0 + j h)``. Between the nodes it is read
+bilinearly; the descent direction at a point is the unit vector against the gradient of that
+bilinear reading (from the same four nodes, so a read of value and direction touches four
+grid values; docs/costs.md, "Why the default differs"). The clearance to the walls is computed
+exactly from the wall boxes (:func:`wall_clearance`), never read from a grid.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numba
@@ -24,15 +25,18 @@ import numpy as np
 from mppidock.config import CostConfig, DockConfig
 from mppidock.world.geometry import dock_wall_segments_local
 
-C_CTG, C_DIRX, C_DIRY, C_CLEAR = range(4)
-N_CHANNELS = 4
+# Columns of CostField.lookup's output (the grid itself holds the cost-to-go only).
+C_CTG, C_DIRX, C_DIRY = range(3)
+# A cell whose bilinear gradient is below this [m/m] has no descent direction (0, 0): a flat
+# spot of the cost-to-go (e.g. the berth center's node), where no heading is preferred.
+FLAT_GRADIENT = 1e-9
 
 
 @dataclass(frozen=True)
 class CostField:
-    """Sampled fields: ``data`` ``(nx, ny, 4)``, origin ``(x0, y0)`` [m], cell ``h`` [m];
-    ``walls`` ``(3, 4)``: the wall boxes themselves (:func:`wall_boxes`), for the exact hull
-    clearance."""
+    """A sampled cost-to-go: ``data`` ``(nx, ny)`` [m], origin ``(x0, y0)`` [m], cell ``h``
+    [m]; ``walls`` ``(3, 4)``: the wall boxes themselves (:func:`wall_boxes`), for the exact
+    hull clearance."""
 
     data: np.ndarray
     x0: float
@@ -45,16 +49,21 @@ class CostField:
         return np.array([self.x0, self.y0, self.h])
 
     def lookup(self, points: np.ndarray) -> np.ndarray:
-        """Bilinear samples ``(N, 4)`` of every channel at dock-frame ``points`` ``(N, 2)``.
+        """``(N, 3)`` at dock-frame ``points`` ``(N, 2)``: the bilinear cost-to-go
+        (column :data:`C_CTG`) and the unit descent direction (:data:`C_DIRX`,
+        :data:`C_DIRY`), minus the gradient of that bilinear reading over its norm (its
+        cell's four nodes: ``d/dx`` mixes the two x-differences of the cell by ``ty``,
+        ``d/dy`` the two y-differences by ``tx``), ``(0, 0)`` where the gradient is below
+        :data:`FLAT_GRADIENT`.
 
         Off the grid a point is clamped onto it (cell coordinates clamped to
-        ``[0, n - 1 - 1e-6]``) and the cost-to-go and clearance channels grow by the
-        Euclidean distance [m] from the point to the clamped point. A NaN point reads NaN
-        (from a cell on the grid). The kernel's reading (:mod:`mppidock.control.kernel`)
-        is the same.
+        ``[0, n - 1 - 1e-6]``): the cost-to-go grows by the Euclidean distance [m] from the
+        point to the clamped point, the direction is the clamped point's. A NaN point reads
+        NaN (from a cell on the grid). The kernel's reading
+        (:func:`mppidock.control.kernel.ctg_descent`) is the same, operation for operation.
         """
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        nx, ny = self.data.shape[:2]
+        nx, ny = self.data.shape
         fx = (pts[:, 0] - self.x0) / self.h
         fy = (pts[:, 1] - self.y0) / self.h
         cx = np.clip(fx, 0.0, nx - 1.000001)
@@ -62,13 +71,20 @@ class CostField:
         extra = np.hypot((fx - cx) * self.h, (fy - cy) * self.h)
         i = np.minimum(np.nan_to_num(cx).astype(np.intp), nx - 2)
         j = np.minimum(np.nan_to_num(cy).astype(np.intp), ny - 2)
-        tx = (cx - i)[:, None]
-        ty = (cy - j)[:, None]
+        tx = cx - i
+        ty = cy - j
         d = self.data
-        out = ((1.0 - tx) * (1.0 - ty) * d[i, j] + tx * (1.0 - ty) * d[i + 1, j]
-               + (1.0 - tx) * ty * d[i, j + 1] + tx * ty * d[i + 1, j + 1])
-        out[:, C_CTG] += extra
-        out[:, C_CLEAR] += extra
+        c00, c10, c01, c11 = d[i, j], d[i + 1, j], d[i, j + 1], d[i + 1, j + 1]
+        out = np.empty((pts.shape[0], 3))
+        out[:, C_CTG] = ((1.0 - tx) * (1.0 - ty) * c00 + tx * (1.0 - ty) * c10
+                         + (1.0 - tx) * ty * c01 + tx * ty * c11) + extra
+        gx = (1.0 - ty) * (c10 - c00) + ty * (c11 - c01)
+        gy = (1.0 - tx) * (c01 - c00) + tx * (c11 - c10)
+        norm = np.sqrt(gx * gx + gy * gy)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = np.where(norm > FLAT_GRADIENT * self.h, -1.0 / norm, 0.0)
+        out[:, C_DIRX] = gx * inv
+        out[:, C_DIRY] = gy * inv
         return out
 
 
@@ -161,7 +177,7 @@ def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: fl
         # the berth center is the seed: never block it (an obstacle cell there is an error
         # of the map, which the clearance term still sees)
         blocked[radius < 2 * h] = False
-    data = field_channels(march_cost_to_go(radius, blocked, h), clear, h)
+    data = march_cost_to_go(radius, blocked, h)
     return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h),
                      walls=wall_boxes(dock))
 
@@ -205,40 +221,3 @@ def fill_unreached(ctg, free, ii, jj, dist, floor, h):
             # np.maximum: the larger, NaN if either is NaN
             g[i, j] = f if (f != f or not (v >= f or v != v)) else v
     return g
-
-
-@numba.njit(cache=True)
-def field_channels(g, clear, h):
-    """``data`` ``(n, m, 4)`` of a cost field (n, m >= 2) from its cost-to-go ``g``
-    ``(n, m)`` on cells ``h`` [m] apart and the clearance ``clear``: ``g``, its unit descent
-    direction (minus the gradient over its norm, 0 where the norm is below 1e-9) and
-    ``clear``. The same numbers as ``np.gradient(g, h, h)`` (central differences,
-    one-sided at the edges), ``np.hypot`` and ``np.where(norm > 1e-9, -d / norm, 0.0)``
-    stacked (with the fill above: 1.8 ms on the harbour's 225 x 225 grid, 1.0 ms here, most
-    of it the 50 000 ``hypot`` calls both make)."""
-    n, m = g.shape
-    if n < 2 or m < 2:
-        raise ValueError("field_channels: the grid needs at least 2 x 2 cells")
-    data = np.empty((n, m, 4))
-    two_h = 2.0 * h
-    for i in range(n):
-        for j in range(m):
-            if i == 0:
-                dx = (g[1, j] - g[0, j]) / h
-            elif i == n - 1:
-                dx = (g[n - 1, j] - g[n - 2, j]) / h
-            else:
-                dx = (g[i + 1, j] - g[i - 1, j]) / two_h
-            if j == 0:
-                dy = (g[i, 1] - g[i, 0]) / h
-            elif j == m - 1:
-                dy = (g[i, m - 1] - g[i, m - 2]) / h
-            else:
-                dy = (g[i, j + 1] - g[i, j - 1]) / two_h
-            norm = math.hypot(dx, dy)
-            big = norm > 1e-9
-            data[i, j, C_CTG] = g[i, j]
-            data[i, j, C_DIRX] = -dx / norm if big else 0.0
-            data[i, j, C_DIRY] = -dy / norm if big else 0.0
-            data[i, j, C_CLEAR] = clear[i, j]
-    return data

@@ -24,7 +24,7 @@ import numba
 import numpy as np
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from mppidock.control.field import C_CTG, C_DIRX, C_DIRY
+from mppidock.control.field import FLAT_GRADIENT
 from mppidock.control.terms import N_Q, N_TERMS, Q_INDEX, TERM_INDEX
 from mppidock.vessel.model import fossen_rhs_jit
 
@@ -137,9 +137,12 @@ def atan2_vec(y: float, x: float) -> float:
 
 
 @numba.njit(inline="always", **JIT)
-def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float,
-              ch: int):
-    """Channel ``ch`` at ``(px, py)`` (clamped onto the grid) and the distance outside it."""
+def ctg_descent(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: float):
+    """The cost-to-go at ``(px, py)`` (bilinear; clamped onto the grid, plus the distance
+    outside it) and its unit descent direction ``(dirx, diry)``: minus the gradient of the
+    bilinear reading over its norm, from the same four nodes (``(0, 0)`` below
+    ``FLAT_GRADIENT``). :meth:`mppidock.control.field.CostField.lookup`, operation for
+    operation (four grid reads: the direction is not a grid of its own)."""
     nx = data.shape[0]
     ny = data.shape[1]
     fx = (px - x0) / h
@@ -155,15 +158,17 @@ def _bilinear(data: np.ndarray, x0: float, y0: float, h: float, px: float, py: f
     j = min(max(int(cy), 0), ny - 2)
     tx = cx - i
     ty = cy - j
-    val = ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
-           + (1.0 - tx) * ty * data[i, j + 1, ch] + tx * ty * data[i + 1, j + 1, ch])
-    return val, extra, i, j, tx, ty
-
-
-@numba.njit(inline="always", **JIT)
-def _corner_mix(data: np.ndarray, i: int, j: int, tx: float, ty: float, ch: int) -> float:
-    return ((1.0 - tx) * (1.0 - ty) * data[i, j, ch] + tx * (1.0 - ty) * data[i + 1, j, ch]
-            + (1.0 - tx) * ty * data[i, j + 1, ch] + tx * ty * data[i + 1, j + 1, ch])
+    c00 = data[i, j]
+    c10 = data[i + 1, j]
+    c01 = data[i, j + 1]
+    c11 = data[i + 1, j + 1]
+    g = ((1.0 - tx) * (1.0 - ty) * c00 + tx * (1.0 - ty) * c10
+         + (1.0 - tx) * ty * c01 + tx * ty * c11) + extra
+    gx = (1.0 - ty) * (c10 - c00) + ty * (c11 - c01)
+    gy = (1.0 - tx) * (c01 - c00) + tx * (c11 - c10)
+    norm = math.sqrt(gx * gx + gy * gy)
+    inv = -1.0 / norm if norm > FLAT_GRADIENT * h else 0.0
+    return g, gx * inv, gy * inv
 
 
 @numba.njit(inline="always", **JIT)
@@ -229,11 +234,8 @@ def stage_geodesic(k: int, x: float, y: float, cp: float, sp: float, u: float, v
     nearest wall box), which :func:`rollout_costs` gates the hull-point clearance terms on.
     """
     px, py, cph, sph = _dock_frame(x, y, cp, sp, dock)
-    g, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CTG)
-    g += extra
+    g, dirx, diry = ctg_descent(data, meta[0], meta[1], meta[2], px, py)
     gw = _walls_g(px, py, B)
-    dirx = _corner_mix(data, i, j, tx, ty, C_DIRX)
-    diry = _corner_mix(data, i, j, tx, ty, C_DIRY)
     de = math.sqrt(px * px + py * py)
     # Dock goal: geodesic cost-to-go around the perceived walls.
     c = W[T_GOAL] * g
@@ -297,8 +299,7 @@ def terminal_cost(k: int, x: float, y: float, cp: float, sp: float, dock: np.nda
     if Q[Q_PAPER] > 0.5:
         g = math.sqrt(px * px + py * py)
     else:
-        g, extra, i, j, tx, ty = _bilinear(data, meta[0], meta[1], meta[2], px, py, C_CTG)
-        g += extra
+        g, _, _ = ctg_descent(data, meta[0], meta[1], meta[2], px, py)
     c = W[T_TERMINAL] * g
     terms[T_TERMINAL, k] += c
     return c
@@ -802,6 +803,8 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
     x0 : (6,) start state.  applied : (4, T, K) thrust [N] (from :func:`perturb`).
     f_prev : (4,) the command [N] applied before this call (the thrust-rate term's start).
     p, w : model parameter and disturbance vectors (:mod:`mppidock.vessel.model`).
+    data, meta : the cost field's cost-to-go ``(nx, ny)`` [m] and ``[x0, y0, h]``
+    (:class:`mppidock.control.field.CostField`), read through :func:`ctg_descent`.
     hull : (H, 2) body-frame hull points.  walls : (3, 4) the perceived wall boxes in the
     dock frame (:func:`mppidock.control.field.wall_boxes`).
     costs : (K,) out, state costs (stage + terminal).  terms : (N_TERMS, K) out.

@@ -72,9 +72,9 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
     """A :class:`~mppidock.control.field.CostField` for steering to a search waypoint: the
     frame is ``goal`` (world ``(x, y, yaw)``), the cost-to-go is the geodesic distance to
     it around the obstacle cells ``cells`` (inflated as in :func:`obstacle_cost_field`), and
-    there are no walls (the wall boxes sit far off and the clearance channel reads far)."""
+    there are no walls (the wall boxes sit far off)."""
 
-    from mppidock.control.field import CostField, field_channels, march_cost_to_go
+    from mppidock.control.field import CostField, march_cost_to_go
 
     h = avoid.grid_resolution
     half = avoid.grid_half_extent
@@ -98,10 +98,8 @@ def search_cost_field(avoid: AvoidConfig, goal, cells: np.ndarray):
         ctg = march_cost_to_go(euclid, blocked, h)
     else:
         ctg = euclid
-    far = np.full_like(ctg, 1e3)  # no walls: never within reach of one
-    data = field_channels(ctg, far, h)
     walls = np.array([[1e6, 0.0, 1.0, 1.0], [1e6, 10.0, 1.0, 1.0], [1e6, 20.0, 1.0, 1.0]])
-    return CostField(data=data, x0=float(xs[0]), y0=float(xs[0]), h=float(h), walls=walls)
+    return CostField(data=ctg, x0=float(xs[0]), y0=float(xs[0]), h=float(h), walls=walls)
 
 
 __all__ = ["obstacle_cost_field", "search_cost_field"]
