@@ -139,7 +139,7 @@ def test_descent_direction_is_minus_the_bilinear_gradient(field):
     # wherever the cost-to-go is smooth, and it is a unit vector (or 0 on a flat cell).
     rng = np.random.default_rng(9)
     pts = rng.uniform(-19.0, 19.0, (4000, 2))
-    # keep points at least 1e-3 cells from their cell's edges: the steps stay in the cell
+    # keep points at least a hundredth of a cell from their cell's edges: the steps stay in it
     frac = (pts - [field.x0, field.y0]) / H % 1.0
     pts = pts[np.all((frac > 0.01) & (frac < 0.99), axis=1)]
     e = 1e-4 * H
