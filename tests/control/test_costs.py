@@ -310,7 +310,6 @@ def test_settings_vector_entries():
     assert q[K.Q_VFAR] == 0.3  # never below v_max
     assert q[K.Q_ENTX] == -2.0 and q[K.Q_ENTY] == 0.0  # entry point 2 m out, dock frame
     assert q[K.Q_ENT_ACTIVE] == 1.0
-    assert q[K.Q_HULL_R] == pytest.approx(math.hypot(0.5, 0.25))  # 0.559 m, center to corner
     assert q[K.Q_PAPER] == 0.0 and q[K.Q_PAPER_SPEED] == 0.0
     assert q[K.Q_RAMP_OFFSET] == 0.5 and q[K.Q_RAMP_LENGTH] == 2.0
     assert q[K.Q_LEVEL_WARN] == 5.0 and q[K.Q_LEVEL_STEP] == 5.0  # 10 - 5

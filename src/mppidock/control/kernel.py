@@ -65,7 +65,6 @@ Q_ARRIVAL_R = Q_INDEX["arrival_radius"]
 Q_HOLD_R = Q_INDEX["hold_radius"]
 Q_PAPER = Q_INDEX["paper"]
 Q_PAPER_SPEED = Q_INDEX["paper_speed"]
-Q_HULL_R = Q_INDEX["hull_radius"]
 
 INTEG_EULER = 0
 INTEG_RK4 = 1
@@ -970,9 +969,10 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
                     costs[k] += _add_clearance_terms(k, _signed_sqrt(G[k]), W, Q, terms)
             # The obstacle_clear term: the clearance level at the hull points' least
             # obstacle field value, for the samples whose center reads below the gate
-            # (obs_meta[4], sqrt(2) hull_radius + d_warn): the bilinear field changes by at
-            # most sqrt(2) m per m, so every hull point of a sample beyond it reads at least
-            # d_warn, level 0; its cost is exactly 0 whether or not it is computed. A sample
+            # (obs_meta[4], sqrt(2) times the hull's center-to-corner radius + d_warn): the
+            # bilinear field changes by at most sqrt(2) m per m, so every hull point of a
+            # sample beyond it reads at least d_warn, level 0; its cost is exactly 0 whether
+            # or not it is computed. A sample
             # is read only when LB, a lower bound of its hull points' least clamped read, is
             # below d_warn: LB is lowered by OBS_LIPSCHITZ times each step's largest hull
             # point displacement (center displacement + reach times the change of

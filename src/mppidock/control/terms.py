@@ -332,9 +332,6 @@ SETTINGS: tuple[Setting, ...] = (
             lambda cost, dock, vessel, entrance: 1.0 if cost.formulation == "paper" else 0.0),
     Setting("paper_speed", "1 under speed_penalty = 'paper'",
             lambda cost, dock, vessel, entrance: 1.0 if cost.speed_penalty == "paper" else 0.0),
-    Setting("hull_radius", "m, hull center to corner",
-            lambda cost, dock, vessel, entrance: float(np.hypot(vessel.length / 2,
-                                                                vessel.beam / 2))),
 )
 
 Q_INDEX: dict[str, int] = {s.name: i for i, s in enumerate(SETTINGS)}
