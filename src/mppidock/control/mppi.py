@@ -25,6 +25,7 @@ from mppidock.config import AvoidConfig, CostConfig, DockConfig, MPPIConfig, Ves
 from mppidock.control import kernel as K
 from mppidock.control.field import CostField, build_field
 from mppidock.control.noise import knot_gain, lowpass_knots, standard_normal_f32
+from mppidock.control.savgol import savgol_center_weights
 from mppidock.control.step import MPPIStep, dock_pose
 from mppidock.control.terms import hull_points, settings_vector, weight_vector
 from mppidock.vessel.model import (
@@ -120,10 +121,8 @@ class MPPIController:
                                     mppi.dt)
         self._sg = None
         if mppi.sg_window:
-            from scipy.signal import savgol_coeffs
-
             # smoothing weights of the window's center sample, in the window's time order
-            self._sg = savgol_coeffs(mppi.sg_window, mppi.sg_order, use="dot")
+            self._sg = savgol_center_weights(mppi.sg_window, mppi.sg_order)
             self._seq = np.empty((mppi.horizon + 2 * (mppi.sg_window // 2), 4))
         self.avoid = avoid if avoid is not None and avoid.enabled else None
         self.map = None
