@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 from matplotlib.patches import Circle as CirclePatch
+from matplotlib.ticker import FuncFormatter
 
 from mppidock.plots.common import (
     BLACK,
@@ -312,6 +313,9 @@ def plot_trajectory(run, fig=None):
                    ls=("-", "--")[k // 7], label=name)
             k += 1
     a.set_yscale("symlog", linthresh=1.0)
+    # plain tick labels (0, 10, 1000): the default 10^k ones go through matplotlib's
+    # mathtext, whose first parse (building its grammar) took 0.26 s of every run
+    a.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
     a.set_ylabel("cost terms")
     a.set_xlabel("time [s]")
     panels.append((a, None))
