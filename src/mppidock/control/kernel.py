@@ -972,14 +972,14 @@ def rollout_costs(x0: np.ndarray, applied: np.ndarray, f_prev: np.ndarray, p: np
             # (obs_meta[4], sqrt(2) times the hull's center-to-corner radius + d_warn): the
             # bilinear field changes by at most sqrt(2) m per m, so every hull point of a
             # sample beyond it reads at least d_warn, level 0; its cost is exactly 0 whether
-            # or not it is computed. A sample
-            # is read only when LB, a lower bound of its hull points' least clamped read, is
-            # below d_warn: LB is lowered by OBS_LIPSCHITZ times each step's largest hull
-            # point displacement (center displacement + reach times the change of
-            # (cos, sin)) and raised again by each read (center: its clamped read less
-            # OBS_LIPSCHITZ reach; hull points: their least clamped read). Off the grid a
-            # point reads cap >= d_warn, so a sample with LB >= d_warn has level 0 at every
-            # hull point: the same cost as reading it.
+            # or not it is computed. A sample is read only when LB, a lower bound of its
+            # hull points' least clamped read, is below d_warn: LB is lowered by
+            # OBS_LIPSCHITZ times each step's largest hull point displacement (center
+            # displacement + reach times the change of (cos, sin)) and raised again by each
+            # read (center: its clamped read less OBS_LIPSCHITZ reach; hull points: their
+            # least clamped read). Off the grid a point reads cap >= d_warn, so a sample
+            # with LB >= d_warn has level 0 at every hull point: the same cost as reading
+            # it.
             if has_obs:
                 for k in range(k0, k1):
                     dx = X[k] - LX[k]
