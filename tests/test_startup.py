@@ -45,3 +45,19 @@ def test_wrap_angle_jit_is_still_importable_and_compiled():
     assert f(3.5) == float(frames.wrap_angle(3.5))
     with pytest.raises(AttributeError):
         frames.no_such_name  # noqa: B018
+
+
+def test_the_default_controller_does_not_import_scipy_signal():
+    # scipy.signal pulls in scipy.stats: 0.9-1.2 s of every run's start-up (issue 17)
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams\n"
+        "from mppidock.control.mppi import MPPIController\n"
+        "c = MPPIController(VesselParams(), MPPIConfig(), CostConfig(), DockConfig(),\n"
+        "                   np.random.default_rng(0))\n"
+        "assert c._sg is not None\n"
+        "print('LOADED', [m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"}, timeout=300)
+    assert "LOADED []" in out.stdout, out.stdout + out.stderr

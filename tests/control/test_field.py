@@ -174,7 +174,7 @@ def test_the_compiled_fill_is_the_numpy_one():
 
     rng = np.random.default_rng(8)
     h, half = 0.25, 10.0
-    xs, gx, gy, radius, clear = _grid(DOCK.width, DOCK.depth, DOCK.wall_thickness, h, half)
+    _xs, radius, clear = _grid(DOCK.width, DOCK.depth, DOCK.wall_thickness, h, half)
     for density in (0.0, 0.02, 0.2):  # walls only; scattered obstacles; pockets cut off
         blocked = (clear < 0.3) | (rng.random(radius.shape) < density)
         blocked[radius < 2 * h] = False

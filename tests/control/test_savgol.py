@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.signal import savgol_coeffs
 
 from mppidock.control.savgol import savgol_center_weights
-
-SRC = Path(__file__).resolve().parents[2] / "src"
 
 
 @pytest.mark.parametrize("window", [1, 3, 5, 7, 15, 31, 101])
@@ -49,18 +43,3 @@ def test_bad_window_or_order_is_named(window, order):
     with pytest.raises(ValueError, match="window|order"):
         savgol_center_weights(window, order)
 
-
-def test_the_default_controller_does_not_import_scipy_signal():
-    # scipy.signal pulls in scipy.stats: 0.9-1.2 s of every run's start-up (issue 17)
-    code = (
-        "import sys\n"
-        "import numpy as np\n"
-        "from mppidock.config import CostConfig, DockConfig, MPPIConfig, VesselParams\n"
-        "from mppidock.control.mppi import MPPIController\n"
-        "c = MPPIController(VesselParams(), MPPIConfig(), CostConfig(), DockConfig(),\n"
-        "                   np.random.default_rng(0))\n"
-        "assert c._sg is not None\n"
-        "print('LOADED', [m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules])\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"}, timeout=300)
-    assert "LOADED []" in out.stdout, out.stdout + out.stderr

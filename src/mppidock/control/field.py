@@ -152,8 +152,8 @@ def build_field_blocked(dock: DockConfig, cost: CostConfig, h: float, half_exten
 @functools.lru_cache(maxsize=8)
 def _grid(width: float, depth: float, thickness: float, h: float, half_extent: float):
     """The field grid of a berth of these dimensions at the origin (read-only, made once
-    per grid: the obstacle cost-to-go is recomputed on the same one): ``xs (n,)``, the
-    points ``gx, gy (n, n)``, their distance from the center and the walls' clearance."""
+    per grid: the obstacle cost-to-go is recomputed on the same one): ``xs (n,)``, and per
+    node ``(n, n)`` its distance from the center and the walls' clearance."""
     dock = DockConfig(x=0.0, y=0.0, yaw=0.0, width=width, depth=depth,
                       wall_thickness=thickness)
     n = int(round(2 * half_extent / h)) + 1
@@ -161,7 +161,7 @@ def _grid(width: float, depth: float, thickness: float, h: float, half_extent: f
     gx, gy = np.meshgrid(xs, xs, indexing="ij")
     pts = np.column_stack([gx.ravel(), gy.ravel()])
     clear = wall_clearance(pts, dock).reshape(n, n)
-    out = (xs, gx, gy, np.hypot(gx, gy), clear)
+    out = (xs, np.hypot(gx, gy), clear)
     for a in out:
         a.flags.writeable = False
     return out
@@ -169,8 +169,7 @@ def _grid(width: float, depth: float, thickness: float, h: float, half_extent: f
 
 def _compute_field(dock: DockConfig, h: float, half_extent: float, inflation: float,
                    extra: np.ndarray | None) -> CostField:
-    xs, gx, gy, radius, clear = _grid(dock.width, dock.depth, dock.wall_thickness, h,
-                                      half_extent)
+    xs, radius, clear = _grid(dock.width, dock.depth, dock.wall_thickness, h, half_extent)
     blocked = clear < inflation
     if extra is not None:
         blocked = blocked | extra

@@ -131,12 +131,11 @@ class MPPIController:
 
             self.map = ObstacleMap(self.avoid, dock)
         self.search = None  # the search planner: explores while no dock estimate exists
+        hull_r = math.hypot(vessel.length / 2, vessel.beam / 2)  # center to corner [m]
         if self.avoid is not None and self.avoid.search:
             from mppidock.control.search import SearchPlanner
 
-            self.search = SearchPlanner(self.avoid, math.hypot(vessel.length / 2,
-                                                               vessel.beam / 2))
-        hull_r = math.hypot(vessel.length / 2, vessel.beam / 2)
+            self.search = SearchPlanner(self.avoid, hull_r)
         self._obs_gate = math.sqrt(2.0) * hull_r + cost.d_warn + 1e-9
         # Per-thruster limits ((4,) low, (4,) high) [N] within the vessel's, set when a
         # thruster has failed (docs/faults.md); None: the vessel's limits for all four.
