@@ -42,4 +42,3 @@ def test_order_zero_is_the_mean():
 def test_bad_window_or_order_is_named(window, order):
     with pytest.raises(ValueError, match="window|order"):
         savgol_center_weights(window, order)
-
