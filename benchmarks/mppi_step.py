@@ -48,6 +48,8 @@ from mppidock.control.mppi import MPPIController  # noqa: E402
 from mppidock.control.noise import standard_normal_f32  # noqa: E402
 
 TARGET_MS = 2.0
+# issue 17's targets by state label (STATES): half of the call's time when it was filed
+ISSUE17_MS = {"approach": 0.65, "at a wall end": 0.95}
 SIZES = [(256, 30), (256, 50), (1024, 30), (1024, 50), (4096, 30), (4096, 50)]
 
 
@@ -167,7 +169,11 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
         # included, so it falls with K T)
         note = f"   {med * 1e6 / (samples * horizon):5.1f} ns/sample-step"
         if (samples, horizon) == (1024, 50):
-            note += f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms]"
+            note += f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms"
+            t17 = next((v for k, v in ISSUE17_MS.items() if label.startswith(k)), None)
+            if t17 is not None:
+                note += f"; issue 17's {t17} ms: {'meets' if med <= t17 else 'MISSES'}"
+            note += "]"
         report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
 
     precision_rows(x, args, vessel, dock, cost)
