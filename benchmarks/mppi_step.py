@@ -48,8 +48,6 @@ from mppidock.control.mppi import MPPIController  # noqa: E402
 from mppidock.control.noise import standard_normal_f32  # noqa: E402
 
 TARGET_MS = 2.0
-# issue 17's targets by state label (STATES): half of the call's time when it was filed
-ISSUE17_MS = {"approach": 0.65, "at a wall end": 0.95}
 SIZES = [(256, 30), (256, 50), (1024, 30), (1024, 50), (4096, 30), (4096, 50)]
 
 
@@ -63,9 +61,11 @@ def dock_state(dock: DockConfig, x: float, y: float, speed: float) -> np.ndarray
 
 # Dock-frame starts 3.0 m from the center: a typical approach through the open face, and the
 # worst case for the hull clearance (every rollout starts within reach of a wall end).
+# (x, y, speed, issue 17's K = 1024, T = 50 call target [ms]: half the call's time when the
+# issue was filed)
 STATES = {
-    "approach (-2.97, 0.4)": (-2.97, 0.4, 0.3),
-    "at a wall end (-2.6, 1.5)": (-2.6, 1.5, 0.3),
+    "approach (-2.97, 0.4)": (-2.97, 0.4, 0.3, 0.65),
+    "at a wall end (-2.6, 1.5)": (-2.6, 1.5, 0.3, 0.95),
 }
 
 
@@ -157,7 +157,8 @@ def python_overhead(ctl: MPPIController, x: np.ndarray, pose: np.ndarray, n: int
     return med
 
 
-def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
+def run_state(label: str, x: np.ndarray, target17: float, args, vessel, dock,
+              cost) -> None:
     print(f"\n== {label}: state {np.round(x, 3).tolist()} "
           f"({math.hypot(x[0] - dock.x, x[1] - dock.y):.2f} m from the dock center)")
     for samples, horizon in SIZES:
@@ -169,11 +170,8 @@ def run_state(label: str, x: np.ndarray, args, vessel, dock, cost) -> None:
         # included, so it falls with K T)
         note = f"   {med * 1e6 / (samples * horizon):5.1f} ns/sample-step"
         if (samples, horizon) == (1024, 50):
-            note += f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms"
-            t17 = next((v for k, v in ISSUE17_MS.items() if label.startswith(k)), None)
-            if t17 is not None:
-                note += f"; issue 17's {t17} ms: {'meets' if med <= t17 else 'MISSES'}"
-            note += "]"
+            note += (f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms; "
+                     f"issue 17's {target17} ms: {'meets' if med <= target17 else 'MISSES'}]")
         report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
 
     precision_rows(x, args, vessel, dock, cost)
@@ -318,7 +316,7 @@ def paper_rows(args) -> None:
     m = cfg.mppi
     print(f"\n== paper preset (K={m.samples} T={m.horizon}, formulation "
           f"{cfg.cost.formulation}, noise_knots {m.noise_knots})")
-    for label, (x, y, speed) in STATES.items():
+    for label, (x, y, speed, _target) in STATES.items():
         paper_state(args, cfg, label, dock_state(cfg.dock, x, y, speed))
 
 
@@ -370,8 +368,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.obstacles_only:
         obstacle_rows(args, vessel, dock, cost)
         return 0
-    for label, (x, y, speed) in STATES.items():
-        run_state(label, dock_state(dock, x, y, speed), args, vessel, dock, cost)
+    for label, (x, y, speed, target17) in STATES.items():
+        run_state(label, dock_state(dock, x, y, speed), target17, args, vessel, dock, cost)
     paper_rows(args)
     obstacle_rows(args, vessel, dock, cost)
     try:

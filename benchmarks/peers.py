@@ -282,7 +282,8 @@ def main(argv=None) -> int:
     print(f"pytorch_mppi {md.version('pytorch-mppi')}, torch {torch.__version__}, "
           f"{torch.get_num_threads()} torch thread, NUMBA_NUM_THREADS=1")
     label = "approach (-2.97, 0.4)"
-    x = dock_state(dock, *STATES[label])
+    sx, sy, speed, _target = STATES[label]
+    x = dock_state(dock, sx, sy, speed)
     cfg = MPPIConfig(samples=1024, horizon=50)
     ctl = MPPIController(vessel, cfg, cost, dock, np.random.default_rng(1))
     ours = command_fn(ctl, x, dock.pose)
