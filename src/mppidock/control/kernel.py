@@ -146,8 +146,9 @@ def ctg_descent(data: np.ndarray, x0: float, y0: float, h: float, px: float, py:
     ny = data.shape[1]
     fx = (px - x0) / h
     fy = (py - y0) / h
-    cx = min(max(fx, 0.0), nx - 1.000001)
-    cy = min(max(fy, 0.0), ny - 1.000001)
+    # (the int -> float conversions spelled out: kernel32 makes them float32 ones)
+    cx = min(max(fx, 0.0), np.float64(nx) - 1.000001)
+    cy = min(max(fy, 0.0), np.float64(ny) - 1.000001)
     ox = (fx - cx) * h
     oy = (fy - cy) * h
     extra = math.sqrt(ox * ox + oy * oy)
@@ -155,8 +156,8 @@ def ctg_descent(data: np.ndarray, x0: float, y0: float, h: float, px: float, py:
     # grid (the float clamp above does not catch NaN); its cost comes out non-finite.
     i = min(max(int(cx), 0), nx - 2)
     j = min(max(int(cy), 0), ny - 2)
-    tx = cx - i
-    ty = cy - j
+    tx = cx - np.float64(i)
+    ty = cy - np.float64(j)
     c00 = data[i, j]
     c10 = data[i + 1, j]
     c01 = data[i, j + 1]
@@ -475,9 +476,10 @@ def _obs_cell(nx: int, ny: int, x0: float, y0: float, h: float, px: float, py: f
     # an int, not a bool: numba's alias analysis takes a bool passed out of an inlined
     # function as a possible array alias, and one alias drops the prange body's no-alias
     # marking (rollout_costs)
-    inside = np.int32((fx >= 0.0) & (fx <= nx - 1) & (fy >= 0.0) & (fy <= ny - 1))
-    cx = min(max(fx, 0.0), nx - 1.0)
-    cy = min(max(fy, 0.0), ny - 1.0)
+    inside = np.int32((fx >= 0.0) & (fx <= np.float64(nx - 1)) & (fy >= 0.0)
+                      & (fy <= np.float64(ny - 1)))
+    cx = min(max(fx, 0.0), np.float64(nx) - 1.0)
+    cy = min(max(fy, 0.0), np.float64(ny) - 1.0)
     i = min(max(np.int32(cx), np.int32(0)), np.int32(nx - 2))
     j = min(max(np.int32(cy), np.int32(0)), np.int32(ny - 2))
     return inside, i, j, cx - np.float64(i), cy - np.float64(j)
@@ -670,7 +672,7 @@ def _thruster_step(U, eps, t, i, sigma, umin, umax, null_sample, zero_sample, ap
     if nk > 1 and T > 1:
         st = t * (nk - 1) / (T - 1)
         ja = min(int(st), nk - 2)
-        f = st - ja
+        f = np.float64(st - ja)  # (kernel32: a float32 weight)
     else:
         ja = 0
         f = 0.0
