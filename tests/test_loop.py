@@ -286,9 +286,9 @@ def test_compile_notice_only_when_the_kernels_are_not_ready(monkeypatch):
                       1.0, False)
     said = []
     cache = warmup.WarmUp()
-    monkeypatch.setattr(warmup, "kernels_ready", lambda: True)
+    monkeypatch.setattr(warmup, "kernels_ready", lambda precision="float64": True)
     assert cache.announce(said.append) is False and said == []
-    monkeypatch.setattr(warmup, "kernels_ready", lambda: False)
+    monkeypatch.setattr(warmup, "kernels_ready", lambda precision="float64": False)
     assert cache.announce(said.append) is True
     assert cache.announce(said.append) is False  # once
     assert said == [warmup.COMPILE_NOTICE]
@@ -317,6 +317,15 @@ def test_kernels_ready_reads_the_cache_state(tmp_path):
     MPPIController(cfg.vessel, cfg.mppi, cfg.cost, cfg.dock,
                    np.random.default_rng(0)).command(np.zeros(6), DOCK)
     assert warmup.kernels_ready() is True  # compiled in this process
+    # At float32 the generated kernel's rollouts count too (the float64 kernels taken as
+    # ready here, to leave it the only one missing from the empty cache folder).
+    code = ("from mppidock.control import kernel; kernel.CALL_KERNELS = (); "
+            "from mppidock.sim.warmup import kernels_ready; "
+            "print(kernels_ready('float64'), kernels_ready('float32'))")
+    env["MPPIDOCK_CACHE_DIR"] = str(tmp_path / "gen")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True)
+    assert out.stdout.strip() == "True False"
 
 
 def test_reset_takes_a_new_start_and_seed_and_respawns_the_streams():

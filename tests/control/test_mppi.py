@@ -465,14 +465,15 @@ def _precision_pair(**kwargs):
 
 
 def _assert_within_float32_tolerance(f64, f32, x, dock, calls=5):
-    """The tolerance docs/mppi.md ("Precision") states: costs and per-term sums within 1e-5
-    relative, commands within 1e-4 N, call after call from the same seed (measured on the
-    benchmark's states: 5e-8 relative, 8e-8 N)."""
+    """The tolerance docs/mppi.md ("Precision") states: commands within 1e-4 N, each
+    sample's cost within 1e-3 relative, the weighted per-term sums within 1e-4 relative
+    plus 1e-2, call after call from the same seed (measured over eight calls at these
+    states: 4e-5 N, 2.7e-4, 2e-3)."""
     for _ in range(calls):
         a64, a32 = f64.command(x, dock), f32.command(x, dock)
         np.testing.assert_allclose(a32, a64, rtol=0, atol=1e-4)
-        np.testing.assert_allclose(f32.last.costs, f64.last.costs, rtol=1e-5)
-        np.testing.assert_allclose(f32.last.terms, f64.last.terms, rtol=1e-5, atol=1e-9)
+        np.testing.assert_allclose(f32.last.costs, f64.last.costs, rtol=1e-3)
+        np.testing.assert_allclose(f32.last.terms, f64.last.terms, rtol=1e-4, atol=1e-2)
     # really the float32 path: its sums differ in the last bits
     assert not np.array_equal(f32.last.costs, f64.last.costs)
 

@@ -85,11 +85,12 @@ class MPPIConfig:
     # level (each thread's share of the samples is vectorised on its own), so a seed's run
     # is only reproducible at the same count; 1 also keeps campaign workers off each other.
     threads: int = 1
-    # Storage of the rollout kernel's large arrays: "float64" (the default; seeded runs
-    # repeat exactly) or "float32": the sampled thrust (4 x T x K) and the cost and obstacle
-    # grids are kept as 32-bit floats, halving their memory (the arithmetic stays 64-bit).
-    # Costs and commands then agree with float64's to the tolerance docs/mppi.md states
-    # ("Precision"), not bit for bit.
+    # The type the rollouts are computed in: "float64" (the default; seeded runs repeat
+    # exactly) or "float32": the rollouts and their costs in 32-bit floats (the kernel
+    # mppidock.control.kernel32 derives from kernel.py), the sampled thrust (4 x T x K) and
+    # the cost and obstacle grids kept as 32-bit floats; the weighting and the command stay
+    # 64-bit. Costs and commands then agree with float64's to the tolerance docs/mppi.md
+    # states ("Precision"), not bit for bit.
     precision: str = "float64"
 
     def __post_init__(self) -> None:

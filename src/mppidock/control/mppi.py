@@ -107,12 +107,28 @@ class MPPIController:
         self._ctrl = np.empty(Kn)
         self._weights = np.empty(Kn)
         self._terms = np.empty((K.N_TERMS, Kn))
-        # MPPIConfig.precision: the dtype of the sampled thrust and of the grids the kernel
-        # reads (float32: copies, made once per grid, docs/mppi.md "Precision").
+        # MPPIConfig.precision: the dtype the rollouts are computed in, of the sampled thrust
+        # and of the grids the kernel reads (float32: copies, made once per grid), and the
+        # kernel: at float32 the one mppidock.control.kernel32 derives from kernel.py, fed
+        # float32 copies of the small vectors and writing float32 costs and per-term sums,
+        # which are copied into the float64 ones the weighting reads (docs/mppi.md
+        # "Precision").
         self._dtype = np.float32 if mppi.precision == "float32" else np.float64
         self._grids: dict[str, tuple] = {}  # role -> (source, version, float32 copy)
         self._applied = np.empty((4, T, Kn), dtype=self._dtype)
-        self._traj = np.empty((3, 1, 1))  # the kernel's pose output, unused (rollout_poses)
+        self._traj = np.empty((3, 1, 1), dtype=self._dtype)  # pose output, unused here
+        self._kernel32 = None  # the float32 kernel's module (perturb, rollout_costs)
+        if self._dtype is np.float32:
+            from mppidock.control import kernel32
+
+            self._kernel32 = kernel32.load()
+            self._costs32 = np.empty(Kn, dtype=np.float32)
+            self._ctrl32 = np.empty(Kn, dtype=np.float32)
+            self._terms32 = np.empty((K.N_TERMS, Kn), dtype=np.float32)
+            # the constant vectors as the float32 kernel reads them
+            self._p32, self._W32, self._hull32, self._q_on32, self._q_off32 = (
+                a.astype(np.float32) for a in (self._p, self._W, self._hull, self._q_on,
+                                               self._q_off))
         self._meta = self.field.meta()
         # N per rollout step: the thrust-rate limit (inf: off)
         self._max_step = (mppi.thrust_rate_limit * mppi.dt if mppi.thrust_rate_limit > 0
@@ -348,9 +364,17 @@ class MPPIController:
             lowpass_knots(eps, self._knot_gain)
         integ = K.INTEG_EULER if cfg.integrator == "euler" else K.INTEG_RK4
         store = self.n_rollouts_kept > 0
-        K.perturb(self.U, eps, sigma, self.vessel.thrust_min, self.vessel.thrust_max,
-                  cfg.null_sample, cfg.zero_sample, self._applied, self._ctrl,
-                  self._last_action, self._max_step)
+        umin, umax = self.vessel.thrust_min, self.vessel.thrust_max
+        if self._kernel32 is None:
+            K.perturb(self.U, eps, sigma, umin, umax, cfg.null_sample, cfg.zero_sample,
+                      self._applied, self._ctrl, self._last_action, self._max_step)
+        else:
+            f32 = np.float32
+            self._kernel32.perturb(self.U.astype(f32), eps, f32(sigma), f32(umin), f32(umax),
+                                   cfg.null_sample, cfg.zero_sample, self._applied,
+                                   self._ctrl32, self._last_action.astype(f32),
+                                   f32(self._max_step))
+            self._ctrl[:] = self._ctrl32
         if self.thrust_limits is not None:
             lo, hi = self.thrust_limits
             np.clip(self._applied, lo[:, None, None], hi[:, None, None], out=self._applied)
@@ -363,10 +387,22 @@ class MPPIController:
             obs = self._grid("obstacle", obs, self.map.field, self.map.version)
         with _KERNEL_LOCK:
             numba.set_num_threads(cfg.threads)  # per calling thread
-            K.rollout_costs(x0, self._applied, self._last_action, self._p, self.disturbance,
-                            cfg.dt, integ, dock_vec, data, meta, self._W, Q,
-                            self._hull, field.walls, self._costs, self._terms,
-                            self._traj, False, obs, obs_meta, has_obs)
+            if self._dtype is np.float64:
+                K.rollout_costs(x0, self._applied, self._last_action, self._p, self.disturbance,
+                                cfg.dt, integ, dock_vec, data, meta, self._W, Q,
+                                self._hull, field.walls, self._costs, self._terms,
+                                self._traj, False, obs, obs_meta, has_obs)
+            else:
+                f32 = np.float32
+                Q32 = self._q_on32 if entrance_active else self._q_off32
+                self._kernel32.rollout_costs(
+                    x0.astype(f32), self._applied, self._last_action.astype(f32), self._p32,
+                    self.disturbance.astype(f32), f32(cfg.dt), integ, dock_vec.astype(f32),
+                    data, meta.astype(f32), self._W32, Q32, self._hull32,
+                    field.walls.astype(f32), self._costs32, self._terms32, self._traj, False,
+                    obs, obs_meta.astype(f32), has_obs)
+                self._costs[:] = self._costs32
+                self._terms[:] = self._terms32
         # Importance-sampling control cost, lambda gamma u^T Sigma^-1 eps (base lambda: the
         # adapted temperature only reweights).
         self._costs += (cfg.temperature * cfg.control_cost / (sigma * sigma)) * self._ctrl

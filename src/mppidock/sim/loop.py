@@ -101,7 +101,8 @@ class DockingLoop:
 
         check_spec(spec)
         if warm_up is not None and notice is not None:
-            warm_up.announce(notice)  # before the simulator's and controller's kernels load
+            # before the simulator's and controller's kernels load
+            warm_up.announce(notice, spec.config.mppi.precision)
         self.spec = spec
         cfg = self.config = spec.config
         self.dock_pose: np.ndarray = spec.dock_config().pose  # (3,) true dock, criteria only

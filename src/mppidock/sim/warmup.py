@@ -16,12 +16,22 @@ import numpy as np
 COMPILE_NOTICE = "compiling the controller (first run only, ~30 s)"
 
 
-def kernels_ready() -> bool:
-    """True when the controller's numba kernels are compiled in this process or held in
-    numba's on-disk cache (read from its index files: cheap). False when unsure."""
+def kernels_ready(precision: str = "float64") -> bool:
+    """True when the controller's numba kernels for ``precision`` (``MPPIConfig.precision``;
+    at float32 also :mod:`mppidock.control.kernel32`'s rollouts) are compiled in this
+    process or held in numba's on-disk cache (read from its index files: cheap). False
+    when unsure."""
     from mppidock.control import kernel as K
 
-    for fn in K.CALL_KERNELS:
+    fns = list(K.CALL_KERNELS)
+    if precision == "float32":
+        from mppidock.control import kernel32
+
+        try:
+            fns.append(kernel32.load().rollout_costs)
+        except Exception:  # noqa: BLE001  (it is loaded again, and fails loudly, when used)
+            return False
+    for fn in fns:
         if fn.signatures:
             continue
         try:  # numba's cache index (private API: any failure counts as "not cached")
@@ -41,14 +51,15 @@ class WarmUp:
     """
 
     def __init__(self) -> None:
-        self._done: set[tuple[int, int, int]] = set()
+        self._done: set[tuple[int, int, int, str]] = set()
         self._announced = False
 
-    def announce(self, notice: Callable[[str], None]) -> bool:
-        """``notice(COMPILE_NOTICE)`` when the kernels are neither compiled nor cached, once
-        per instance (call it before building the simulator: its kernels compile too).
-        Returns True when it spoke."""
-        if self._announced or kernels_ready():
+    def announce(self, notice: Callable[[str], None], precision: str = "float64") -> bool:
+        """``notice(COMPILE_NOTICE)`` when the kernels (for ``precision``,
+        :func:`kernels_ready`) are neither compiled nor cached, once per instance (call it
+        before building the simulator: its kernels compile too). Returns True when it
+        spoke."""
+        if self._announced or kernels_ready(precision):
             return False
         self._announced = True
         notice(COMPILE_NOTICE)
@@ -58,7 +69,7 @@ class WarmUp:
         """Warm up for ``cfg`` (a :class:`~mppidock.config.Config`) from the observation
         ``obs`` (its ``state`` and ``scan``), unless this shape was warmed up already.
         Returns True when it ran."""
-        key = (cfg.mppi.samples, cfg.mppi.horizon, cfg.mppi.noise_knots)
+        key = (cfg.mppi.samples, cfg.mppi.horizon, cfg.mppi.noise_knots, cfg.mppi.precision)
         if key in self._done:
             return False
         from mppidock.control.mppi import MPPIController
