@@ -3,6 +3,7 @@ agent's thrust and by injected failures; the compile notice."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -319,13 +320,18 @@ def test_kernels_ready_reads_the_cache_state(tmp_path):
     assert warmup.kernels_ready() is True  # compiled in this process
     # At float32 the generated kernel's rollouts count too (the float64 kernels taken as
     # ready here, to leave it the only one missing from the empty cache folder).
-    code = ("from mppidock.control import kernel; kernel.CALL_KERNELS = (); "
+    code = ("from mppidock.control import kernel; "
+            "kernel.CALL_KERNELS = kernel.ROLLOUT_KERNELS = (); "
             "from mppidock.sim.warmup import kernels_ready; "
             "print(kernels_ready('float64'), kernels_ready('float32'))")
     env["MPPIDOCK_CACHE_DIR"] = str(tmp_path / "gen")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True)
     assert out.stdout.strip() == "True False"
+    mppi32 = dataclasses.replace(cfg.mppi, precision="float32")
+    MPPIController(cfg.vessel, mppi32, cfg.cost, cfg.dock,
+                   np.random.default_rng(0)).command(np.zeros(6), DOCK)
+    assert warmup.kernels_ready("float32") is True
 
 
 def test_reset_takes_a_new_start_and_seed_and_respawns_the_streams():

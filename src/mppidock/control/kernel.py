@@ -1132,5 +1132,7 @@ def weighted_sequence(weights: np.ndarray, applied: np.ndarray, out: np.ndarray,
 
 # The compiled functions a controller call runs in the default configuration (perturb itself
 # is Python: it chooses between _perturb_free and _perturb_limited); sim/warmup.py reads
-# their compiled signatures and numba cache.
-CALL_KERNELS = (rollout_costs, _perturb_free, path_weights, weighted_sequence)
+# their compiled signatures and numba cache. At MPPIConfig.precision float32 the first two
+# are kernel32's (its ROLLOUT_KERNELS), the weighting stays this module's.
+ROLLOUT_KERNELS = (rollout_costs, _perturb_free)
+CALL_KERNELS = (*ROLLOUT_KERNELS, path_weights, weighted_sequence)

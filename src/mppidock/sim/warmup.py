@@ -18,7 +18,7 @@ COMPILE_NOTICE = "compiling the controller (first run only, ~30 s)"
 
 def kernels_ready(precision: str = "float64") -> bool:
     """True when the controller's numba kernels for ``precision`` (``MPPIConfig.precision``;
-    at float32 also :mod:`mppidock.control.kernel32`'s rollouts) are compiled in this
+    at float32 :mod:`mppidock.control.kernel32`'s rollouts and perturb) are compiled in this
     process or held in numba's on-disk cache (read from its index files: cheap). False
     when unsure."""
     from mppidock.control import kernel as K
@@ -28,9 +28,10 @@ def kernels_ready(precision: str = "float64") -> bool:
         from mppidock.control import kernel32
 
         try:
-            fns.append(kernel32.load().rollout_costs)
+            rollouts = kernel32.load().ROLLOUT_KERNELS
         except Exception:  # noqa: BLE001  (it is loaded again, and fails loudly, when used)
             return False
+        fns = [*rollouts, *(f for f in fns if f not in K.ROLLOUT_KERNELS)]
     for fn in fns:
         if fn.signatures:
             continue
