@@ -114,10 +114,12 @@ def interleaved(calls: dict[str, Callable[[], object]], n: int) -> dict[str, np.
     return {name: np.array(t) * 1e3 for name, t in times.items()}
 
 
-def precision_rows(x: np.ndarray, args, vessel, dock, cost, avoid=None, scans=()) -> None:
+def precision_rows(x: np.ndarray, args, vessel, dock, cost, avoid=None, scans=(),
+                   target17: float | None = None) -> None:
     """K = 1024, T = 50 at MPPIConfig.precision float64 and float32, interleaved (the
     float32 option: docs/mppi.md, "Precision"); with ``scans``, each controller's obstacle
-    map is filled from them first."""
+    map is filled from them first; with ``target17``, each row says whether it meets issue
+    17's call target [ms] for the state."""
     calls = {}
     for prec in ("float64", "float32"):
         cfg = MPPIConfig(samples=1024, horizon=50, integrator=args.integrator, precision=prec)
@@ -133,8 +135,11 @@ def precision_rows(x: np.ndarray, args, vessel, dock, cost, avoid=None, scans=()
     base = float(np.median(t["float64"]))
     for prec, ms in t.items():
         med = float(np.median(ms))
+        note = f"   {med * 1e6 / (1024 * 50):5.1f} ns/sample-step   x{med / base:.2f}"
+        if target17 is not None:
+            note += f"   [issue 17's {target17} ms: {'meets' if med <= target17 else 'MISSES'}]"
         report(f"command K= 1024 T= 50, precision {prec}", med, float(np.percentile(ms, 90)),
-               f"   {med * 1e6 / (1024 * 50):5.1f} ns/sample-step   x{med / base:.2f}")
+               note)
 
 
 def python_overhead(ctl: MPPIController, x: np.ndarray, pose: np.ndarray, n: int) -> float:
@@ -174,7 +179,7 @@ def run_state(label: str, x: np.ndarray, target17: float, args, vessel, dock,
                      f"issue 17's {target17} ms: {'meets' if med <= target17 else 'MISSES'}]")
         report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
 
-    precision_rows(x, args, vessel, dock, cost)
+    precision_rows(x, args, vessel, dock, cost, target17=target17)
 
     # Breakdown at K = 1024, T = 50, each stage on the controller's own buffers.
     cfg = MPPIConfig(samples=1024, horizon=50, integrator=args.integrator)
