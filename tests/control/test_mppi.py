@@ -457,9 +457,10 @@ def test_two_threads_agree_with_one_to_rounding():
         np.testing.assert_allclose(two.last.costs, one.last.costs, rtol=1e-12, atol=1e-9)
 
 
-def _precision_pair(**kwargs):
-    f64 = controller(MPPIConfig(samples=512, horizon=30), seed=4, **kwargs)
-    f32 = controller(MPPIConfig(samples=512, horizon=30, precision="float32"), seed=4,
+def _precision_pair(mppi=None, **kwargs):
+    mppi = {} if mppi is None else mppi
+    f64 = controller(MPPIConfig(samples=512, horizon=30, **mppi), seed=4, **kwargs)
+    f32 = controller(MPPIConfig(samples=512, horizon=30, precision="float32", **mppi), seed=4,
                      **kwargs)
     return f64, f32
 
@@ -485,6 +486,15 @@ def test_float32_precision_keeps_costs_and_commands_at_a_wall_end():
     x = dock_state(-2.6, 1.5, -0.52, 0.3)
     _assert_within_float32_tolerance(f64, f32, x, DOCK.pose)
     assert f32.last.terms[K.T_CLEARANCE] > 0
+
+
+def test_float32_precision_keeps_costs_and_commands_under_a_thrust_rate_limit():
+    # the rate-limited perturb of the float32 kernel (MPPIConfig.thrust_rate_limit)
+    f64, f32 = _precision_pair({"thrust_rate_limit": 10.0})
+    x = dock_state(-2.6, 1.5, -0.52, 0.3)
+    _assert_within_float32_tolerance(f64, f32, x, DOCK.pose)
+    step = np.abs(np.diff(f32._applied, axis=1)).max()
+    assert step <= 10.0 * f32.mppi.dt + 1e-5  # each sample's step within the limit
 
 
 def test_float32_precision_keeps_costs_and_commands_with_an_obstacle_map():

@@ -156,6 +156,10 @@ def load() -> ModuleType:
         spec = importlib.util.spec_from_file_location(f"mppidock.control._{name}", path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[spec.name] = module
-        spec.loader.exec_module(module)
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[spec.name]
+            raise
         _MODULE = module
     return _MODULE
