@@ -30,13 +30,14 @@ import sys
 import time
 from pathlib import Path
 
-# dock-frame (x, y, speed) of mppi_step.py's states
-STATES = {"approach (-2.97, 0.4)": (-2.97, 0.4, 0.3), "at a wall end (-2.6, 1.5)": (-2.6, 1.5, 0.3)}
 
+def worker(precision: str, states: str) -> None:
+    """One controller per state (``states``: ``x,y,speed;...``, dock frame); for each ``INDEX
+    N`` line on stdin, time N calls of that state's controller and print the median [ms].
 
-def worker(precision: str) -> None:
-    """One controller per state; for each ``INDEX N`` line on stdin, time N calls of that
-    state's controller and print the median [ms]."""
+    It runs on the version under test (``PYTHONPATH``), so it imports only what every
+    version has (``mppi_step.py`` imports this version's modules): its world state from the
+    dock-frame one is ``mppi_step.dock_state``'s formula, written out."""
     os.environ["NUMBA_NUM_THREADS"] = "1"
     os.environ["OMP_NUM_THREADS"] = "1"
     import numpy as np
@@ -47,7 +48,7 @@ def worker(precision: str) -> None:
     vessel, dock, cost = VesselParams(), DockConfig(), CostConfig()
     kw = {"precision": precision} if precision else {}
     calls = []
-    for x, y, speed in STATES.values():
+    for x, y, speed in (map(float, s.split(",")) for s in states.split(";")):
         ctl = MPPIController(vessel, MPPIConfig(samples=1024, horizon=50, **kw), cost, dock,
                              np.random.default_rng(1))
         psi = math.atan2(-y, -x)
@@ -99,7 +100,9 @@ def _positive(text: str) -> int:
 
 def main() -> None:
     import numpy as np
+    from mppi_step import STATES  # (benchmarks/, this script's folder)
 
+    states = ";".join(f"{x},{y},{speed}" for x, y, speed, _target in STATES.values())
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--version", type=_version, action="append", required=True,
                     help="NAME=SRC[:PRECISION], two or more; ratios are against the first")
@@ -118,7 +121,8 @@ def main() -> None:
     for name, src, precision in args.version:
         env = dict(os.environ, PYTHONPATH=str(src))
         procs[name] = subprocess.Popen(
-            [*pin, sys.executable, __file__, "--worker", precision], stdin=subprocess.PIPE,
+            [*pin, sys.executable, __file__, "--worker", precision, states],
+            stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, text=True, env=env)
     listed = ", ".join(f"{n}={s}" + (f":{p}" if p else "") for n, s, p in args.version)
     print(f"versions: {listed}; {args.blocks} blocks of {args.calls} calls each, "
@@ -154,7 +158,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "--worker":
-        worker(sys.argv[2])
+    if len(sys.argv) == 4 and sys.argv[1] == "--worker":
+        worker(sys.argv[2], sys.argv[3])
     else:
         main()

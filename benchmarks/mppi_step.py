@@ -51,6 +51,11 @@ TARGET_MS = 2.0
 SIZES = [(256, 30), (256, 50), (1024, 30), (1024, 50), (4096, 30), (4096, 50)]
 
 
+def verdict(med: float, target: float) -> str:
+    """``meets`` or ``MISSES`` a target [ms] for a median [ms]."""
+    return "meets" if med <= target else "MISSES"
+
+
 def dock_state(dock: DockConfig, x: float, y: float, speed: float) -> np.ndarray:
     """World state at dock-frame ``(x, y)``, heading at the center, surging at ``speed``."""
     psi = math.atan2(-y, -x)
@@ -137,7 +142,7 @@ def precision_rows(x: np.ndarray, args, vessel, dock, cost, avoid=None, scans=()
         med = float(np.median(ms))
         note = f"   {med * 1e6 / (1024 * 50):5.1f} ns/sample-step   x{med / base:.2f}"
         if target17 is not None:
-            note += f"   [issue 17's {target17} ms: {'meets' if med <= target17 else 'MISSES'}]"
+            note += f"   [issue 17's {target17} ms: {verdict(med, target17)}]"
         report(f"command K= 1024 T= 50, precision {prec}", med, float(np.percentile(ms, 90)),
                note)
 
@@ -175,8 +180,8 @@ def run_state(label: str, x: np.ndarray, target17: float, args, vessel, dock,
         # included, so it falls with K T)
         note = f"   {med * 1e6 / (samples * horizon):5.1f} ns/sample-step"
         if (samples, horizon) == (1024, 50):
-            note += (f"   [{'meets' if med <= TARGET_MS else 'MISSES'} target {TARGET_MS} ms; "
-                     f"issue 17's {target17} ms: {'meets' if med <= target17 else 'MISSES'}]")
+            note += (f"   [{verdict(med, TARGET_MS)} target {TARGET_MS} ms; "
+                     f"issue 17's {target17} ms: {verdict(med, target17)}]")
         report(f"command K={samples:5d} T={horizon:3d} ({repeats} calls)", med, p90, note)
 
     precision_rows(x, args, vessel, dock, cost, target17=target17)
@@ -294,7 +299,7 @@ def obstacle_rows(args, vessel, dock, cost) -> None:
            float(np.percentile(mb, 90)),
            f"   {np.median(mb) * 1e6 / (1024 * 50):5.1f} ns/sample-step")
     note = (f"   {np.median(ma) * 1e6 / (1024 * 50):5.1f} ns/sample-step   "
-            f"[{'meets' if np.median(ma) <= 2.5 else 'MISSES'} target 2.5 ms]")
+            f"[{verdict(float(np.median(ma)), 2.5)} target 2.5 ms]")
     report(f"command K= 1024 T= 50, obstacle map ({cells} cells)", float(np.median(ma)),
            float(np.percentile(ma, 90)), note)
     share = 100 * np.mean(with_map._terms[K.T_OBSTACLE] > 0)

@@ -387,7 +387,7 @@ class MPPIController:
             obs = self._grid("obstacle", obs, self.map.field, self.map.version)
         with _KERNEL_LOCK:
             numba.set_num_threads(cfg.threads)  # per calling thread
-            if self._dtype is np.float64:
+            if self._kernel32 is None:
                 K.rollout_costs(x0, self._applied, self._last_action, self._p, self.disturbance,
                                 cfg.dt, integ, dock_vec, data, meta, self._W, Q,
                                 self._hull, field.walls, self._costs, self._terms,
